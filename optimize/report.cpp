@@ -24,13 +24,25 @@ json point_json(const DesignPoint& p) {
           {"amplitude", p.amplitude}, {"gap_clearance", p.clearance()}};
 }
 
-// How a side of a margin ended, in words; empty when bracketed.
-std::string side_text(const Margin& m, bool low) {
+// How a side of a margin ended, as a sentence; empty when bisected to the resolution.
+std::string edge_note(const Margin& m, bool low, bool clearance) {
   const std::string& end = low ? m.low_end : m.high_end;
+  const char* side = clearance ? (low ? "small-clearance" : "large-clearance") : (low ? "lower" : "upper");
   if (end == "bracketed") return "";
-  if (end.empty()) return "not scanned";
-  if (end == "budget") return "the scan ran out of evaluations or time before R left the tolerance";
-  return "R stayed within the tolerance to the end of the scan's range";
+  if (end.empty()) return fmt::format("the {} side was not scanned", side);
+  if (end == "coarse") {
+    const double w = low ? m.low_width : m.high_width;
+    return fmt::format("the {} edge is interpolated across a bracket of {}: the scan ran out of evaluations or time "
+                       "before bisecting it",
+                       side, clearance ? fmt::format("{:.2f} mm", 1e3 * w) : fmt::format("{:.2f} a", w));
+  }
+  if (end == "budget")
+    return fmt::format("the {} edge was not reached: the scan ran out of evaluations or time first, so the margin is a "
+                       "lower bound",
+                       side);
+  return fmt::format("R stayed within the tolerance to the end of the scan's range on the {} side, so the margin is a "
+                     "lower bound",
+                     side);
 }
 
 // A single-quoted gnuplot string.
@@ -188,6 +200,8 @@ nlohmann::json result_json(const OptimizeResult& r, const std::string& reproduce
                      {"high_bracketed", c.high_bracketed},
                      {"low_end", c.low_end},
                      {"high_end", c.high_end},
+                     {"low_bracket_width", c.low_width},
+                     {"high_bracket_width", c.high_width},
                      {"steeper_side", c.steeper},
                      {"evaluations", c.evaluations}};
   if (r.have_amplitude) {
@@ -198,6 +212,8 @@ nlohmann::json result_json(const OptimizeResult& r, const std::string& reproduce
                                     {"amplitude_high", a.high * p.amplitude},
                                     {"low_bracketed", a.low_bracketed},
                                     {"high_bracketed", a.high_bracketed},
+                                    {"low_end", a.low_end},
+                                    {"high_end", a.high_end},
                                     {"steeper_side", a.steeper},
                                     {"evaluations", a.evaluations}};
   }
@@ -272,14 +288,12 @@ std::string text_report(const OptimizeResult& r, const std::string& reproduce) {
                    c.threshold, c.tolerance, fmt_mm(c.low), fmt_mm(c.high), fmt_mm(margin_of(c)), margin_of(c) / s0);
   s += c.steeper.empty() ? "\n" : fmt::format("; steeper on the {} side\n", c.steeper == "low" ? "small-clearance" : "large-clearance");
   for (bool low : {true, false})
-    if (!side_text(c, low).empty())
-      s += fmt::format("              {} edge not found: {}, so the margin is a lower bound\n", low ? "lower" : "upper",
-                       side_text(c, low));
+    if (!edge_note(c, low, true).empty()) s += fmt::format("              ({})\n", edge_note(c, low, true));
   if (r.have_amplitude) {
     const Margin& a = r.amplitude;
     s += fmt::format("  amplitude   within the tolerance from {:.2f} a to {:.2f} a (a = {:.4g} m){}{}\n", a.low, a.high,
-                     p.amplitude, a.low_bracketed ? "" : "; no lower edge: " + side_text(a, true),
-                     a.high_bracketed ? "" : "; no upper edge: " + side_text(a, false));
+                     p.amplitude, edge_note(a, true, false).empty() ? "" : "; " + edge_note(a, true, false),
+                     edge_note(a, false, false).empty() ? "" : "; " + edge_note(a, false, false));
   }
   s += fmt::format("  search      {}\n", r.stop_reason);
   for (const std::string& n : r.notes) s += fmt::format("  note        {}\n", n);
@@ -351,15 +365,14 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
                        c.steeper == "low" ? "small-clearance" : "large-clearance", c.steeper == "low" ? "a larger" : "a smaller");
     m += "\n\n";
     for (bool low : {true, false})
-      if (!side_text(c, low).empty())
-        m += fmt::format("The {} edge was not found ({}): the margin is a lower bound.\n\n",
-                         low ? "small-clearance" : "large-clearance", side_text(c, low));
+      if (!edge_note(c, low, true).empty()) m += fmt::format("Note: {}.\n\n", edge_note(c, low, true));
     if (r.have_amplitude) {
       const Margin& a = r.amplitude;
       m += fmt::format("With the container held, the excitation amplitude may range from **{:.2f} a to {:.2f} a** "
                        "(a = {:.4g} m) before R leaves the tolerance{}{}.\n\n",
-                       a.low, a.high, p.amplitude, a.low_bracketed ? "" : " (no lower edge: " + side_text(a, true) + ")",
-                       a.high_bracketed ? "" : " (no upper edge: " + side_text(a, false) + ")");
+                       a.low, a.high, p.amplitude,
+                       edge_note(a, true, false).empty() ? "" : " (" + edge_note(a, true, false) + ")",
+                       edge_note(a, false, false).empty() ? "" : " (" + edge_note(a, false, false) + ")");
     }
     m += "## Pictures\n\n";
     for (const std::string& l : pic_lines) m += l + "\n";

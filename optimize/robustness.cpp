@@ -32,6 +32,7 @@ Margin scan(Objective& obj, const Evaluation& opt, const Line& line, double tole
 
   double edge[2] = {u0, u0};
   std::string ends[2] = {"limit", "limit"};
+  double widths[2] = {0, 0};
   bool bracketed[2] = {false, false};
   for (int side = 0; side < 2; ++side) {
     const double dir = side == 0 ? -1 : 1;
@@ -59,7 +60,8 @@ Margin scan(Objective& obj, const Evaluation& opt, const Line& line, double tole
       // Ends this side: the crossing interpolated when bracketed, else the last point inside.
       auto close = [&](const char* why) {
         bracketed[side] = have_out;
-        ends[side] = have_out ? "bracketed" : why;
+        ends[side] = have_out ? (std::string(why) == "budget" ? "coarse" : "bracketed") : why;
+        widths[side] = have_out ? std::fabs(line.x(outside) - line.x(inside)) : 0;
         if (have_out) {
           const double t = outside_r > inside_r ? (m.threshold - inside_r) / (outside_r - inside_r) : 0.5;
           edge[side] = inside + std::clamp(t, 0.0, 1.0) * (outside - inside);
@@ -107,6 +109,8 @@ Margin scan(Objective& obj, const Evaluation& opt, const Line& line, double tole
   m.high = line.x(edge[1]);
   m.low_end = ends[0];
   m.high_end = ends[1];
+  m.low_width = widths[0];
+  m.high_width = widths[1];
   m.low_bracketed = bracketed[0];
   m.high_bracketed = bracketed[1];
   if (bracketed[0] && bracketed[1]) m.steeper = (u0 - edge[0]) < (edge[1] - u0) ? "low" : "high";

@@ -29,9 +29,12 @@ struct Margin {
   double tolerance = 0, threshold = 0;  // threshold = R_opt (1 + tolerance)
   double low = 0, high = 0;             // interval edges (clearance [m] or amplitude factor)
   bool low_bracketed = false, high_bracketed = false;
-  // How each side ended: "bracketed", "limit" (R stayed within the tolerance to the end of the
-  // scan's range), or "budget" (evaluations or time ran out first).
+  // How each side ended: "bracketed" (bisected to the resolution), "coarse" (bracketed, but
+  // the budget ran out before the bisection: the edge is interpolated across `low_width` or
+  // `high_width`), "limit" (R stayed within the tolerance to the end of the scan's range), or
+  // "budget" (evaluations or time ran out before R left the tolerance).
   std::string low_end, high_end;
+  double low_width = 0, high_width = 0;  // width of the final bracket (x units)
   std::string steeper;                  // "low", "high", or "" when neither side is bracketed
   std::vector<ScanPoint> points;        // every point on the line through the optimum, ascending
   int evaluations = 0;                  // fresh evaluations the scan cost
