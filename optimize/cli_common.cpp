@@ -72,6 +72,10 @@ Design load(const Common& c) {
 }
 
 void check_limits(const Common& c, const Design& d, const std::vector<double>& frequencies) {
+  naming_design(d, [&] {
+    check_meaningful(d, frequencies);
+    return 0;
+  });
   try {
     check_resources(estimate_run(d, frequencies, c.threads), ResourceLimits{}, c.force);
   } catch (const ResourceError& e) {

@@ -46,9 +46,9 @@ inline constexpr int exit_signal = 130;      // SIGINT or SIGTERM
 // --time-limit checked: finite and >= 0 (CLI11 reads "nan"). Throws UsageError.
 double time_limit_seconds(const Common& c);
 
-// Refuses, before anything is allocated, a run of `d` at `frequencies` (every replicate) that
-// is over a resource limit (optimize/limits.h), unless --force. Throws UsageError naming the
-// design file and giving the estimate.
+// Refuses, before anything is allocated, a run of `d` at `frequencies` (every replicate) whose
+// numbers would mean nothing (DesignError, optimize/limits.h check_meaningful) or that is over
+// a resource limit unless --force (UsageError naming the design file, with the estimate).
 void check_limits(const Common& c, const Design& d, const std::vector<double>& frequencies);
 
 // A message as one line: control characters (a newline in a file name, a key or a --set

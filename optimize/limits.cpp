@@ -9,6 +9,7 @@
 #include <fstream>
 #include <numbers>
 
+#include "sim/response.h"
 #include "sim/run.h"
 
 namespace pdamp {
@@ -54,6 +55,22 @@ double cgroup_limit() {
   return 0;
 }
 
+// The time step as compile_model chooses it (sim/model.cpp), in doubles.
+double time_step(const Design& d) {
+  const double per_unit = d.particles.count, n = per_unit * d.container.units;
+  const double mp = particle_mass(d);
+  const double omega_n = 2 * std::numbers::pi * d.structure.natural_frequency;
+  double w2 = 0;
+  if (n > 0) {
+    w2 = d.contact.wall_stiffness / mp;
+    if (per_unit > 1) w2 = std::max(w2, d.contact.particle_stiffness / (0.5 * mp));
+  }
+  const double w_max = std::sqrt(std::max(w2, omega_n * omega_n));
+  return d.simulation.time_step > 0 ? d.simulation.time_step : std::numbers::pi / w_max / d.simulation.steps_per_contact;
+}
+
+double steps_per_period(double f, double dt) { return std::max(1.0, std::ceil(1 / (f * dt) - 1e-9)); }
+
 }  // namespace
 
 double machine_memory_bytes() {
@@ -72,20 +89,9 @@ RunEstimate estimate_run(const Design& d, const std::vector<double>& frequencies
   const double reps = d.simulation.replicates;
   e.runs = static_cast<double>(frequencies.size()) * reps;
 
-  // The time step as compile_model chooses it (sim/model.cpp), in doubles.
-  const double mp = particle_mass(d);
-  const double omega_n = 2 * std::numbers::pi * d.structure.natural_frequency;
-  double w2 = 0;
-  if (n > 0) {
-    w2 = d.contact.wall_stiffness / mp;
-    if (per_unit > 1) w2 = std::max(w2, d.contact.particle_stiffness / (0.5 * mp));
-  }
-  const double w_max = std::sqrt(std::max(w2, omega_n * omega_n));
-  const double dt = d.simulation.time_step > 0 ? d.simulation.time_step
-                                               : std::numbers::pi / w_max / d.simulation.steps_per_contact;
+  const double dt = time_step(d);
   for (double f : frequencies) {
-    const double per_period = std::max(1.0, std::ceil(1 / (f * dt) - 1e-9));
-    const double steps = std::round(d.simulation.periods * per_period);
+    const double steps = std::round(d.simulation.periods * steps_per_period(f, dt));
     e.steps += reps * steps;
     e.particle_steps += reps * steps * std::max(n, 1.0);
   }
@@ -167,6 +173,33 @@ void check_resources(const RunEstimate& e, const ResourceLimits& limits, bool fo
   if (e.placement_work > limits.max_placement_work)
     refuse(fmt::format("placing {:g} particles at random may take {:.3g} pair tests, more than {:.3g}",
                        e.particles, e.placement_work, limits.max_placement_work));
+}
+
+void check_meaningful(const Design& d, const std::vector<double>& frequencies) {
+  const double dt = time_step(d);
+  for (double f : frequencies) {
+    const double per_period = steps_per_period(f, dt);
+    const double window =
+        std::round(d.simulation.periods * per_period) - std::round(d.simulation.transient_periods * per_period);
+    if (!(window >= 1))
+      throw DesignError(
+          fmt::format("{}: simulation.periods: {} periods after {} transient ones leave no time step to measure at "
+                      "{:.6g} Hz (a step is {:.3g} s); sigma_x would read 0",
+                      d.source, d.simulation.periods, d.simulation.transient_periods, f, dt),
+          "simulation.periods");
+  }
+  const BandPeak peak = sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
+                                          d.structure.damping_ratio, d.excitation.amplitude);
+  bool finite = std::isfinite(peak.sigma);
+  for (double f : frequencies)
+    finite = finite && std::isfinite(sigma_x0(f, d.structure.natural_frequency, d.structure.damping_ratio,
+                                              d.excitation.amplitude));
+  if (!finite)
+    throw DesignError(fmt::format("{}: structure.damping_ratio: the bare response sigma_x0 is not finite in the band "
+                                  "[{:.6g}, {:.6g}] Hz with damping ratio {} (structure.fixed holds the container, "
+                                  "not the closed form R is measured against)",
+                                  d.source, d.excitation.band_lo, d.excitation.band_hi, d.structure.damping_ratio),
+                      "structure.damping_ratio");
 }
 
 Deadline::Deadline(double seconds, std::atomic<bool>& flag) : seconds_(seconds) {

@@ -63,6 +63,13 @@ std::string describe(const RunEstimate& e);
 // even with `force`.
 void check_resources(const RunEstimate& e, const ResourceLimits& limits, bool force);
 
+// Refuses a run whose numbers would mean nothing though the design passed validation: a
+// measurement window of no time step at some frequency (sigma_x would come out 0, which reads
+// as a perfect damper), or a bare response sigma_x0 that is not finite in the band (a held
+// structure, structure.fixed, is exempt from the damping check). Throws DesignError naming
+// the design's source and the field.
+void check_meaningful(const Design& d, const std::vector<double>& frequencies);
+
 // Sets `flag` once `seconds` of wall-clock time have passed, from a thread of its own; seconds
 // <= 0 never fires. Destroying it cancels it (and joins the thread) without setting anything.
 class Deadline {
