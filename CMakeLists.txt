@@ -12,6 +12,25 @@ endif()
 option(PDAMP_WERROR "Treat warnings as errors" ON)
 option(PDAMP_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(PDAMP_BUILD_BENCH "Build the Google Benchmark micro-benchmarks" OFF)
+# Sanitizers for the whole build (CMakePresets.json: "asan" is address,undefined and GCC's
+# float-cast-overflow, "tsan" is thread). A finding aborts the process (-fno-sanitize-recover),
+# so a test that trips one fails.
+set(PDAMP_SANITIZE "" CACHE STRING "Comma-separated -fsanitize= list for every target (empty: none)")
+# libFuzzer targets (tests/fuzz/); clang only. The GoogleTest suite is not built with them.
+option(PDAMP_FUZZ "Build the libFuzzer targets with clang's -fsanitize=fuzzer,address,undefined" OFF)
+
+if(PDAMP_SANITIZE)
+  add_compile_options(-fsanitize=${PDAMP_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${PDAMP_SANITIZE})
+endif()
+if(PDAMP_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "PDAMP_FUZZ needs clang (e.g. -DCMAKE_CXX_COMPILER=clang++-14)")
+  endif()
+  # Every library is instrumented for coverage; only the fuzz executables link libFuzzer's main.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
@@ -44,7 +63,9 @@ add_executable(pdamp optimize/main.cpp)
 target_link_libraries(pdamp PRIVATE pdamp_opt pdamp_warnings)
 set_target_properties(pdamp PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
-if(PDAMP_BUILD_TESTS)
+if(PDAMP_FUZZ)
+  add_subdirectory(tests/fuzz)
+elseif(PDAMP_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()

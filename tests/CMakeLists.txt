@@ -6,4 +6,7 @@ target_link_libraries(pdamp_tests PRIVATE pdamp_opt GTest::gtest_main pdamp_warn
 target_compile_definitions(pdamp_tests PRIVATE PDAMP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                                PDAMP_BINARY="$<TARGET_FILE:pdamp>")
 add_dependencies(pdamp_tests pdamp)
-gtest_discover_tests(pdamp_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+# PRE_TEST: the test list is read when ctest runs, not after the link, so a sanitizer build's
+# binary first runs under the environment of its test preset (and .ci/run's setarch for TSan).
+gtest_discover_tests(pdamp_tests DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 600)
+add_subdirectory(fuzz)
