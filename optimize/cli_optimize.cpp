@@ -3,6 +3,7 @@
 
 #include <fmt/format.h>
 
+#include <filesystem>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -11,6 +12,7 @@
 #include "optimize/optimizer.h"
 #include "optimize/output.h"
 #include "optimize/report.h"
+#include "optimize/runner.h"
 #include "optimize/search_spec.h"
 #include "optimize/trade.h"
 
@@ -27,11 +29,14 @@ struct SearchArgs {
   std::string report;
   std::string pictures = "svg";
   bool no_amplitude = false;
+  std::string checkpoint;
+  bool resume = false;
 };
 
 struct TradeArgs {
   SearchArgs search;
   std::vector<double> mass_ratios;
+  std::string csv;
 };
 
 void add_search_options(CLI::App* sub, SearchArgs& a) {
@@ -43,6 +48,58 @@ void add_search_options(CLI::App* sub, SearchArgs& a) {
   sub->add_option("--report", a.report, "Write a Markdown report with pictures to FILE.md");
   sub->add_option("--pictures", a.pictures, "Picture format of the report: svg or png")
       ->check(CLI::IsMember({"svg", "png"}));
+  sub->add_option("--checkpoint", a.checkpoint,
+                  "Keep every finished simulation in FILE (default with --csv or --report: beside it, removed at the end)");
+  sub->add_flag("--resume", a.resume,
+                "Continue from the checkpoint of an interrupted run of the same command: the same answer, none of its "
+                "finished simulations run again");
+}
+
+// Where the runs go: this process's threads, behind a checkpoint when there is one. The
+// checkpoint's identity is everything that decides the answer (design, seeds, search settings,
+// mass ratios), so one from another command line is refused rather than mixed in.
+struct Runs {
+  std::unique_ptr<Runner> runner;
+  std::string checkpoint;
+  bool implied = false;  // beside an output, not named: removed once the answer is written
+  JournalInfo info;
+};
+
+std::unique_ptr<Runs> make_runs(const SearchArgs& a, const Design& d, const std::string& output,
+                                const std::string& identity) {
+  auto r = std::make_unique<Runs>();
+  r->checkpoint = a.checkpoint;
+  if (r->checkpoint.empty() && !output.empty()) {
+    r->checkpoint = output + ".checkpoint";
+    r->implied = true;
+  }
+  if (a.resume && r->checkpoint.empty())
+    throw UsageError("--resume: needs --checkpoint FILE (or --csv/--report, beside which the checkpoint is kept)");
+  r->runner = local_runner(a.common.threads);
+  if (!r->checkpoint.empty()) {
+    if (a.resume && !std::filesystem::exists(r->checkpoint))
+      fmt::print(stderr, "pdamp: --resume: no checkpoint {}; starting from the beginning\n", one_line(r->checkpoint));
+    try {
+      r->runner = with_journal(std::move(r->runner), r->checkpoint,
+                               fmt::format("{}\n{}\n{}", identity, d.raw.dump(), d.simulation.seed), a.resume, &r->info);
+    } catch (const std::runtime_error& e) {
+      throw UsageError(one_line(e.what()));
+    }
+  }
+  return r;
+}
+
+// After the answer is written: say what the checkpoint did, and remove an implied one unless
+// the run was stopped (then it is what --resume continues from).
+void finish_runs(Runs& r, bool stopped) {
+  if (r.checkpoint.empty()) return;
+  if (r.info.reused > 0)
+    fmt::print(stderr, "pdamp: {} simulations from the checkpoint {}, {} run now\n", r.info.reused, one_line(r.checkpoint),
+               r.info.appended);
+  r.runner.reset();  // closes the file
+  if (stopped) fmt::print(stderr, "pdamp: stopped; the finished simulations are in {}: rerun with --resume to continue\n",
+                          one_line(r.checkpoint));
+  else if (r.implied) std::filesystem::remove(r.checkpoint);
 }
 
 // The design's search settings with the command line's on top. Throws DesignError/UsageError.
@@ -91,10 +148,12 @@ void end_progress() {
 int run_optimize(SearchArgs& a) {
   const Design d = load(a.common);
   const SearchSpec s = spec_of(d, a);
-  if (!a.report.empty()) check_writable(a.report);
+  check_outputs(a.common.design_path, {{"--report", a.report}, {"--checkpoint", a.checkpoint}});
+  std::unique_ptr<Runs> runs = make_runs(a, d, a.report, "optimize " + extra_flags(a));
   RunOptions ro;
   ro.threads = a.common.threads;
   ro.stop = &stop_flag();
+  ro.runner = runs->runner.get();
   ro.amplitude = !a.no_amplitude;
   ro.on_eval = progress_printer(s, "optimize: ");
   const OptimizeResult r = optimize_design(d, s, ro);
@@ -106,6 +165,7 @@ int run_optimize(SearchArgs& a) {
     for (const std::string& f : write_markdown_report(r, a.report, repro, a.pictures))
       fmt::print(a.common.json ? stderr : stdout, "  wrote       {}\n", f);
   }
+  finish_runs(*runs, stop_flag().load());
   if (!r.found) return 1;
   return stop_flag().load() ? 130 : 0;
 }
@@ -117,7 +177,11 @@ int run_trade(TradeArgs& t) {
   for (double mu : t.mass_ratios)
     if (!(mu > 0) || !std::isfinite(mu)) throw UsageError(fmt::format("--mass-ratios: must be positive (got {})", mu));
   const SearchSpec base = spec_of(d, a);
-  if (!a.report.empty()) check_writable(a.report);
+  check_outputs(a.common.design_path, {{"--report", a.report}, {"--csv", t.csv}, {"--checkpoint", a.checkpoint}});
+  std::string list;
+  for (double mu : t.mass_ratios) list += fmt::format("{}{}", list.empty() ? "" : ",", mu);
+  std::unique_ptr<Runs> runs =
+      make_runs(a, d, !t.csv.empty() ? t.csv : a.report, fmt::format("trade --mass-ratios {} {}", list, extra_flags(a)));
   auto spec_for = [&](double mu) {
     Design dm = d;
     dm.search["mass_ratio"] = mu;
@@ -127,6 +191,7 @@ int run_trade(TradeArgs& t) {
   RunOptions ro;
   ro.threads = a.common.threads;
   ro.stop = &stop_flag();
+  ro.runner = runs->runner.get();
   ro.amplitude = false;  // the trade table needs the clearance margin; the amplitude scan is optimize's
   ro.curve = false;  // the trade report shows R against mu, not response curves
   std::string prefix;
@@ -139,8 +204,6 @@ int run_trade(TradeArgs& t) {
     inner = progress_printer(base, fmt::format("trade mu={:.4g} ({}/{}): ", mu, k + 1, n));
   });
   end_progress();
-  std::string list;
-  for (double mu : t.mass_ratios) list += fmt::format("{}{}", list.empty() ? "" : ",", mu);
   const std::string ex = extra_flags(a);
   const std::string repro = reproduce_line("trade", a.common, fmt::format("--mass-ratios {}{}{}", list, ex.empty() ? "" : " ", ex));
   if (a.common.json) std::cout << trade_json(tr, repro).dump(2) << "\n";
@@ -148,6 +211,13 @@ int run_trade(TradeArgs& t) {
   if (!a.report.empty())
     for (const std::string& f : write_trade_report(tr, a.report, repro, a.pictures))
       fmt::print(a.common.json ? stderr : stdout, "  wrote {}\n", f);
+  // A stopped trade writes no CSV: its rows would look like an answer. The checkpoint holds
+  // what was finished.
+  if (!t.csv.empty() && !stop_flag().load()) {
+    write_file_atomic(t.csv, trade_csv(tr));
+    fmt::print(a.common.json ? stderr : stdout, "  wrote {}\n", t.csv);
+  }
+  finish_runs(*runs, stop_flag().load());
   for (const TradeRow& r : tr.rows)
     if (!r.result.found) return 1;
   return stop_flag().load() ? 130 : 0;
@@ -166,6 +236,7 @@ void add_optimize_commands(CLI::App& app, std::vector<std::function<int()>>& run
   CLI::App* t = app.add_subcommand("trade", "Mass-budget trade study: the optimum R against the mass ratio");
   add_search_options(t, ta->search);
   t->add_option("--mass-ratios", ta->mass_ratios, "Mass ratios to optimise at, comma-separated")->required()->delimiter(',');
+  t->add_option("--csv", ta->csv, "Write the trade table as CSV (numbers only; a checkpoint CSV.checkpoint while it runs)");
   runners.push_back([t, ta] { return t->parsed() ? run_trade(*ta) : -1; });
 }
 

@@ -65,7 +65,14 @@ void pool(FrequencyResult& into, const FrequencyResult& more) {
   into.sigma_x_stderr = std::max(se_seeds, se_batch);
 }
 
-Objective::Objective(Design base, ObjectiveOptions opt) : base_(std::move(base)), opt_(std::move(opt)) {}
+Objective::Objective(Design base, ObjectiveOptions opt) : base_(std::move(base)), opt_(std::move(opt)) {
+  if (opt_.runner) {
+    runner_ = opt_.runner;
+  } else {
+    own_runner_ = local_runner(opt_.threads);
+    runner_ = own_runner_.get();
+  }
+}
 
 DesignPoint Objective::rounded(DesignPoint p) const {
   const double res = opt_.resolution;
@@ -105,44 +112,25 @@ const Evaluation* Objective::find(const DesignPoint& p) const {
 }
 
 void Objective::simulate(const DesignPoint& p, const Design& d, const std::vector<Job>& jobs) {
-  std::vector<Model> models;
-  std::vector<std::pair<int, int>> tasks;  // (job, replicate)
+  std::vector<RunTask> tasks;
+  std::vector<int> job_of;
   for (size_t j = 0; j < jobs.size(); ++j) {
-    models.push_back(compile_model(d, jobs[j].frequency));  // may throw before any work
-    for (int r = jobs[j].first; r < jobs[j].first + jobs[j].count; ++r) tasks.push_back({static_cast<int>(j), r});
+    compile_model(d, jobs[j].frequency);  // a design error before any work
+    for (int r = jobs[j].first; r < jobs[j].first + jobs[j].count; ++r) {
+      tasks.push_back({&d, jobs[j].frequency, r});
+      job_of.push_back(static_cast<int>(j));
+    }
   }
   const int n = static_cast<int>(tasks.size());
   if (n == 0) return;
-  std::vector<RunResult> results(n);
-  std::vector<std::exception_ptr> errors(n);
-  std::atomic<int> next{0};
-  auto worker = [&] {
-    for (int t; (t = next.fetch_add(1)) < n;) {
-      if (opt_.stop && opt_.stop->load()) break;
-      try {
-        RunControl ctl;
-        ctl.stop = opt_.stop;
-        results[t] = run_one(models[tasks[t].first], replicate_seed(d.simulation.seed, tasks[t].second), ctl);
-      } catch (...) {
-        errors[t] = std::current_exception();
-      }
-    }
-  };
-  const int threads = std::max(1, std::min(opt_.threads > 0 ? opt_.threads : default_threads(), n));
-  std::vector<std::thread> pool_threads;
-  for (int i = 1; i < threads; ++i) pool_threads.emplace_back(worker);
-  worker();
-  for (auto& t : pool_threads) t.join();
-  for (auto& e : errors)
-    if (e) std::rethrow_exception(e);
-  if (opt_.stop && opt_.stop->load()) throw SimulationError("stopped before the runs finished");
+  std::vector<RunResult> results = runner_->run(tasks, opt_.stop);
   runs_ += n;
   // Pool in replicate order, so the numbers do not depend on the thread count.
   for (size_t j = 0, t = 0; j < jobs.size(); ++j) {
     FrequencyResult more;
     more.frequency = jobs[j].frequency;
     std::vector<RunResult> reps;
-    for (; t < static_cast<size_t>(n) && tasks[t].first == static_cast<int>(j); ++t) reps.push_back(std::move(results[t]));
+    for (; t < static_cast<size_t>(n) && job_of[t] == static_cast<int>(j); ++t) reps.push_back(std::move(results[t]));
     double eme = 0;
     for (const RunResult& r : reps) {
       eme += r.eme;

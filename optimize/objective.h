@@ -36,6 +36,7 @@
 #include <tuple>
 #include <vector>
 
+#include "optimize/runner.h"
 #include "optimize/search_spec.h"
 #include "sim/design.h"
 #include "sim/run.h"
@@ -73,6 +74,8 @@ struct ObjectiveOptions {
   int threads = 0;                          // 0: all cores
   const std::atomic<bool>* stop = nullptr;  // abandon runs (SIGINT)
   double resolution = 1e-6;                 // lengths rounded to this [m] so cache keys are exact
+  // Where the runs go (threads, a checkpoint, MPI ranks); null: this process's `threads`.
+  Runner* runner = nullptr;
 };
 
 class Objective {
@@ -128,6 +131,8 @@ class Objective {
 
   Design base_;
   ObjectiveOptions opt_;
+  std::unique_ptr<Runner> own_runner_;  // when opt_.runner is null
+  Runner* runner_ = nullptr;
   std::map<DesignPoint, std::unique_ptr<Evaluation>> cache_;
   std::map<std::pair<DesignPoint, double>, FrequencyResult> freq_cache_;
   int runs_ = 0, hits_ = 0, evals_ = 0;

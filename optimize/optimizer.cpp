@@ -97,6 +97,7 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
   oo.peak = s.peak;
   oo.threads = o.threads;
   oo.stop = o.stop;
+  oo.runner = o.runner;
   oo.resolution = kRes;
   Objective obj(d, oo);
   res.seeds = obj.seeds(d.simulation.replicates + s.confirm_replicates);

@@ -455,6 +455,25 @@ nlohmann::json trade_json(const TradeResult& t, const std::string& reproduce) {
   return a;
 }
 
+std::string trade_csv(const TradeResult& t) {
+  std::string s =
+      "mass_ratio,found,ratio,ratio_stderr,count,diameter,density,length,gap_clearance,gap_clearance_normalized,"
+      "filling_ratio,peak_frequency_hz,margin_low,margin_high,margin,margin_normalized,low_end,high_end,evaluations,"
+      "simulations,gain_per_mass,diminishing\n";
+  for (const TradeRow& r : t.rows) {
+    const OptimizeResult& o = r.result;
+    const Evaluation& e = o.best.eval;
+    const double margin = o.clearance.high - o.clearance.low;
+    s += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", r.mass_ratio, o.found ? 1 : 0,
+                     e.ratio, e.ratio_stderr, e.point.count, e.point.diameter, e.point.density, e.point.length,
+                     o.best.gap_clearance, o.best.gap_clearance_normalized, o.best.filling_ratio, e.peak_frequency,
+                     o.clearance.low, o.clearance.high, margin, o.sigma_x0_max > 0 ? margin / o.sigma_x0_max : 0,
+                     o.clearance.low_end, o.clearance.high_end, o.evaluations, o.simulations, r.gain_per_mass,
+                     r.diminishing ? 1 : 0);
+  }
+  return s;
+}
+
 std::vector<std::string> write_trade_report(const TradeResult& t, const std::string& path, const std::string& reproduce,
                                             const std::string& format) {
   check_writable(path);

@@ -503,7 +503,8 @@ std::optional<double> column_value(const Study& s, const PointResult& p, const s
   return std::nullopt;
 }
 
-PointResult evaluate_point(const Study& s, const std::vector<double>& values, int threads, const std::atomic<bool>* stop) {
+PointResult evaluate_point(const Study& s, const std::vector<double>& values, int threads, const std::atomic<bool>* stop,
+                           Runner* runner) {
   const auto t0 = std::chrono::steady_clock::now();
   PointResult r;
   r.values = values;
@@ -512,6 +513,7 @@ PointResult evaluate_point(const Study& s, const std::vector<double>& values, in
   oo.peak = s.peak;
   oo.threads = threads;
   oo.stop = stop;
+  oo.runner = runner;
   Objective obj(d, oo);
   const DesignPoint p{d.container.length, d.particles.count, d.particles.diameter, d.particles.density,
                       d.excitation.amplitude};
@@ -636,7 +638,9 @@ StudyResult run_study(const Study& s, const StudyOptions& o) {
     if (!journal) throw StudyError(fmt::format("{}: cannot be opened for appending", o.csv));
   }
 
-  const int cores = o.threads > 0 ? o.threads : default_threads();
+  // Points in parallel, each on its share of the cores; a given runner (MPI ranks) takes as
+  // many points at once as it has slots and runs every point's simulations itself.
+  const int cores = o.runner ? o.runner->slots() : o.threads > 0 ? o.threads : default_threads();
   const int n = static_cast<int>(todo.size());
   const int workers = std::max(1, std::min(cores, n));
   const int per_point = std::max(1, cores / workers);
@@ -653,7 +657,7 @@ StudyResult run_study(const Study& s, const StudyOptions& o) {
       if ((o.stop && o.stop->load()) || error) return;
       const size_t i = todo[t];
       try {
-        PointResult r = evaluate_point(s, g[i], per_point, o.stop);
+        PointResult r = evaluate_point(s, g[i], per_point, o.stop, o.runner);
         std::lock_guard<std::mutex> lock(mu);
         if (journal.is_open()) {
           journal << csv_row(s, r, res.hash);

@@ -43,6 +43,7 @@
 #include <string>
 #include <vector>
 
+#include "optimize/runner.h"
 #include "optimize/search_spec.h"
 #include "sim/design.h"
 
@@ -141,8 +142,9 @@ std::optional<double> column_value(const Study& s, const PointResult& p, const s
 
 // Evaluates one point (fresh objective, so the result depends only on the point, the seeds and
 // the settings). Throws SimulationError (also when stopped).
+// `runner`, when given, runs the simulations (then `threads` is unused).
 PointResult evaluate_point(const Study& s, const std::vector<double>& values, int threads,
-                           const std::atomic<bool>* stop = nullptr);
+                           const std::atomic<bool>* stop = nullptr, Runner* runner = nullptr);
 
 struct StudyProgress {
   int done = 0, total = 0, reused = 0, refused = 0;
@@ -153,6 +155,8 @@ struct StudyProgress {
 struct StudyOptions {
   int threads = 0;                          // 0: all cores
   const std::atomic<bool>* stop = nullptr;  // finish no more points once set
+  // Where the runs go; null: `threads` of this process, shared by the points in progress.
+  Runner* runner = nullptr;
   std::string csv;                          // rows appended here as points finish; "" for none
   bool resume = false;                      // reuse the CSV's rows (else it is started afresh)
   std::function<void(const StudyProgress&)> progress;  // after each point, from any worker (serialised)

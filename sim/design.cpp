@@ -390,6 +390,47 @@ bool touches(const std::string& error_path, const std::string& set_path) {
 
 }  // namespace
 
+json design_to_json(const Design& d) {
+  json c = d.container.shape == ContainerShape::box
+               ? json{{"shape", "box"}, {"length", d.container.length}, {"width", d.container.width}}
+               : json{{"shape", "cylinder"}, {"diameter", d.container.length}};
+  c["height"] = d.container.height;
+  c["units"] = d.container.units;
+  const SimulationSpec& s = d.simulation;
+  return json{
+      {"name", d.name},
+      {"description", d.description},
+      {"structure",
+       {{"mass", d.structure.mass},
+        {"natural_frequency", d.structure.natural_frequency},
+        {"damping_ratio", d.structure.damping_ratio},
+        {"fixed", d.structure.fixed}}},
+      {"excitation", {{"amplitude", d.excitation.amplitude}, {"band", {d.excitation.band_lo, d.excitation.band_hi}}}},
+      {"container", c},
+      {"particles", {{"count", d.particles.count}, {"diameter", d.particles.diameter}, {"density", d.particles.density}}},
+      {"contact",
+       {{"wall_restitution", d.contact.wall_restitution},
+        {"particle_restitution", d.contact.particle_restitution},
+        {"wall_friction", d.contact.wall_friction},
+        {"particle_friction", d.contact.particle_friction},
+        {"wall_stiffness", d.contact.wall_stiffness},
+        {"particle_stiffness", d.contact.particle_stiffness}}},
+      {"gravity", d.gravity},
+      {"simulation",
+       {{"periods", s.periods},
+        {"transient_periods", s.transient_periods},
+        {"seed", s.seed},
+        {"replicates", s.replicates},
+        {"integrator", s.integrator == Integrator::rk4 ? "rk4" : "verlet"},
+        {"time_step", s.time_step},
+        {"steps_per_contact", s.steps_per_contact},
+        {"batches", s.batches},
+        {"target_stderr", s.target_stderr},
+        {"batch_periods", s.batch_periods},
+        {"min_batches", s.min_batches},
+        {"points", s.points}}}};
+}
+
 Design load_design(const std::string& path, const std::vector<Override>& overrides) {
   namespace fs = std::filesystem;
   std::error_code ec;

@@ -113,6 +113,11 @@ void apply_overrides(nlohmann::json& j, const std::vector<Override>& overrides, 
 // Builds and validates a Design from JSON. `source` names the file in messages.
 Design design_from_json(const nlohmann::json& j, const std::string& source);
 
+// The design as JSON that design_from_json reads back to the same Design (every field written,
+// doubles exactly); `search` and `raw` are left out. For task identities and for sending a
+// design to another process.
+nlohmann::json design_to_json(const Design& d);
+
 // Reads a design file, applies overrides, validates. Throws DesignError. A file that repeats a
 // key inside one object is rejected (JSON parsers would silently keep the last one). An error
 // at a path an override wrote says so: "... (got 9) [set by --set particles.cout]".

@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "optimize/objective.h"
+#include "tests/cli_run.h"
 #include "optimize/optimizer.h"
 #include "optimize/report.h"
 #include "optimize/search.h"
@@ -539,11 +540,14 @@ TEST(Optimize, SameSeedsGiveTheSameReport) {
   const OptimizeResult a = optimize_design(d, s, ro);
   ro.threads = 1;
   const OptimizeResult b = optimize_design(d, s, ro);
+  ro.threads = 4;  // more threads than this machine's cores: the order of finishing changes
+  const OptimizeResult b4 = optimize_design(d, s, ro);
   auto strip = [](json j) {
     j.erase("wall_seconds");
     return j.dump();
   };
   EXPECT_EQ(strip(result_json(a, "x")), strip(result_json(b, "x")));
+  EXPECT_EQ(strip(result_json(a, "x")), strip(result_json(b4, "x")));
   auto no_time = [](std::string t) {
     std::string out, line;
     std::istringstream in(t);
@@ -596,28 +600,8 @@ TEST(Report, MarkdownWithPictures) {
 // ---------------------------------------------------------------------------------------------
 // The command line
 
-struct Ran {
-  int code = 0;
-  std::string out, err;
-};
-
-Ran pdamp(const std::string& args) {
-  const fs::path dir = fs::temp_directory_path();
-  const std::string o = (dir / fmt::format("pdamp-opt-out-{}", getpid())).string();
-  const std::string e = (dir / fmt::format("pdamp-opt-err-{}", getpid())).string();
-  const int status = std::system(fmt::format("{} {} > {} 2> {}", PDAMP_BINARY, args, o, e).c_str());
-  Ran r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::ifstream io(o), ie(e);
-  std::stringstream so, se;
-  so << io.rdbuf();
-  se << ie.rdbuf();
-  r.out = so.str();
-  r.err = se.str();
-  fs::remove(o);
-  fs::remove(e);
-  return r;
-}
+using Ran = pdamp::testing::CliResult;
+Ran pdamp(const std::string& args) { return pdamp::testing::run_cli(args); }
 
 std::string design_file(const json& j, const std::string& name) {
   const std::string path = (fs::temp_directory_path() / fmt::format("{}-{}.json", name, getpid())).string();

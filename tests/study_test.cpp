@@ -1,6 +1,7 @@
 // pdamp study (optimize/study.h): the --vary parser, the derived fields, CSV resume, the command
 // line, and the cheapest claims of the paper's section 4 scaled far down, each asserting the
 // direction of the effect with a margin larger than the standard errors involved.
+#include "tests/cli_run.h"
 #include "optimize/study.h"
 
 #include <gtest/gtest.h>
@@ -292,25 +293,15 @@ TEST(Resume, ACsvOfAnotherDesignOrStudyIsRefused) {
 // ---------------------------------------------------------------------------------------------
 // The command line.
 
-struct Result {
-  int rc = -1;
-  std::string out, err;
-};
-
-Result pdamp(const std::string& args) {
-  static int n = 0;
-  const fs::path out = scratch() / ("out" + std::to_string(n) + ".txt"), err = scratch() / ("err" + std::to_string(n++) + ".txt");
-  const std::string cmd = std::string(PDAMP_BINARY) + " " + args + " >" + out.string() + " 2>" + err.string();
-  const int status = std::system(cmd.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
-}
+using Result = pdamp::testing::CliResult;
+Result pdamp(const std::string& args) { return pdamp::testing::run_cli(args); }
 
 TEST(StudyCli, JsonCsvPictureAndStudyFile) {
   const fs::path design = scratch() / "tiny.json", csv = scratch() / "cli.csv", svg = scratch() / "cli.svg";
   std::ofstream(design) << kTiny;
   const Result r = pdamp("study " + design.string() + " --vary clearance_normalized=1,3 --vary contact.restitution=0.5,0.9 --json --csv " +
                          csv.string() + " --plot " + svg.string() + " --threads 2");
-  ASSERT_EQ(r.rc, 0) << r.err;
+  ASSERT_EQ(r.code, 0) << r.err;
   const json j = json::parse(r.out);
   ASSERT_EQ(j["points"].size(), 4u);
   for (const char* k : {"ratio", "ratio_stderr", "eme", "useful_ratio", "harmful_ratio", "filling_ratio", "mass_ratio",
@@ -329,7 +320,7 @@ TEST(StudyCli, JsonCsvPictureAndStudyFile) {
   std::ofstream(study) << R"({"figure": "test", "design": "tiny.json", "set": ["diameter_normalized=1.5"],
                               "vary": ["clearance_normalized=2"], "mass_by": "density"})";
   const Result f = pdamp("study " + study.string() + " --json");
-  ASSERT_EQ(f.rc, 0) << f.err;
+  ASSERT_EQ(f.code, 0) << f.err;
   const json fj = json::parse(f.out);
   EXPECT_NEAR(fj["points"][0]["diameter_normalized"].get<double>(), 1.5, 1e-9);
 }
@@ -343,7 +334,7 @@ TEST(StudyCli, BadInputExitsWithCode2AndOneLine) {
                                   std::string("--vary contact.restitutoin=0.5"),
                                   std::string("--vary clearance_normalized=1 --mass-by weight")}) {
     const Result r = pdamp("study " + design.string() + " " + args);
-    EXPECT_EQ(r.rc, 2) << args << ": " << r.err;
+    EXPECT_EQ(r.code, 2) << args << ": " << r.err;
     EXPECT_TRUE(r.out.empty()) << args;
     EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << args << ": " << r.err;
   }

@@ -1,0 +1,252 @@
+// Runners and checkpoints (optimize/runner.h): a design written as JSON reads back to the same
+// design, a task's key follows its physics and nothing else, a checkpoint gives back exactly the
+// results it was given, and a stopped optimize or trade resumed from its checkpoint ends with
+// the numbers of a run that was never interrupted.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "optimize/optimizer.h"
+#include "optimize/report.h"
+#include "optimize/runner.h"
+#include "optimize/search_spec.h"
+#include "sim/design.h"
+#include "tests/cli_run.h"
+
+namespace pdamp::opt {
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+const fs::path& scratch() {
+  static const fs::path dir = [] {
+    fs::path d = fs::temp_directory_path() / fmt::format("pdamp_checkpoint_test_{}", getpid());
+    fs::create_directories(d);
+    return d;
+  }();
+  return dir;
+}
+
+// One ball without gravity or friction (cheap, and its runs are deterministic per seed), with
+// a search section small enough for a test: two counts, a few evaluations.
+const char* kBall = R"({
+  "name": "checkpoint-ball",
+  "structure":  { "mass": 0.573, "natural_frequency": 11.4, "damping_ratio": 0.05 },
+  "excitation": { "amplitude": 7.5e-4 },
+  "container":  { "length": 0.040, "width": 0.025, "height": 0.025 },
+  "particles":  { "count": 1, "diameter": 0.019, "density": 7800 },
+  "contact":    { "restitution": 0.5, "friction": 0, "wall_stiffness": 1.3e5, "particle_stiffness": 1.0e5 },
+  "gravity": 0,
+  "simulation": { "periods": 40, "transient_periods": 20, "seed": 1, "replicates": 2 },
+  "search": { "length": [0.030, 0.052], "max_evals": 5, "stall": 0, "confirm_replicates": 1, "time_limit": 0,
+              "robustness": { "max_evals": 2, "amplitude": false }, "report": { "curve_points": 0 } }
+})";
+
+Design ball(const std::vector<Override>& ov = {}) {
+  json j = json::parse(kBall);
+  apply_overrides(j, ov, "ball.json");
+  return design_from_json(j, "ball.json");
+}
+
+TEST(DesignJson, EveryShippedDesignReadsBackToItself) {
+  int seen = 0;
+  for (const char* dir : {"designs", "bench"})
+    for (const auto& e : fs::directory_iterator(fs::path(PDAMP_SOURCE_DIR) / dir)) {
+      if (e.path().extension() != ".json") continue;
+      const Design d = load_design(e.path().string());
+      const json once = design_to_json(d);
+      const Design back = design_from_json(once, "back");
+      EXPECT_EQ(once.dump(), design_to_json(back).dump()) << e.path();
+      // And the physics is the same: the same task key.
+      EXPECT_EQ(task_key({&d, 11.0, 3}), task_key({&back, 11.0, 3})) << e.path();
+      ++seen;
+    }
+  EXPECT_GE(seen, 8);
+}
+
+std::string key_with(const std::string& path, const json& value) {
+  const Design d = ball({{path, value}});
+  return task_key({&d, 11.0, 0});
+}
+
+TEST(TaskKey, FollowsThePhysicsTheFrequencyAndTheSeedOnly) {
+  const Design a = ball();
+  const std::string k = task_key({&a, 11.0, 0});
+  EXPECT_EQ(k.size(), 16u);
+  EXPECT_NE(k, task_key({&a, 11.0, 1}));
+  EXPECT_NE(k, task_key({&a, std::nextafter(11.0, 12.0), 0}));
+  EXPECT_NE(k, key_with("contact.restitution", 0.51));
+  EXPECT_NE(k, key_with("simulation.seed", 2));
+  EXPECT_NE(k, key_with("simulation.periods", 41));
+  // What one run does not depend on.
+  EXPECT_EQ(k, key_with("name", "another"));
+  EXPECT_EQ(k, key_with("simulation.replicates", 7));
+  EXPECT_EQ(k, key_with("simulation.points", 5));
+}
+
+std::vector<RunTask> tasks_of(const Design& d) {
+  std::vector<RunTask> t;
+  for (double f : {10.5, 11.4, 12.0})
+    for (int r = 0; r < 2; ++r) t.push_back({&d, f, r});
+  return t;
+}
+
+TEST(Journal, GivesBackExactlyWhatItWasGiven) {
+  const Design d = ball();
+  const std::string path = (scratch() / "journal").string();
+  const std::vector<RunResult> fresh = local_runner(2)->run(tasks_of(d), nullptr);
+  JournalInfo first;
+  {
+    auto j = with_journal(local_runner(2), path, "id", false, &first);
+    j->run(tasks_of(d), nullptr);
+  }
+  EXPECT_EQ(first.appended, 6);
+  // A run killed while writing leaves a torn last line: it is dropped, not fatal.
+  std::ofstream(path, std::ios::app) << R"({"key":"0123456789abcdef","result":{"freq)";
+  JournalInfo again;
+  auto j = with_journal(local_runner(2), path, "id", true, &again);
+  const std::vector<RunResult> back = j->run(tasks_of(d), nullptr);
+  EXPECT_EQ(again.reused, 6);
+  EXPECT_EQ(again.appended, 0);
+  ASSERT_EQ(back.size(), fresh.size());
+  for (size_t i = 0; i < back.size(); ++i) {
+    json a = result_to_json(fresh[i]), b = result_to_json(back[i]);
+    a.erase("wall_seconds");
+    b.erase("wall_seconds");
+    EXPECT_EQ(a.dump(), b.dump()) << i;
+    EXPECT_EQ(back[i].sigma_x, fresh[i].sigma_x);  // bit for bit, not to a tolerance
+  }
+}
+
+TEST(Journal, AnotherIdentityOrAForeignFileIsRefused) {
+  const Design d = ball();
+  const std::string path = (scratch() / "journal-foreign").string();
+  with_journal(local_runner(1), path, "one", false)->run({{&d, 11.4, 0}}, nullptr);
+  EXPECT_THROW(with_journal(local_runner(1), path, "two", true), std::runtime_error);
+  std::ofstream(path) << "mass_ratio,ratio\n0.03,0.5\n";
+  try {
+    with_journal(local_runner(1), path, "one", true);
+    ADD_FAILURE() << "a CSV was taken for a checkpoint";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+  }
+}
+
+// Sets the stop flag after `after` finished runs, as SIGINT would in the middle of a search.
+class StopAfter final : public Runner {
+ public:
+  StopAfter(int after, std::atomic<bool>& stop) : inner_(local_runner(2)), left_(after), stop_(stop) {}
+  std::vector<RunResult> run(const std::vector<RunTask>& tasks, const std::atomic<bool>* stop,
+                             const std::function<void(size_t, const RunResult&)>& done) override {
+    return inner_->run(tasks, stop, [&](size_t i, const RunResult& r) {
+      if (done) done(i, r);
+      if (--left_ <= 0) stop_ = true;
+    });
+  }
+  int slots() const override { return 2; }
+
+ private:
+  std::unique_ptr<Runner> inner_;
+  std::atomic<int> left_;
+  std::atomic<bool>& stop_;
+};
+
+json stripped(const OptimizeResult& r) {
+  json j = result_json(r, "x");
+  j.erase("wall_seconds");
+  return j;
+}
+
+TEST(Resume, AStoppedOptimisationEndsWithTheSameAnswer) {
+  const Design d = ball();
+  const SearchSpec s = read_search_spec(d);
+  RunOptions ro;
+  ro.threads = 2;
+  const OptimizeResult whole = optimize_design(d, s, ro);
+  ASSERT_TRUE(whole.found);
+  ASSERT_GT(whole.simulations, 20);
+
+  const std::string path = (scratch() / "optimize.checkpoint").string();
+  std::atomic<bool> stop{false};
+  {
+    auto j = with_journal(std::make_unique<StopAfter>(whole.simulations / 2, stop), path, "opt", false);
+    RunOptions r1 = ro;
+    r1.stop = &stop;
+    r1.runner = j.get();
+    optimize_design(d, s, r1);
+  }
+  ASSERT_TRUE(stop.load());
+  JournalInfo info;
+  auto j = with_journal(local_runner(2), path, "opt", true, &info);
+  RunOptions r2 = ro;
+  r2.runner = j.get();
+  const OptimizeResult resumed = optimize_design(d, s, r2);
+  EXPECT_GE(info.reused, whole.simulations / 2 - 2);  // runs in flight at the stop are lost
+  EXPECT_LT(info.appended, whole.simulations);
+  EXPECT_EQ(info.reused + info.appended, whole.simulations);
+  EXPECT_EQ(stripped(whole).dump(), stripped(resumed).dump());
+}
+
+std::string ball_file() {
+  const fs::path p = scratch() / "ball.json";
+  std::ofstream(p) << kBall;
+  return p.string();
+}
+
+TEST(TradeCli, SigintThenResumeWritesTheSameCsv) {
+  using pdamp::testing::run_cli;
+  using pdamp::testing::slurp_file;
+  const std::string design = ball_file();
+  const std::string args = fmt::format("trade {} --threads 2 --mass-ratios 0.05,0.02,0.035 --max-evals 3", design);
+  const fs::path whole = scratch() / "whole.csv", part = scratch() / "part.csv";
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto w = run_cli(fmt::format("{} --csv {}", args, whole.string()));
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(w.code, 0) << w.err;
+  EXPECT_FALSE(fs::exists(whole.string() + ".checkpoint")) << "the checkpoint is removed once the answer is written";
+  const std::string expected = slurp_file(whole);
+  ASSERT_EQ(std::count(expected.begin(), expected.end(), '\n'), 4) << expected;
+
+  // SIGINT half-way (by the uninterrupted run's time): exit 130, no CSV, a checkpoint.
+  const std::string cmd = fmt::format("{} {} --csv {}", PDAMP_BINARY, args, part.string());
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    execl("/bin/sh", "sh", "-c", ("exec " + cmd + " >/dev/null 2>&1").c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  std::this_thread::sleep_for(std::chrono::duration<double>(0.5 * seconds));
+  kill(pid, SIGINT);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  if (WEXITSTATUS(status) == 130) {
+    EXPECT_FALSE(fs::exists(part)) << "a stopped trade leaves no CSV that looks like an answer";
+    EXPECT_TRUE(fs::exists(part.string() + ".checkpoint"));
+  } else {
+    ASSERT_EQ(WEXITSTATUS(status), 0) << "finished before the signal (a slow machine); the resume below still checks";
+  }
+  const auto r = run_cli(fmt::format("{} --csv {} --resume", args, part.string()));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(slurp_file(part), expected);
+
+  // A checkpoint of another command line is refused with one line, exit 2.
+  const fs::path other = scratch() / "other.checkpoint";
+  const std::string one = fmt::format("trade {} --threads 2 --mass-ratios 0.05 --max-evals 2", design);
+  ASSERT_EQ(run_cli(fmt::format("{} --checkpoint {}", one, other.string())).code, 0);
+  EXPECT_TRUE(fs::exists(other)) << "a checkpoint named with --checkpoint is kept";
+  const auto refused = run_cli(fmt::format("{} --checkpoint {} --resume", args, other.string()));
+  EXPECT_EQ(refused.code, 2) << refused.err;
+  EXPECT_NE(refused.err.find("another design or other settings"), std::string::npos) << refused.err;
+  EXPECT_EQ(std::count(refused.err.begin(), refused.err.end(), '\n'), 1) << refused.err;
+}
+
+}  // namespace
+}  // namespace pdamp::opt

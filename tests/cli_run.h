@@ -1,0 +1,46 @@
+// Runs the pdamp binary as a user does, through the shell, and captures what it says.
+#pragma once
+
+#include <fmt/format.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace pdamp::testing {
+
+struct CliResult {
+  int code = -1;  // exit status; -1 when killed by a signal
+  std::string out, err;
+};
+
+inline std::string slurp_file(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// `args` is a shell command line after the binary's name (quote what needs quoting).
+inline CliResult run_cli(const std::string& args) {
+  static std::atomic<int> calls{0};
+  const auto dir = std::filesystem::temp_directory_path();
+  const int k = calls++;
+  const auto o = dir / fmt::format("pdamp-cli-out-{}-{}", getpid(), k);
+  const auto e = dir / fmt::format("pdamp-cli-err-{}-{}", getpid(), k);
+  const int status = std::system(fmt::format("{} {} > {} 2> {}", PDAMP_BINARY, args, o.string(), e.string()).c_str());
+  CliResult r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = slurp_file(o);
+  r.err = slurp_file(e);
+  std::filesystem::remove(o);
+  std::filesystem::remove(e);
+  return r;
+}
+
+}  // namespace pdamp::testing
