@@ -166,8 +166,10 @@ int run_optimize(SearchArgs& a) {
       fmt::print(a.common.json ? stderr : stdout, "  wrote       {}\n", f);
   }
   finish_runs(*runs, stop_flag().load());
-  if (!r.found) return 1;
-  return stop_flag().load() ? 130 : 0;
+  // Stopped comes first: a search stopped before its first evaluation found nothing, and that
+  // is the stop, not a design without an answer.
+  if (stop_flag().load()) return exit_signal;
+  return r.found ? 0 : 1;
 }
 
 int run_trade(TradeArgs& t) {
@@ -218,9 +220,10 @@ int run_trade(TradeArgs& t) {
     fmt::print(a.common.json ? stderr : stdout, "  wrote {}\n", t.csv);
   }
   finish_runs(*runs, stop_flag().load());
+  if (stop_flag().load()) return exit_signal;
   for (const TradeRow& r : tr.rows)
     if (!r.result.found) return 1;
-  return stop_flag().load() ? 130 : 0;
+  return 0;
 }
 
 }  // namespace
