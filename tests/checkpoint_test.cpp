@@ -200,24 +200,25 @@ std::string ball_file() {
   return p.string();
 }
 
-TEST(TradeCli, SigintThenResumeWritesTheSameCsv) {
+// Runs `args --csv FILE` once whole, then again with SIGINT at half the whole run's time and
+// once more with --resume; returns (whole CSV, resumed CSV). The signal may come after the end
+// on a slow machine: the resume must then change nothing.
+struct Interrupted {
+  std::string whole, resumed;
+  bool stopped = false;          // the signal came before the end (exit 130)
+  bool csv_after_stop = false;   // a CSV under the final name right after the stop
+  bool checkpoint_after_stop = false;
+};
+Interrupted interrupted(const std::string& args, const std::string& name) {
   using pdamp::testing::run_cli;
   using pdamp::testing::slurp_file;
-  const std::string design = ball_file();
-  const std::string args = fmt::format("trade {} --threads 2 --mass-ratios 0.05,0.02,0.035 --max-evals 3", design);
-  const fs::path whole = scratch() / "whole.csv", part = scratch() / "part.csv";
+  const fs::path whole = scratch() / (name + "-whole.csv"), part = scratch() / (name + "-part.csv");
   const auto t0 = std::chrono::steady_clock::now();
   const auto w = run_cli(fmt::format("{} --csv {}", args, whole.string()));
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  ASSERT_EQ(w.code, 0) << w.err;
-  EXPECT_FALSE(fs::exists(whole.string() + ".checkpoint")) << "the checkpoint is removed once the answer is written";
-  const std::string expected = slurp_file(whole);
-  ASSERT_EQ(std::count(expected.begin(), expected.end(), '\n'), 4) << expected;
-
-  // SIGINT half-way (by the uninterrupted run's time): exit 130, no CSV, a checkpoint.
+  EXPECT_EQ(w.code, 0) << w.err;
   const std::string cmd = fmt::format("{} {} --csv {}", PDAMP_BINARY, args, part.string());
   const pid_t pid = fork();
-  ASSERT_GE(pid, 0);
   if (pid == 0) {
     execl("/bin/sh", "sh", "-c", ("exec " + cmd + " >/dev/null 2>&1").c_str(), static_cast<char*>(nullptr));
     _exit(127);
@@ -226,16 +227,39 @@ TEST(TradeCli, SigintThenResumeWritesTheSameCsv) {
   kill(pid, SIGINT);
   int status = 0;
   waitpid(pid, &status, 0);
-  ASSERT_TRUE(WIFEXITED(status));
-  if (WEXITSTATUS(status) == 130) {
-    EXPECT_FALSE(fs::exists(part)) << "a stopped trade leaves no CSV that looks like an answer";
-    EXPECT_TRUE(fs::exists(part.string() + ".checkpoint"));
-  } else {
-    ASSERT_EQ(WEXITSTATUS(status), 0) << "finished before the signal (a slow machine); the resume below still checks";
-  }
+  EXPECT_TRUE(WIFEXITED(status));
+  EXPECT_TRUE(WEXITSTATUS(status) == 130 || WEXITSTATUS(status) == 0) << WEXITSTATUS(status);
+  Interrupted out;
+  out.stopped = WEXITSTATUS(status) == 130;
+  out.csv_after_stop = fs::exists(part);
+  out.checkpoint_after_stop = fs::exists(part.string() + ".checkpoint");
   const auto r = run_cli(fmt::format("{} --csv {} --resume", args, part.string()));
-  ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_EQ(slurp_file(part), expected);
+  EXPECT_EQ(r.code, 0) << r.err;
+  out.whole = slurp_file(whole);
+  out.resumed = slurp_file(part);
+  return out;
+}
+
+TEST(StudyCli, SigintThenResumeWritesTheSameCsv) {
+  const Interrupted r =
+      interrupted(fmt::format("study {} --threads 2 --vary container.length=0.030:0.050:6", ball_file()), "study");
+  EXPECT_EQ(std::count(r.whole.begin(), r.whole.end(), '\n'), 7) << r.whole;
+  EXPECT_EQ(r.resumed, r.whole);
+}
+
+TEST(TradeCli, SigintThenResumeWritesTheSameCsv) {
+  using pdamp::testing::run_cli;
+  const std::string design = ball_file();
+  const std::string args = fmt::format("trade {} --threads 2 --mass-ratios 0.05,0.02,0.035 --max-evals 3", design);
+  const Interrupted r = interrupted(args, "trade");
+  ASSERT_EQ(std::count(r.whole.begin(), r.whole.end(), '\n'), 4) << r.whole;
+  EXPECT_FALSE(fs::exists(scratch() / "trade-whole.csv.checkpoint")) << "removed once the answer is written";
+  EXPECT_FALSE(fs::exists(scratch() / "trade-part.csv.checkpoint")) << "removed once the resumed answer is written";
+  if (r.stopped) {
+    EXPECT_FALSE(r.csv_after_stop) << "a stopped trade leaves no CSV that looks like an answer";
+    EXPECT_TRUE(r.checkpoint_after_stop);
+  }
+  EXPECT_EQ(r.resumed, r.whole);
 
   // A checkpoint of another command line is refused with one line, exit 2.
   const fs::path other = scratch() / "other.checkpoint";
