@@ -23,6 +23,7 @@
 #include <nlohmann/json.hpp>
 
 #include "optimize/cli_common.h"
+#include "optimize/limits.h"
 #include "optimize/output.h"
 #include "optimize/study.h"
 #include "sim/run.h"
@@ -155,6 +156,19 @@ int run_study_command(StudyArgs& a) {
   if (!a.plot_min.empty() && s.vary.size() < 2)
     throw UsageError("--plot-min: the smallest R over the first field needs a second --vary field");
 
+  // Every point's run, estimated before any runs: one over the limits stops the study here
+  // (unless --force), not after hours of the others.
+  for (const std::vector<double>& values : grid(s)) {
+    Design d;
+    try {
+      d = point_design(s, values);
+    } catch (const DesignError&) {
+      continue;  // refused as a point by the study itself
+    }
+    check_limits(a.common, d, band_frequencies(d, s.peak.max_points + 2));
+  }
+  const double time_limit = time_limit_seconds(a.common);
+
   StudyOptions o;
   o.threads = a.common.threads;
   o.stop = &stop_flag();
@@ -171,6 +185,7 @@ int run_study_command(StudyArgs& a) {
       if (left == 0) fmt::print(stderr, "\n");
     };
   StudyResult r;
+  const Deadline deadline(time_limit, stop_flag());
   try {
     r = naming_design(s.base, [&] { return run_study(s, o); });
   } catch (const StudyError& e) {
@@ -178,7 +193,8 @@ int run_study_command(StudyArgs& a) {
   }
   if (r.stopped) {
     if (stderr_is_terminal()) fmt::print(stderr, "\n");
-    fmt::print(stderr, "pdamp: study stopped: {} of {} points done{}\n", r.computed + r.reused + r.refused,
+    fmt::print(stderr, "pdamp: study stopped{}: {} of {} points done{}\n",
+               deadline.reached() ? fmt::format(" at the time limit of {} s", time_limit) : "", r.computed + r.reused + r.refused,
                grid(s).size(), a.csv.empty() ? "" : fmt::format("; their rows are in {}; rerun with --resume", a.csv));
     return 130;
   }
@@ -205,6 +221,7 @@ void add_study_commands(CLI::App& app, std::vector<std::function<int()>>& runner
   auto a = std::make_shared<StudyArgs>();
   CLI::App* s = app.add_subcommand("study", "Parametric study: R, EME, impact and filling ratios over a grid of one or two fields");
   add_common(s, a->common);
+  add_run_limits(s, a->common);
   s->add_option("--vary", a->vary,
                 "NAME=FROM:TO:COUNT[:log] or NAME=V1,V2,...: a --set path or sigma_x0, clearance_normalized, length_normalized, "
                 "diameter_normalized, width_normalized, mass_ratio (once or twice)");

@@ -247,6 +247,20 @@ TEST(StudyCli, SigintThenResumeWritesTheSameCsv) {
   EXPECT_EQ(r.resumed, r.whole);
 }
 
+TEST(StudyCli, TimeLimitStopsCleanlyAndResumeFinishes) {
+  using pdamp::testing::run_cli;
+  using pdamp::testing::slurp_file;
+  const std::string args = fmt::format("study {} --threads 2 --vary container.length=0.030:0.050:4", ball_file());
+  const fs::path whole = scratch() / "tl-whole.csv", part = scratch() / "tl-part.csv";
+  ASSERT_EQ(run_cli(fmt::format("{} --csv {}", args, whole.string())).code, 0);
+  const auto stopped = run_cli(fmt::format("{} --csv {} --time-limit 0.3", args, part.string()));
+  EXPECT_EQ(stopped.code, 130) << stopped.err;
+  EXPECT_NE(stopped.err.find("time limit"), std::string::npos) << stopped.err;
+  const auto r = run_cli(fmt::format("{} --csv {} --resume", args, part.string()));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(slurp_file(part), slurp_file(whole));
+}
+
 TEST(TradeCli, SigintThenResumeWritesTheSameCsv) {
   using pdamp::testing::run_cli;
   const std::string design = ball_file();
