@@ -20,9 +20,20 @@ using nlohmann::json;
 // double as "null", which hides the problem.
 std::string shown(const json& v) {
   if (v.is_number_float() && !std::isfinite(v.get<double>())) return fmt::format("{}", v.get<double>());
-  std::string s = v.dump();
+  // Invalid UTF-8 (a --set value is any bytes) is shown with replacement characters, not thrown.
+  std::string s = v.dump(-1, ' ', false, json::error_handler_t::replace);
   if (s.size() > 60) s = s.substr(0, 57) + "...";
   return s;
+}
+
+// Whether `s` is valid UTF-8: JSON strings must be, and every key and value of a design is.
+bool valid_utf8(const std::string& s) {
+  try {
+    (void)json(s).dump();
+    return true;
+  } catch (const json::type_error&) {
+    return false;
+  }
 }
 
 std::string join(const std::string& path, const std::string& key) { return path.empty() ? key : path + "." + key; }
@@ -147,6 +158,8 @@ Override parse_override(const std::string& assignment) {
   const auto eq = assignment.find('=');
   if (eq == std::string::npos || eq == 0)
     throw DesignError(fmt::format("--set: expected PATH=VALUE (got \"{}\")", assignment));
+  if (!valid_utf8(assignment))
+    throw DesignError(fmt::format("--set: not valid UTF-8 (got {})", shown(json(assignment))));
   Override o;
   o.path = assignment.substr(0, eq);
   const std::string value = assignment.substr(eq + 1);

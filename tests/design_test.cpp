@@ -304,6 +304,22 @@ TEST(DesignFile, ZeroDampingIsFineWhenTheBandMissesResonanceOrTheStructureIsFixe
 
 // --- --set overrides ----------------------------------------------------------------------
 
+// Found by fuzz_set: a value of invalid UTF-8 passed the parser as a string and made the error
+// message of the unknown key throw json's type_error instead of a DesignError.
+TEST(Overrides, InvalidUtf8IsRefusedWithOneLine) {
+  for (const std::string& bad : {std::string("sears=\xcd\xff" "contain"), std::string("name=\xff"),
+                                std::string("\xc3=1")}) {
+    try {
+      parse_override(bad);
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const DesignError& e) {
+      EXPECT_NE(std::string(e.what()).find("not valid UTF-8"), std::string::npos) << e.what();
+      EXPECT_EQ(std::string(e.what()).find('\n'), std::string::npos);
+    }
+  }
+  EXPECT_EQ(parse_override("name=d\xc3\xa9j\xc3\xa0").value, json("d\xc3\xa9j\xc3\xa0"));  // valid UTF-8 is fine
+}
+
 TEST(Overrides, ParseValuesAsJsonElseText) {
   EXPECT_EQ(parse_override("particles.count=8").value, json(8));
   EXPECT_EQ(parse_override("excitation.band=[9,13]").value, json::parse("[9,13]"));
