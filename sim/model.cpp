@@ -6,6 +6,8 @@
 #include <cmath>
 #include <numbers>
 
+#include "sim/response.h"
+
 namespace pdamp {
 
 double damping_ratio_from_restitution(double e) {
@@ -73,6 +75,25 @@ Model compile_model(const Design& d, double frequency_hz) {
       m.ncell[a] = std::max(1, static_cast<int>(std::floor(ext[a] / h)));
       m.cell[a] = ext[a] / m.ncell[a];
     }
+  }
+
+  // Contacts too soft for the excitation: a head-on impact at the bare structure's peak speed
+  // at this frequency (an upper bound: the particles only lower it) would compress the softest
+  // contact by v / omega, and beyond two radii a particle passes through the wall whatever the
+  // step. A wrong answer or a failed run would follow; refuse it here, with the numbers.
+  if (m.n > 0 && !m.fixed) {
+    const double v = m.omega * std::sqrt(2.0) * sigma_x0(frequency_hz, d.structure.natural_frequency, m.zeta, m.a);
+    double w_soft = std::sqrt(m.k_wall / mp);
+    if (per_unit > 1) w_soft = std::min(w_soft, std::sqrt(m.k_part / (0.5 * mp)));
+    if (std::isfinite(v) && v / w_soft > 2 * r)
+      throw DesignError(
+          fmt::format("{}: excitation.amplitude: the contacts cannot hold the particles: at {:.6g} Hz the bare "
+                      "structure moves at up to {:.3g} m/s, and an impact at that speed compresses a contact of "
+                      "{:.3g} N/m by {:.3g} mm, more than a particle's diameter ({:.3g} mm); lower the amplitude or "
+                      "stiffen the contacts (got {})",
+                      d.source, frequency_hz, v, std::min(m.k_wall, per_unit > 1 ? m.k_part : m.k_wall),
+                      1e3 * v / w_soft, 1e3 * 2 * r, m.a),
+          "excitation.amplitude");
   }
 
   // Time step: a fraction of the contact duration pi / omega of the stiffest contact.

@@ -331,6 +331,23 @@ TEST(StressStep, TooLargeAStepIsRefusedUpFront) {
                  "the baseline's step with contacts 1e4 times the structure's frequency");
 }
 
+// Found by fuzz_simulate: soft contacts under an absurd amplitude (5 m at 40 Hz, k = 2000 N/m)
+// let the walls pass through the particles, and the run failed after the fact. compile_model
+// now refuses it up front; the baseline at 100 times its amplitude (impacts at metres per
+// second, the Amplitude stress cases above) stays accepted, so the line is not drawn too close.
+TEST(StressStep, ContactsThatCannotHoldTheParticlesAreRefusedUpFront) {
+  const Design soft = with({{"excitation", {{"amplitude", 5.0}}},
+                            {"contact", {{"wall_stiffness", 2000.0}, {"particle_stiffness", 2000.0}}}});
+  try {
+    compile_model(soft, 11.4);
+    ADD_FAILURE() << "accepted walls that the particles pass through";
+  } catch (const DesignError& e) {
+    EXPECT_EQ(e.path(), "excitation.amplitude") << e.what();
+    EXPECT_NE(std::string(e.what()).find("cannot hold the particles"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW(compile_model(with({{"excitation", {{"amplitude", 5.3838533e-05 * 100}}}}), 11.4));
+}
+
 TEST(StressStep, FewerThanPiStepsPerContactIsRefusedByTheReader) {
   json j = base_scene();
   j.merge_patch({{"simulation", {{"steps_per_contact", 2}}}});
