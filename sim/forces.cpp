@@ -175,9 +175,16 @@ struct Kernel {
     const Vec3& q = p[i];
     const double r = radius[i];
     const double lx = q.x() - X;
+    // A plane farther than this step's travel was not touched a step ago either, so no_wall
+    // has no tail to add; with no episode open there it has nothing to do at all. A particle
+    // resting on the floor then pays for one plane, not six (the bed of bench/bed-1000). The
+    // margin covers rounding: the skipped calls would have added exactly nothing.
+    const Vec3 w = vel[i] - Vec3(V, 0, 0);
+    const double travel = 1.000001 * (std::fabs(w.x()) + std::fabs(w.y()) + std::fabs(w.z())) * dt_weight;
+    const std::uint8_t open = track ? track->state->wall_active[i] : 0;
     auto plane = [&](double delta, const Vec3& n_w, int slot, bool x_wall) {
       if (delta > 0) wall(i, n_w, delta, slot, x_wall);
-      else no_wall(i, n_w, delta, slot);
+      else if (delta >= -travel || (open & (1u << slot))) no_wall(i, n_w, delta, slot);
     };
     plane(r - q.z(), Vec3(0, 0, 1), wall_floor, false);
     plane(q.z() + r - dz, Vec3(0, 0, -1), wall_roof, false);
