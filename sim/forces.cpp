@@ -69,7 +69,7 @@ struct Kernel {
       : track(t),
         dt_weight(m.onset_correction ? m.dt : 0.0),
         gamma_scale(1.0 / (m.friction_steps * m.dt)),
-        slots(m.shape == ContainerShape::box ? 6 : 3),
+        slots(wall_slots(m)),
         box(m.shape == ContainerShape::box),
         wall_friction(m.friction && m.mu_wall > 0),
         part_friction(m.friction && m.mu_part > 0),

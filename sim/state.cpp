@@ -72,7 +72,10 @@ std::vector<Vec3> place_cavity(const Model& m, int count, double r, std::mt19937
 
 }  // namespace
 
-int wall_slots(const Model& m) { return m.shape == ContainerShape::box ? 6 : 3; }
+// Six for either shape: the slot is the Wall index, and a cylinder's floor and roof are 4 and 5
+// (with three slots they ran into the next particle's episodes, and past the array for the
+// last particle: found by ASan on the Figure 10 design).
+int wall_slots(const Model&) { return 6; }
 
 State initial_state(const Model& m, std::uint64_t seed) {
   State s;

@@ -48,7 +48,7 @@ struct State {
   std::vector<std::uint8_t> n_before, n_now;                // counts per particle
 };
 
-int wall_slots(const Model& m);  // 6 for a box, 3 for a cylinder
+int wall_slots(const Model& m);  // one per Wall index, 6 for either shape
 
 // Particles at rest at random non-overlapping positions drawn from `seed`; structure at rest.
 State initial_state(const Model& m, std::uint64_t seed);
