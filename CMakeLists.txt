@@ -18,6 +18,9 @@ option(PDAMP_BUILD_BENCH "Build the Google Benchmark micro-benchmarks" OFF)
 set(PDAMP_SANITIZE "" CACHE STRING "Comma-separated -fsanitize= list for every target (empty: none)")
 # libFuzzer targets (tests/fuzz/); clang only. The GoogleTest suite is not built with them.
 option(PDAMP_FUZZ "Build the libFuzzer targets with clang's -fsanitize=fuzzer,address,undefined" OFF)
+# MPI scale-out (optimize/mpi.h): `mpirun -np N pdamp ...` hands the simulations out to N ranks.
+# Off by default, so the plain build needs no MPI; on, it needs Debian's libopenmpi-dev.
+option(PDAMP_MPI "Build pdamp against MPI (Open MPI) to run its simulations on several ranks" OFF)
 
 if(PDAMP_SANITIZE)
   add_compile_options(-fsanitize=${PDAMP_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
@@ -54,13 +57,22 @@ target_link_libraries(pdamp_sim PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_jso
 # optimize/: the objective, the NLopt search, studies, reports; and the pdamp CLI.
 file(GLOB PDAMP_OPT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/optimize/*.cpp)
 list(FILTER PDAMP_OPT_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
+list(FILTER PDAMP_OPT_SOURCES EXCLUDE REGEX ".*/mpi\\.cpp$")
 add_library(pdamp_opt STATIC ${PDAMP_OPT_SOURCES})
 target_link_libraries(pdamp_opt PUBLIC pdamp_sim PkgConfig::NLOPT CLI11::CLI11 PRIVATE pdamp_warnings)
+if(PDAMP_MPI)
+  find_package(MPI REQUIRED COMPONENTS CXX)
+  target_sources(pdamp_opt PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/optimize/mpi.cpp)
+  target_link_libraries(pdamp_opt PUBLIC MPI::MPI_CXX)
+endif()
 # Checkpoints name the version that wrote them; another version's are refused.
 target_compile_definitions(pdamp_opt PRIVATE PDAMP_VERSION="${PROJECT_VERSION}")
 
 add_executable(pdamp optimize/main.cpp)
 target_link_libraries(pdamp PRIVATE pdamp_opt pdamp_warnings)
+if(PDAMP_MPI)
+  target_compile_definitions(pdamp PRIVATE PDAMP_MPI=1)
+endif()
 set_target_properties(pdamp PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
 if(PDAMP_FUZZ)
@@ -68,6 +80,9 @@ if(PDAMP_FUZZ)
 elseif(PDAMP_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+  if(PDAMP_MPI)
+    add_subdirectory(tests/mpi)
+  endif()
 endif()
 if(PDAMP_BUILD_BENCH)
   add_subdirectory(bench)
