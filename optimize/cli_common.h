@@ -3,14 +3,21 @@
 
 #include <CLI/CLI.hpp>
 #include <atomic>
+#include <functional>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "optimize/runner.h"
 #include "sim/design.h"
 
 namespace pdamp::cli {
+
+// Makes the Runner that a command's simulations go to, for --threads N. main decides: this
+// process's threads (empty: opt::local_runner), or in the MPI build the ranks of the job.
+using RunnerFactory = std::function<std::unique_ptr<opt::Runner>(int threads)>;
 
 // A command-line value that is out of range: reported like a design error, exit code 2.
 class UsageError : public std::runtime_error {
@@ -27,7 +34,11 @@ struct Common {
   // Set by add_run_limits (a command that does not call it keeps these defaults).
   bool force = false;      // --force: run past the resource limits of optimize/limits.h
   double time_limit = 0;   // --time-limit SECONDS: stop cleanly after this long; 0 for none
+  RunnerFactory runner_factory;  // from main, through add_*_commands; empty: local_runner
 };
+
+// The runner for this command's simulations: runner_factory(threads), or local_runner(threads).
+std::unique_ptr<opt::Runner> make_runner(const Common& c);
 
 void add_common(CLI::App* sub, Common& c);
 

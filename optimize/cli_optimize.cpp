@@ -228,16 +228,18 @@ int run_trade(TradeArgs& t) {
 
 }  // namespace
 
-void add_optimize_commands(CLI::App& app, std::vector<std::function<int()>>& runners) {
+void add_optimize_commands(CLI::App& app, std::vector<std::function<int()>>& runners, const RunnerFactory& runner_factory) {
   auto oa = std::make_shared<SearchArgs>();
   CLI::App* o = app.add_subcommand("optimize", "Find the particle damper that minimises R, with its robustness margin");
   add_search_options(o, *oa);
+  oa->common.runner_factory = runner_factory;
   o->add_flag("--no-amplitude", oa->no_amplitude, "Skip the excitation-amplitude robustness scan");
   runners.push_back([o, oa] { return o->parsed() ? run_optimize(*oa) : -1; });
 
   auto ta = std::make_shared<TradeArgs>();
   CLI::App* t = app.add_subcommand("trade", "Mass-budget trade study: the optimum R against the mass ratio");
   add_search_options(t, ta->search);
+  ta->search.common.runner_factory = runner_factory;
   t->add_option("--mass-ratios", ta->mass_ratios, "Mass ratios to optimise at, comma-separated")->required()->delimiter(',');
   t->add_option("--csv", ta->csv, "Write the trade table as CSV (numbers only; a checkpoint CSV.checkpoint while it runs)");
   runners.push_back([t, ta] { return t->parsed() ? run_trade(*ta) : -1; });

@@ -457,10 +457,11 @@ int run_sweep(SweepArgs& a) {
 
 }  // namespace
 
-void add_sim_commands(CLI::App& app, std::vector<std::function<int()>>& runners) {
+void add_sim_commands(CLI::App& app, std::vector<std::function<int()>>& runners, const RunnerFactory& runner_factory) {
   auto sim = std::make_shared<SimArgs>();
   CLI::App* s = app.add_subcommand("simulate", "Simulate one excitation frequency");
   add_common(s, sim->common);
+  sim->common.runner_factory = runner_factory;
   add_run_limits(s, sim->common);
   s->add_option("--frequency", sim->frequency, "Excitation frequency [Hz] (default: the bare structure's peak)")
       ->check(nonempty);
@@ -477,6 +478,7 @@ void add_sim_commands(CLI::App& app, std::vector<std::function<int()>>& runners)
   auto sw = std::make_shared<SweepArgs>();
   CLI::App* w = app.add_subcommand("sweep", "Sweep the design's frequency band: sigma_x(f), sigma_x0(f), R");
   add_common(w, sw->common);
+  sw->common.runner_factory = runner_factory;
   add_run_limits(w, sw->common);
   w->add_option("--points", sw->points, "Frequency points (default: simulation.points)")->check(nonempty);
   w->add_option("--csv", sw->csv, "Write the curve as CSV (and, while it runs, a checkpoint CSV.checkpoint)")

@@ -217,11 +217,12 @@ int run_study_command(StudyArgs& a) {
 
 }  // namespace
 
-void add_study_commands(CLI::App& app, std::vector<std::function<int()>>& runners) {
+void add_study_commands(CLI::App& app, std::vector<std::function<int()>>& runners, const RunnerFactory& runner_factory) {
   auto a = std::make_shared<StudyArgs>();
   CLI::App* s = app.add_subcommand("study", "Parametric study: R, EME, impact and filling ratios over a grid of one or two fields");
   add_common(s, a->common);
   add_run_limits(s, a->common);
+  a->common.runner_factory = runner_factory;
   s->add_option("--vary", a->vary,
                 "NAME=FROM:TO:COUNT[:log] or NAME=V1,V2,...: a --set path or sigma_x0, clearance_normalized, length_normalized, "
                 "diameter_normalized, width_normalized, mass_ratio (once or twice)");

@@ -3,6 +3,7 @@
 
 #include <CLI/CLI.hpp>
 #include <iostream>
+#include <optional>
 
 #include "optimize/cli_bench.h"
 #include "optimize/cli_common.h"
@@ -11,15 +12,21 @@
 #include "optimize/cli_study.h"
 #include "sim/design.h"
 #include "sim/run.h"
+#ifdef PDAMP_MPI
+#include "optimize/mpi.h"
+#endif
 
-int main(int argc, char** argv) {
+namespace {
+
+// Runs the command the arguments name, its simulations through `runner_factory`.
+int run_command(int argc, char** argv, const pdamp::cli::RunnerFactory& runner_factory) {
   CLI::App app{"pdamp: particle-damper simulation and design optimisation"};
   app.require_subcommand(1);
   std::vector<std::function<int()>> runners;
-  pdamp::cli::add_sim_commands(app, runners);
+  pdamp::cli::add_sim_commands(app, runners, runner_factory);
   pdamp::cli::add_bench_commands(app, runners);
-  pdamp::cli::add_optimize_commands(app, runners);
-  pdamp::cli::add_study_commands(app, runners);
+  pdamp::cli::add_optimize_commands(app, runners, runner_factory);
+  pdamp::cli::add_study_commands(app, runners, runner_factory);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -50,4 +57,28 @@ int main(int argc, char** argv) {
     return 2;
   }
   return 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+#ifdef PDAMP_MPI
+  // Every rank of `mpirun -np N pdamp ...` starts here. Rank 0 runs the command with its
+  // simulations spread over the ranks; the others only run those simulations, printing and
+  // writing nothing, until rank 0 is done (the context's destructor tells them).
+  std::optional<pdamp::opt::MpiContext> mpi;
+  try {
+    mpi.emplace(&argc, &argv);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "pdamp: {}\n", e.what());
+    return 2;
+  }
+  if (!mpi->coordinator()) {
+    mpi->serve();
+    return 0;
+  }
+  return run_command(argc, argv, [&mpi](int threads) { return mpi->runner(threads); });
+#else
+  return run_command(argc, argv, {});
+#endif
 }

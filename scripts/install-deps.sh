@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages pdamp builds and tests with; installs only what is missing.
+# --mpi also installs Open MPI for the MPI build (cmake -DPDAMP_MPI=ON; .ci/run's MPI stage).
 set -euo pipefail
 # clang-14 and libclang-rt-14-dev: the libFuzzer targets (tests/fuzz, CMakePresets.json "fuzz");
 # the sanitizer builds use GCC's own runtimes, which build-essential brings.
 pkgs=(build-essential cmake pkg-config libeigen3-dev nlohmann-json3-dev libgtest-dev libgmock-dev
       libcli11-dev libfmt-dev libnlopt-cxx-dev libbenchmark-dev gnuplot-nox clang-14 libclang-rt-14-dev)
+# libopenmpi-dev brings mpirun (openmpi-bin); named too, since the tests run it.
+[ "${1:-}" = "--mpi" ] && pkgs+=(libopenmpi-dev openmpi-bin)
 missing=()
 for p in "${pkgs[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
 if [ ${#missing[@]} -gt 0 ]; then

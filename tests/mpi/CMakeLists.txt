@@ -9,3 +9,8 @@ target_link_libraries(pdamp_mpi_tests PRIVATE pdamp_opt GTest::gtest pdamp_warni
 set(PDAMP_MPIRUN ${MPIEXEC_EXECUTABLE} --oversubscribe --allow-run-as-root)
 add_test(NAME mpi.runner COMMAND ${PDAMP_MPIRUN} ${MPIEXEC_NUMPROC_FLAG} 3 $<TARGET_FILE:pdamp_mpi_tests>)
 set_tests_properties(mpi.runner PROPERTIES LABELS mpi TIMEOUT 300)
+
+# The same main without PDAMP_MPI, linked with the same objects: the plain pdamp's code path
+# (no MPI_Init, local_runner) for the byte-for-byte comparison, without a second full build.
+add_executable(pdamp_local ${PROJECT_SOURCE_DIR}/optimize/main.cpp)
+target_link_libraries(pdamp_local PRIVATE pdamp_opt pdamp_warnings)
