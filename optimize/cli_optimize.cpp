@@ -75,7 +75,7 @@ std::unique_ptr<Runs> make_runs(const SearchArgs& a, const Design& d, const std:
   }
   if (a.resume && r->checkpoint.empty())
     throw UsageError("--resume: needs --checkpoint FILE (or --csv/--report, beside which the checkpoint is kept)");
-  r->runner = local_runner(a.common.threads);
+  r->runner = make_runner(a.common);  // this process's threads, or the MPI ranks
   if (!r->checkpoint.empty()) {
     if (a.resume && !std::filesystem::exists(r->checkpoint))
       fmt::print(stderr, "pdamp: --resume: no checkpoint {}; starting from the beginning\n", one_line(r->checkpoint));

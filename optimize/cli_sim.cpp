@@ -334,60 +334,41 @@ int run_sweep(SweepArgs& a) {
     else fmt::print(stderr, "pdamp: --resume: {} of {} frequencies from {}\n", finished, points, one_line(ckpt));
   }
 
-  // One frequency per task on `outer` workers, its replicates on the threads left over. Each
-  // frequency's numbers come from run_frequencies on that frequency alone, so they depend on
-  // neither the schedule nor the thread count nor a resume; a stop keeps the ones finished.
+  // Every (frequency, replicate) of the frequencies left goes to the runner (this process's
+  // threads, or the MPI ranks) as one batch; a frequency is reduced (frequency_result, in
+  // replicate order) and checkpointed once its last replicate is in, so its numbers depend on
+  // neither the schedule nor the runner nor a resume, and a stop keeps the ones finished.
   std::vector<int> todo;
   for (int i = 0; i < points; ++i)
     if (!done[i]) todo.push_back(i);
-  const int threads = a.common.threads > 0 ? a.common.threads : default_threads();
-  const int outer = std::max(1, std::min<int>(threads, static_cast<int>(todo.size())));
-  const int inner = std::max(1, threads / outer);
-  std::vector<std::exception_ptr> errors(points);
-  std::atomic<size_t> next{0};
-  std::mutex mu;
+  const int reps = d.simulation.replicates;
+  std::vector<opt::RunTask> tasks;
+  for (int i : todo)
+    for (int r = 0; r < reps; ++r) tasks.push_back({&d, freqs[i], r});
+  std::vector<std::vector<RunResult>> runs(points, std::vector<RunResult>(reps));
+  std::vector<int> have(points, 0);
   const bool show = stderr_is_terminal();
   const auto t0 = std::chrono::steady_clock::now();
   const Deadline deadline(time_limit, stop_flag());
-  auto worker = [&] {
-    for (size_t k; (k = next.fetch_add(1)) < todo.size();) {
-      if (stop_flag().load()) break;
-      const int i = todo[k];
-      ParallelOptions po;
-      po.threads = inner;
-      po.stop = &stop_flag();
-      try {
-        FrequencyResult fr = run_frequencies(d, {freqs[i]}, po)[0];
-        std::lock_guard<std::mutex> lock(mu);
-        done[i] = std::move(fr);
+  const std::unique_ptr<opt::Runner> runner = make_runner(a.common);
+  try {
+    naming_design(d, [&] {
+      return runner->run(tasks, &stop_flag(), [&](size_t t, const RunResult& r) {
+        const int i = todo[t / reps];
+        runs[i][t % reps] = r;
+        if (++have[i] < reps) return;
+        done[i] = frequency_result(d, freqs[i], std::move(runs[i]));
         ++finished;
         if (!ckpt.empty()) write_checkpoint(ckpt, d, key, done);
         if (show) progress_line(double(finished) / points, "sweep");
-      } catch (...) {
-        errors[i] = std::current_exception();
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int w = 1; w < outer; ++w) pool.emplace_back(worker);
-  worker();
-  for (std::thread& t : pool) t.join();
+      });
+    });
+  } catch (const SimulationError&) {
+    // A stop abandons the runs in flight (StoppedError); any other error is the sweep's.
+    if (!stop_flag().load()) throw;
+  }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
-  // A stop abandons the runs in flight with a SimulationError; any other error is the sweep's.
-  for (const std::exception_ptr& e : errors) {
-    if (!e) continue;
-    try {
-      std::rethrow_exception(e);
-    } catch (const SimulationError&) {
-      if (!stop_flag().load()) throw;
-    } catch (const DesignError&) {
-      naming_design(d, [&] {
-        std::rethrow_exception(e);
-        return 0;
-      });
-    }
-  }
   if (finished < points) {
     const Stopped st = stop_reason(deadline);
     if (show) fmt::print(stderr, "\n");

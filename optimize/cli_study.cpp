@@ -172,6 +172,11 @@ int run_study_command(StudyArgs& a) {
   StudyOptions o;
   o.threads = a.common.threads;
   o.stop = &stop_flag();
+  // The MPI build's ranks take the points' simulations; without a factory the study keeps
+  // scheduling its points on this process's cores itself.
+  std::unique_ptr<opt::Runner> runner;
+  if (a.common.runner_factory) runner = make_runner(a.common);
+  o.runner = runner.get();
   o.csv = a.csv;
   o.resume = a.resume;
   if (stderr_is_terminal())

@@ -194,6 +194,36 @@ std::vector<double> band_frequencies(const Design& d, int points) {
   return f;
 }
 
+FrequencyResult frequency_result(const Design& d, double frequency, std::vector<RunResult> replicates) {
+  const int reps = static_cast<int>(replicates.size());
+  FrequencyResult fr;
+  fr.frequency = frequency;
+  fr.sigma_x0 = sigma_x0(fr.frequency, d.structure.natural_frequency, d.structure.damping_ratio, d.excitation.amplitude);
+  double sum = 0, sum_batch_se = 0;
+  for (RunResult& r : replicates) {
+    sum += r.sigma_x;
+    sum_batch_se += r.sigma_x_stderr;
+    fr.eme += r.eme / reps;
+    fr.impacts.useful += r.impacts.useful;
+    fr.impacts.harmful += r.impacts.harmful;
+    fr.impacts.other_wall += r.impacts.other_wall;
+    fr.impacts.particle += r.impacts.particle;
+    fr.impacts.j_useful += r.impacts.j_useful;
+    fr.impacts.j_harmful += r.impacts.j_harmful;
+    fr.energy_balance_error = std::max(fr.energy_balance_error, r.energy.closing_error());
+    fr.max_overlap = std::max(fr.max_overlap, r.max_overlap);
+    fr.replicates.push_back(std::move(r));
+  }
+  fr.sigma_x = sum / reps;
+  // Between-seed standard error; never below the within-run (batch) error of the mean.
+  double var = 0;
+  for (const RunResult& r : fr.replicates) var += (r.sigma_x - fr.sigma_x) * (r.sigma_x - fr.sigma_x);
+  const double se_seeds = reps > 1 ? std::sqrt(var / (reps - 1) / reps) : 0;
+  const double se_batch = sum_batch_se / reps / std::sqrt(static_cast<double>(reps));
+  fr.sigma_x_stderr = std::max(se_seeds, se_batch);
+  return fr;
+}
+
 std::vector<FrequencyResult> run_frequencies(const Design& d, const std::vector<double>& frequencies,
                                              const ParallelOptions& opt) {
   const int reps = d.simulation.replicates;
@@ -228,36 +258,12 @@ std::vector<FrequencyResult> run_frequencies(const Design& d, const std::vector<
     if (e) std::rethrow_exception(e);
   if (opt.stop && opt.stop->load()) throw SimulationError("stopped before the sweep finished");
 
-  std::vector<FrequencyResult> out(frequencies.size());
-  for (size_t fi = 0; fi < frequencies.size(); ++fi) {
-    FrequencyResult& fr = out[fi];
-    fr.frequency = frequencies[fi];
-    fr.sigma_x0 = sigma_x0(fr.frequency, d.structure.natural_frequency, d.structure.damping_ratio,
-                           d.excitation.amplitude);
-    double sum = 0, sum_batch_se = 0;
-    for (int ri = 0; ri < reps; ++ri) {
-      const RunResult& r = results[fi * reps + ri];
-      sum += r.sigma_x;
-      sum_batch_se += r.sigma_x_stderr;
-      fr.eme += r.eme / reps;
-      fr.impacts.useful += r.impacts.useful;
-      fr.impacts.harmful += r.impacts.harmful;
-      fr.impacts.other_wall += r.impacts.other_wall;
-      fr.impacts.particle += r.impacts.particle;
-      fr.impacts.j_useful += r.impacts.j_useful;
-      fr.impacts.j_harmful += r.impacts.j_harmful;
-      fr.energy_balance_error = std::max(fr.energy_balance_error, r.energy.closing_error());
-      fr.max_overlap = std::max(fr.max_overlap, r.max_overlap);
-      fr.replicates.push_back(r);
-    }
-    fr.sigma_x = sum / reps;
-    // Between-seed standard error; never below the within-run (batch) error of the mean.
-    double var = 0;
-    for (const RunResult& r : fr.replicates) var += (r.sigma_x - fr.sigma_x) * (r.sigma_x - fr.sigma_x);
-    const double se_seeds = reps > 1 ? std::sqrt(var / (reps - 1) / reps) : 0;
-    const double se_batch = sum_batch_se / reps / std::sqrt(static_cast<double>(reps));
-    fr.sigma_x_stderr = std::max(se_seeds, se_batch);
-  }
+  std::vector<FrequencyResult> out;
+  out.reserve(frequencies.size());
+  for (size_t fi = 0; fi < frequencies.size(); ++fi)
+    out.push_back(frequency_result(d, frequencies[fi],
+                                   std::vector<RunResult>(results.begin() + static_cast<std::ptrdiff_t>(fi * reps),
+                                                          results.begin() + static_cast<std::ptrdiff_t>((fi + 1) * reps))));
   return out;
 }
 

@@ -97,6 +97,11 @@ struct ParallelOptions {
   const RunControl* first = nullptr;
 };
 
+// sigma_x at one frequency from its runs, in replicate order: the mean, the standard error over
+// seeds (never below the batch-means error), the tallies summed. run_frequencies' reduction,
+// for callers that run the replicates elsewhere (a Runner), so their numbers are the same.
+FrequencyResult frequency_result(const Design& d, double frequency, std::vector<RunResult> replicates);
+
 // Runs every (frequency, replicate) pair of a design in parallel; results in input order, so
 // the numbers do not depend on the thread count.
 std::vector<FrequencyResult> run_frequencies(const Design& d, const std::vector<double>& frequencies,

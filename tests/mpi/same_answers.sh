@@ -7,7 +7,10 @@
 # Usage: same_answers.sh "MPIRUN [FLAGS]" PDAMP_LOCAL PDAMP_MPI [PLAIN_PDAMP]
 set -euo pipefail
 read -r -a mpirun <<<"$1"
-local_pdamp=$(realpath "$2") mpi_pdamp=$(realpath "$3") plain_pdamp=${4:+$(realpath "$4")}
+local_pdamp=$(realpath "$2") mpi_pdamp=$(realpath "$3") plain_pdamp=
+if [ -n "${4:-}" ]; then
+  if [ -x "$4" ]; then plain_pdamp=$(realpath "$4"); else echo "note: no plain build at $4; compared with pdamp_local"; fi
+fi
 here=$(cd "$(dirname "$0")" && pwd)
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
@@ -22,7 +25,7 @@ commands=(
   "sweep ../ball.json --csv out.csv --json"
 )
 configs=(local np1 np2 np4)
-[ -n "$plain_pdamp" ] && [ -x "$plain_pdamp" ] && configs+=(plain)
+[ -n "$plain_pdamp" ] && configs+=(plain)
 
 run() {  # CONFIG COMMAND...
   local config=$1
