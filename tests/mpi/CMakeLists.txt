@@ -23,3 +23,10 @@ add_test(NAME mpi.same_answers
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/same_answers.sh "${PDAMP_MPIRUN_LINE}" $<TARGET_FILE:pdamp_local>
                  $<TARGET_FILE:pdamp> ${PDAMP_PLAIN_PDAMP})
 set_tests_properties(mpi.same_answers PROPERTIES LABELS mpi TIMEOUT 600)
+
+# A worker killed with SIGKILL mid-study and mid-optimisation: the job ends in bounded time,
+# the CSV and the checkpoint keep what finished, --resume gives the uninterrupted answer.
+add_test(NAME mpi.rank_killed
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/rank_killed.sh "${PDAMP_MPIRUN_LINE}" $<TARGET_FILE:pdamp_local>
+                 $<TARGET_FILE:pdamp>)
+set_tests_properties(mpi.rank_killed PROPERTIES LABELS mpi TIMEOUT 600)
