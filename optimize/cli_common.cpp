@@ -27,10 +27,6 @@ void add_common(CLI::App* sub, Common& c) {
   sub->add_flag("--json", c.json, "Print one JSON object on stdout");
 }
 
-std::unique_ptr<opt::Runner> make_runner(const Common& c) {
-  return c.runner_factory ? c.runner_factory(c.threads) : opt::local_runner(c.threads);
-}
-
 void add_run_limits(CLI::App* sub, Common& c) {
   sub->add_flag("--force", c.force, "Run even when the estimated memory or particle-steps are over the limits");
   sub->add_option("--time-limit", c.time_limit, "Stop cleanly after SECONDS of wall-clock time (0: no limit)")

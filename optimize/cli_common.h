@@ -38,7 +38,10 @@ struct Common {
 };
 
 // The runner for this command's simulations: runner_factory(threads), or local_runner(threads).
-std::unique_ptr<opt::Runner> make_runner(const Common& c);
+// Inline, so that the fuzz targets, which build cli_common.cpp without the runners, link.
+inline std::unique_ptr<opt::Runner> make_runner(const Common& c) {
+  return c.runner_factory ? c.runner_factory(c.threads) : opt::local_runner(c.threads);
+}
 
 void add_common(CLI::App* sub, Common& c);
 

@@ -680,10 +680,10 @@ void MpiContext::serve() {
     Outbox out;
     {
       TaskPool pool(threads, {});
-      for (bool exit = false; !exit;) {
+      for (bool leaving = false; !leaving;) {
         bool busy = false;
         for (const Outcome& o : pool.take()) out.post(0, tag_result, encode(o)), busy = true;
-        for (int flag = 1; flag && !exit;) {
+        for (int flag = 1; flag && !leaving;) {
           MPI_Status status;
           MPI_Iprobe(0, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, &status);
           if (!flag) break;
@@ -691,7 +691,7 @@ void MpiContext::serve() {
           const Bytes m = receive(status);
           Reader r{m};
           if (status.MPI_TAG == tag_exit) {
-            exit = true;
+            leaving = true;
           } else if (status.MPI_TAG == tag_cancel) {
             pool.cancel(r.get<std::uint64_t>());
           } else if (status.MPI_TAG == tag_task) {

@@ -2,7 +2,7 @@
 # ranks, and the commands' outputs compared byte for byte across rank counts and the plain build.
 find_package(GTest REQUIRED)
 add_executable(pdamp_mpi_tests runner_test.cpp)
-target_link_libraries(pdamp_mpi_tests PRIVATE pdamp_opt GTest::gtest pdamp_warnings)
+target_link_libraries(pdamp_mpi_tests PRIVATE pdamp_mpi GTest::gtest pdamp_warnings)
 
 # --oversubscribe: more ranks than this machine has cores (correctness, not speed);
 # --allow-run-as-root: CI runs as root.
