@@ -250,7 +250,9 @@ TEST(StudyCli, SigintThenResumeWritesTheSameCsv) {
 TEST(StudyCli, TimeLimitStopsCleanlyAndResumeFinishes) {
   using pdamp::testing::run_cli;
   using pdamp::testing::slurp_file;
-  const std::string args = fmt::format("study {} --threads 2 --vary container.length=0.030:0.050:4", ball_file());
+  // Long enough runs (a second or more per point) that 0.3 s cannot finish the study on any machine.
+  const std::string args = fmt::format(
+      "study {} --threads 2 --vary container.length=0.030:0.050:4 --set simulation.periods=400", ball_file());
   const fs::path whole = scratch() / "tl-whole.csv", part = scratch() / "tl-part.csv";
   ASSERT_EQ(run_cli(fmt::format("{} --csv {}", args, whole.string())).code, 0);
   const auto stopped = run_cli(fmt::format("{} --csv {} --time-limit 0.3", args, part.string()));
