@@ -26,12 +26,8 @@ using nlohmann::json;
 namespace fs = std::filesystem;
 
 const fs::path& scratch() {
-  static const fs::path dir = [] {
-    fs::path d = fs::temp_directory_path() / fmt::format("pdamp_checkpoint_test_{}", getpid());
-    fs::create_directories(d);
-    return d;
-  }();
-  return dir;
+  static const pdamp::testing::ScratchDir dir("pdamp_checkpoint_test");
+  return dir.path();
 }
 
 // One ball without gravity or friction (cheap, and its runs are deterministic per seed), with

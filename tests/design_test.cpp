@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "tests/cli_run.h"
 #include "sim/design.h"
 
 namespace pdamp {
@@ -35,18 +36,8 @@ constexpr const char* kGood = R"({
 
 // A scratch directory per test process, removed at exit.
 const fs::path& scratch() {
-  static const fs::path dir = [] {
-    fs::path d = fs::temp_directory_path() / ("pdamp_design_test_" + std::to_string(getpid()));
-    fs::create_directories(d);
-    return d;
-  }();
-  static const struct Cleanup {
-    ~Cleanup() {
-      std::error_code ec;
-      fs::remove_all(dir, ec);
-    }
-  } cleanup;
-  return dir;
+  static const pdamp::testing::ScratchDir dir("pdamp_design_test");
+  return dir.path();
 }
 
 std::string write_file(const std::string& name, const std::string& text) {

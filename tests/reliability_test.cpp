@@ -24,6 +24,8 @@
 #include <thread>
 #include <vector>
 
+#include "tests/cli_run.h"
+
 extern char** environ;
 
 namespace {
@@ -32,18 +34,8 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 const fs::path& scratch() {
-  static const fs::path dir = [] {
-    fs::path d = fs::temp_directory_path() / ("pdamp_reliability_test_" + std::to_string(getpid()));
-    fs::create_directories(d);
-    return d;
-  }();
-  static const struct Cleanup {
-    ~Cleanup() {
-      std::error_code ec;
-      fs::remove_all(dir, ec);
-    }
-  } cleanup;
-  return dir;
+  static const pdamp::testing::ScratchDir dir("pdamp_reliability_test");
+  return dir.path();
 }
 
 std::string slurp(const fs::path& p) {

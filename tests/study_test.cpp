@@ -27,18 +27,8 @@ using namespace pdamp;
 using namespace pdamp::opt;
 
 const fs::path& scratch() {
-  static const fs::path dir = [] {
-    fs::path d = fs::temp_directory_path() / ("pdamp_study_test_" + std::to_string(getpid()));
-    fs::create_directories(d);
-    return d;
-  }();
-  static const struct Cleanup {
-    ~Cleanup() {
-      std::error_code ec;
-      fs::remove_all(dir, ec);
-    }
-  } cleanup;
-  return dir;
+  static const pdamp::testing::ScratchDir dir("pdamp_study_test");
+  return dir.path();
 }
 
 std::string slurp(const fs::path& p) {
