@@ -16,6 +16,10 @@ option(PDAMP_BUILD_BENCH "Build the Google Benchmark micro-benchmarks" OFF)
 # float-cast-overflow, "tsan" is thread). A finding aborts the process (-fno-sanitize-recover),
 # so a test that trips one fails.
 set(PDAMP_SANITIZE "" CACHE STRING "Comma-separated -fsanitize= list for every target (empty: none)")
+# Extra compile options for the simulator library alone. The sanitizer presets build everything
+# at -Og, which halves the compiler's time on the JSON- and CLI-heavy files, and the simulator's
+# loops, where the tests spend their time, at -O1.
+set(PDAMP_SIM_FLAGS "" CACHE STRING "Extra compile options for pdamp_sim only (semicolon list)")
 # libFuzzer targets (tests/fuzz/); clang only. The GoogleTest suite is not built with them.
 option(PDAMP_FUZZ "Build the libFuzzer targets with clang's -fsanitize=fuzzer,address,undefined" OFF)
 # MPI scale-out (optimize/mpi.h): `mpirun -np N pdamp ...` hands the simulations out to N ranks.
@@ -50,7 +54,7 @@ target_compile_options(pdamp_warnings INTERFACE -Wall -Wextra -Wpedantic $<$<BOO
 file(GLOB PDAMP_SIM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp)
 add_library(pdamp_sim STATIC ${PDAMP_SIM_SOURCES})
 target_include_directories(pdamp_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_compile_options(pdamp_sim PRIVATE -fno-math-errno)
+target_compile_options(pdamp_sim PRIVATE -fno-math-errno ${PDAMP_SIM_FLAGS})
 target_link_libraries(pdamp_sim PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt Threads::Threads
                       PRIVATE pdamp_warnings)
 

@@ -4,10 +4,16 @@
 set(PDAMP_FUZZ_TARGETS design set simulate)
 #
 # The targets need only the CLI's loading, limits and output checks of optimize/, so they build
-# those three files themselves: a fuzz build compiles no more than it fuzzes.
-add_library(pdamp_fuzz_common STATIC fuzz_common.cpp ${PROJECT_SOURCE_DIR}/optimize/cli_common.cpp
-                                     ${PROJECT_SOURCE_DIR}/optimize/limits.cpp ${PROJECT_SOURCE_DIR}/optimize/output.cpp)
-target_link_libraries(pdamp_fuzz_common PUBLIC pdamp_sim CLI11::CLI11 PRIVATE pdamp_warnings)
+# those three files themselves: a fuzz build compiles no more than it fuzzes. The replays link
+# them from pdamp_opt, which the normal build has compiled anyway.
+if(PDAMP_FUZZ)
+  add_library(pdamp_fuzz_common STATIC fuzz_common.cpp ${PROJECT_SOURCE_DIR}/optimize/cli_common.cpp
+                                       ${PROJECT_SOURCE_DIR}/optimize/limits.cpp ${PROJECT_SOURCE_DIR}/optimize/output.cpp)
+  target_link_libraries(pdamp_fuzz_common PUBLIC pdamp_sim CLI11::CLI11 PRIVATE pdamp_warnings)
+else()
+  add_library(pdamp_fuzz_common STATIC fuzz_common.cpp)
+  target_link_libraries(pdamp_fuzz_common PUBLIC pdamp_opt PRIVATE pdamp_warnings)
+endif()
 target_include_directories(pdamp_fuzz_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(pdamp_fuzz_common PUBLIC PDAMP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 foreach(t ${PDAMP_FUZZ_TARGETS})
