@@ -3,9 +3,9 @@
 //
 // A refused command: exit code 2, exactly one line on stderr starting "pdamp: ", nothing on
 // stdout, and no file left in the scratch directory (neither the output nor a temporary).
+#include <fcntl.h>
 #include <fmt/format.h>
 #include <gtest/gtest.h>
-#include <fcntl.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/socket.h>
@@ -80,12 +80,16 @@ Result pdamp(const std::vector<std::string>& args) {
   return r;
 }
 
-std::string design(const std::string& name) { return (fs::path(PDAMP_SOURCE_DIR) / "designs" / name).string(); }
+std::string design(const std::string& name) {
+  return (fs::path(PDAMP_SOURCE_DIR) / "designs" / name).string();
+}
 
 // quickstart, cut to a run of well under a second per frequency.
 std::vector<std::string> quick(const std::string& command, std::vector<std::string> more = {}) {
-  std::vector<std::string> a = {command,   design("quickstart.json"),          "--set", "simulation.periods=6",
-                                "--set",   "simulation.transient_periods=2", "--set", "simulation.replicates=1",
+  std::vector<std::string> a = {command,     design("quickstart.json"),
+                                "--set",     "simulation.periods=6",
+                                "--set",     "simulation.transient_periods=2",
+                                "--set",     "simulation.replicates=1",
                                 "--threads", "1"};
   a.insert(a.end(), more.begin(), more.end());
   return a;
@@ -111,11 +115,14 @@ void expect_refused(const std::vector<std::string>& args, const std::string& say
   EXPECT_TRUE(r.out.empty()) << shown(args) << "\n" << r.out;
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << shown(args) << "\n" << r.err;
   EXPECT_EQ(r.err.rfind("pdamp: ", 0), 0u) << shown(args) << "\n" << r.err;
-  EXPECT_NE(r.err.find(says), std::string::npos) << shown(args) << "\nexpected: " << says << "\ngot: " << r.err;
+  EXPECT_NE(r.err.find(says), std::string::npos)
+      << shown(args) << "\nexpected: " << says << "\ngot: " << r.err;
   EXPECT_EQ(scratch_files(), before) << shown(args) << ": left a file behind";
 }
 
-std::string csv_in_scratch(const std::string& name) { return (scratch() / name).string(); }
+std::string csv_in_scratch(const std::string& name) {
+  return (scratch() / name).string();
+}
 
 // --- hostile command lines -----------------------------------------------------------------
 
@@ -125,7 +132,8 @@ TEST(Hostile, Frequencies) {
     expect_refused(quick("simulate", {"--frequency", f, "--trace", trace}), "--frequency");
   // Outside the band (quickstart: 0.8 fn to 1.2 fn = [9.12, 13.68] Hz), just and far.
   for (const char* f : {"9.1", "13.7", "1e9", "1e-300"})
-    expect_refused(quick("simulate", {"--frequency", f, "--trace", trace}), "--frequency: must lie in the design's band");
+    expect_refused(quick("simulate", {"--frequency", f, "--trace", trace}),
+                   "--frequency: must lie in the design's band");
 }
 
 TEST(Hostile, PointCounts) {
@@ -147,16 +155,20 @@ TEST(Hostile, Bands) {
   expect_refused(quick("sweep", {"--set", "excitation.band=[]", "--csv", csv}), "excitation.band");
   expect_refused(quick("sweep", {"--set", "excitation.band=[5]", "--csv", csv}), "excitation.band");
   expect_refused(quick("sweep", {"--set", "excitation.band=wide", "--csv", csv}), "excitation.band");
-  expect_refused(quick("simulate", {"--set", "structure.natural_frequency=0"}), "structure.natural_frequency");
-  expect_refused(quick("simulate", {"--set", "structure.natural_frequency=-11"}), "structure.natural_frequency");
+  expect_refused(quick("simulate", {"--set", "structure.natural_frequency=0"}),
+                 "structure.natural_frequency");
+  expect_refused(quick("simulate", {"--set", "structure.natural_frequency=-11"}),
+                 "structure.natural_frequency");
 }
 
 // Designs that pass validation but whose numbers would mean nothing are refused before a run.
 TEST(Hostile, MeaninglessRuns) {
   const std::string csv = csv_in_scratch("meaningless.csv");
   // A window shorter than one step: sigma_x = 0 would read as R = 0, a perfect damper.
-  const std::vector<std::string> instant = {"--set", "simulation.periods=1e-6", "--set", "simulation.transient_periods=0"};
-  std::vector<std::string> sim = {"simulate", design("quickstart.json")}, sweep = {"sweep", design("quickstart.json")};
+  const std::vector<std::string> instant = {"--set", "simulation.periods=1e-6", "--set",
+                                            "simulation.transient_periods=0"};
+  std::vector<std::string> sim = {"simulate", design("quickstart.json")},
+                           sweep = {"sweep", design("quickstart.json")};
   sim.insert(sim.end(), instant.begin(), instant.end());
   sweep.insert(sweep.end(), instant.begin(), instant.end());
   sweep.insert(sweep.end(), {"--points", "2", "--csv", csv});
@@ -201,7 +213,8 @@ TEST(Hostile, DesignFiles) {
 TEST(Hostile, OutputPaths) {
   const fs::path file = scratch() / "plain-file";
   std::ofstream(file) << "x";
-  const std::vector<std::string> bad = {"/nonexistent/out.csv", scratch().string(), (file / "out.csv").string(), ""};
+  const std::vector<std::string> bad = {"/nonexistent/out.csv", scratch().string(),
+                                        (file / "out.csv").string(), ""};
   for (const std::string& p : bad) {
     expect_refused(quick("sweep", {"--points", "2", "--csv", p}), "--csv");
     expect_refused(quick("simulate", {"--trace", p}), "--trace");
@@ -211,7 +224,8 @@ TEST(Hostile, OutputPaths) {
   const fs::path ro = scratch() / "read-only";
   fs::create_directories(ro);
   fs::permissions(ro, fs::perms::owner_read | fs::perms::owner_exec);
-  if (geteuid() != 0) expect_refused(quick("sweep", {"--points", "2", "--csv", (ro / "x.csv").string()}), "not writable");
+  if (geteuid() != 0)
+    expect_refused(quick("sweep", {"--points", "2", "--csv", (ro / "x.csv").string()}), "not writable");
   fs::permissions(ro, fs::perms::owner_all);
   fs::remove_all(ro);
   // The checkpoint's path is checked with the CSV's: a directory there refuses the sweep.
@@ -233,37 +247,62 @@ TEST(Hostile, LimitOptions) {
 TEST(Limits, ParticleStepsAreRefusedWithTheEstimate) {
   // The parametric baseline (4 replicates) for 10^5 periods: 16 particles x about 2e9 steps per run.
   const std::string csv = csv_in_scratch("big.csv");
-  const std::vector<std::string> big = {"sweep",       design("parametric-baseline.json"),
-                                        "--set",       "simulation.periods=1e5",
-                                        "--points",    "3",
-                                        "--threads",   "1",
-                                        "--csv",       csv};
+  const std::vector<std::string> big = {"sweep",     design("parametric-baseline.json"),
+                                        "--set",     "simulation.periods=1e5",
+                                        "--points",  "3",
+                                        "--threads", "1",
+                                        "--csv",     csv};
   expect_refused(big, "particle-steps is more than 1e+10");
   expect_refused(big, "give --force to run it anyway");
   const Result r = pdamp(big);
   EXPECT_NE(r.err.find("12 runs x"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("x 16 particles"), std::string::npos) << r.err;
-  expect_refused({"simulate", design("parametric-baseline.json"), "--set", "simulation.periods=1e6"}, "particle-steps");
+  expect_refused({"simulate", design("parametric-baseline.json"), "--set", "simulation.periods=1e6"},
+                 "particle-steps");
 }
 
 TEST(Limits, MemoryIsRefusedWithTheEstimate) {
   // 10^6 particles per run (the design's ceiling), 4096 of them in memory at once.
-  expect_refused({"sweep", design("quickstart.json"), "--set", "particles.count=2000", "--set", "container.units=500",
-                  "--set", "particles.diameter=0.001", "--set", "simulation.replicates=10000", "--set",
-                  "simulation.periods=0.001", "--set", "simulation.transient_periods=0", "--points", "1", "--threads",
-                  "4096"},
+  expect_refused({"sweep", design("quickstart.json"), "--set", "particles.count=2000", "--set",
+                  "container.units=500", "--set", "particles.diameter=0.001", "--set",
+                  "simulation.replicates=10000", "--set", "simulation.periods=0.001", "--set",
+                  "simulation.transient_periods=0", "--points", "1", "--threads", "4096"},
                  "of memory");
 }
 
 TEST(Limits, UnrepresentableRunsAreRefusedEvenWithForce) {
   // 100 particles of 10 um in a metre cube: a neighbour grid of about 10^14 cells.
-  const std::vector<std::string> grid = {"simulate", design("quickstart.json"), "--set", "particles.count=100",
-                                         "--set", "particles.diameter=1e-5", "--set", "container.length=1",
-                                         "--set", "container.width=1", "--set", "container.height=1", "--force"};
+  const std::vector<std::string> grid = {
+      "simulate", design("quickstart.json"), "--set", "particles.count=100",
+      "--set",    "particles.diameter=1e-5", "--set", "container.length=1",
+      "--set",    "container.width=1",       "--set", "container.height=1",
+      "--force"};
   expect_refused(grid, "cannot be run: the neighbour grid");
   // A step of 1e-300 s: more steps than a 64-bit counter holds.
   expect_refused({"simulate", design("quickstart.json"), "--set", "simulation.time_step=1e-300", "--force"},
                  "beyond the simulator's step counter");
+}
+
+TEST(Limits, OptimizeAndTradeEstimateTheWholeSearchFirst) {
+  // A search whose largest count (20000 balls of 0.5 mm at quickstart's mass ratio) would need
+  // about 2e14 particle-steps over its budget: refused before the first evaluation, naming it.
+  expect_refused(
+      {"optimize", design("quickstart.json"), "--set", "search.counts=[2,20000]", "--max-evals", "1"},
+      "(the search's largest evaluation, N = 20000");
+  expect_refused({"trade", design("quickstart.json"), "--set", "search.counts=[2,20000]", "--mass-ratios",
+                  "0.02,0.05", "--max-evals", "1"},
+                 "particle-steps is more than 1e+10");
+  // A budget of 10^5 evaluations is over the limit too; with --force the search starts, and its
+  // own time limit ends it with the best point so far.
+  const std::vector<std::string> big = {"optimize", design("quickstart.json"), "--max-evals", "100000",
+                                        "--no-amplitude"};
+  expect_refused(big, "x 100008 evaluations");
+  std::vector<std::string> forced = big;
+  forced.insert(forced.end(), {"--force", "--time-limit", "1"});
+  const Result r = pdamp(forced);
+  EXPECT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.out.find("time limit reached"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("--force"), std::string::npos) << "the reproduce line keeps --force:\n" << r.out;
 }
 
 TEST(Limits, ForceRunsPastTheLimitAndTheTimeLimitStopsIt) {
@@ -271,8 +310,11 @@ TEST(Limits, ForceRunsPastTheLimitAndTheTimeLimitStopsIt) {
   // with it the sweep starts, and --time-limit stops it cleanly: exit code 124, one line saying
   // what finished, no file.
   const std::string csv = csv_in_scratch("forced.csv");
-  std::vector<std::string> args = {"sweep",  design("quickstart.json"), "--set", "simulation.replicates=1000",
-                                   "--points", "2", "--threads", "2", "--csv", csv};
+  std::vector<std::string> args = {"sweep",     design("quickstart.json"),
+                                   "--set",     "simulation.replicates=1000",
+                                   "--points",  "2",
+                                   "--threads", "2",
+                                   "--csv",     csv};
   expect_refused(args, "particle-steps is more than 1e+10");
   args.insert(args.end(), {"--force", "--time-limit", "0.5"});
   const auto before = scratch_files();
@@ -287,8 +329,8 @@ TEST(Limits, ForceRunsPastTheLimitAndTheTimeLimitStopsIt) {
   EXPECT_LT(took, 60) << "the stop came late";
   EXPECT_EQ(scratch_files(), before);
   // simulate stops the same way: 10^4 replicates.
-  const std::vector<std::string> sim = {"simulate", design("quickstart.json"), "--set", "simulation.replicates=10000",
-                                        "--threads", "2"};
+  const std::vector<std::string> sim = {
+      "simulate", design("quickstart.json"), "--set", "simulation.replicates=10000", "--threads", "2"};
   expect_refused(sim, "particle-steps is more than 1e+10");
   std::vector<std::string> forced = sim;
   forced.insert(forced.end(), {"--force", "--time-limit", "0.5"});
@@ -307,8 +349,8 @@ TEST(SweepDeterminism, SweepIsByteIdenticalAcrossThreadCounts) {
   for (const char* threads : {"1", "2", "4", "2"}) {
     const std::string csv = csv_in_scratch(fmt::format("det-{}.csv", threads));
     const Result r = pdamp({"sweep", design("quickstart.json"), "--set", "simulation.periods=6", "--set",
-                            "simulation.transient_periods=2", "--set", "simulation.replicates=2", "--points", "5",
-                            "--json", "--threads", threads, "--csv", csv});
+                            "simulation.transient_periods=2", "--set", "simulation.replicates=2", "--points",
+                            "5", "--json", "--threads", threads, "--csv", csv});
     ASSERT_EQ(r.rc, 0) << r.err;
     std::string text;
     std::stringstream ss(r.out);
@@ -331,9 +373,13 @@ TEST(SweepDeterminism, SweepIsByteIdenticalAcrossThreadCounts) {
 
 std::vector<std::string> resumable(const std::string& csv, const std::string& threads = "2",
                                    const std::string& points = "6") {
-  return {"sweep", design("quickstart.json"), "--set", "simulation.periods=16", "--set",
-          "simulation.transient_periods=4", "--set", "simulation.replicates=1", "--points", points, "--threads", threads,
-          "--csv", csv};
+  return {"sweep",     design("quickstart.json"),
+          "--set",     "simulation.periods=16",
+          "--set",     "simulation.transient_periods=4",
+          "--set",     "simulation.replicates=1",
+          "--points",  points,
+          "--threads", threads,
+          "--csv",     csv};
 }
 
 // Starts pdamp in the background; returns its pid.
@@ -379,7 +425,8 @@ TEST(SweepResume, SigintKeepsACheckpointAndResumeEndsWithTheSameCsv) {
   kill(pid, SIGINT);
   waitpid(pid, &status, 0);
   ASSERT_TRUE(WIFEXITED(status));
-  if (WEXITSTATUS(status) == 0) GTEST_SKIP() << "the sweep finished before SIGINT arrived (a very fast machine)";
+  if (WEXITSTATUS(status) == 0)
+    GTEST_SKIP() << "the sweep finished before SIGINT arrived (a very fast machine)";
   EXPECT_EQ(WEXITSTATUS(status), 130);
   EXPECT_FALSE(fs::exists(csv)) << "an interrupted sweep wrote its CSV";
   ASSERT_TRUE(fs::exists(ckpt));
