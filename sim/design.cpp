@@ -305,6 +305,10 @@ Design design_from_json(const json& j, const std::string& source) {
     if (integ == "verlet") d.simulation.integrator = Integrator::verlet;
     else if (integ == "rk4") d.simulation.integrator = Integrator::rk4;
     else s.fail(s.at("integrator"), "must be \"verlet\" or \"rk4\"", json(integ));
+    const std::string start = s.text("start", "rest");
+    if (start == "rest") d.simulation.start = Start::rest;
+    else if (start == "orbit") d.simulation.start = Start::orbit;
+    else s.fail(s.at("start"), "must be \"rest\" or \"orbit\"", json(start));
     d.simulation.time_step = s.non_negative("time_step", false, 0);
     // Fewer than pi steps per contact is omega dt > 1, which compile_model refuses anyway.
     d.simulation.steps_per_contact =
@@ -410,7 +414,7 @@ json design_to_json(const Design& d) {
   c["height"] = d.container.height;
   c["units"] = d.container.units;
   const SimulationSpec& s = d.simulation;
-  return json{
+  json j = json{
       {"name", d.name},
       {"description", d.description},
       {"structure",
@@ -442,6 +446,10 @@ json design_to_json(const Design& d) {
         {"batch_periods", s.batch_periods},
         {"min_batches", s.min_batches},
         {"points", s.points}}}};
+  // Written only when not the default, so that the identities (task keys, study hashes) of
+  // designs from before the option stay what they were.
+  if (s.start == Start::orbit) j["simulation"]["start"] = "orbit";
+  return j;
 }
 
 Design load_design(const std::string& path, const std::vector<Override>& overrides) {

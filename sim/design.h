@@ -65,12 +65,20 @@ struct ContactSpec {
 
 enum class Integrator { verlet, rk4 };
 
+// How a run starts. rest: structure and particles at rest (the paper's way); the response then
+// rings up at the bare structure's rate until it is large enough to mobilise the particles,
+// which at zeta = 0.004 takes about 50 periods. orbit: the structure on the bare structure's
+// steady-state orbit at the run's frequency, the particles moving with the container; the
+// particles are mobilised at once and damp the excess away in 15-20 periods (docs/benchmarks.md).
+enum class Start { rest, orbit };
+
 struct SimulationSpec {
   double periods = 250;           // total duration, in excitation periods
   double transient_periods = 50;  // discarded before the measurement window
   std::uint64_t seed = 1;         // initial positions; replicate r uses a seed derived from (seed, r)
   int replicates = 1;             // independent starts, run in parallel
   Integrator integrator = Integrator::verlet;
+  Start start = Start::rest;
   double time_step = 0;           // [s]; 0: contact duration / steps_per_contact
   double steps_per_contact = 50;  // resolution of the stiffest contact when time_step is 0
   int batches = 10;               // batch means for the standard error of sigma_x

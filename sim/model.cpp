@@ -105,6 +105,7 @@ Model compile_model(const Design& d, double frequency_hz) {
   const double w_max = std::sqrt(std::max(w2, m.omega_n * m.omega_n));
   m.contact_duration = std::numbers::pi / w_max;
   m.integrator = d.simulation.integrator;
+  m.start_on_orbit = d.simulation.start == Start::orbit;
   m.onset_correction = m.integrator == Integrator::verlet;
   double dt = d.simulation.time_step > 0 ? d.simulation.time_step
                                          : m.contact_duration / d.simulation.steps_per_contact;

@@ -69,6 +69,7 @@ struct Model {
 
   // Time stepping.
   Integrator integrator = Integrator::verlet;
+  bool start_on_orbit = false;  // SimulationSpec::start == orbit
   double dt = 0;
   double contact_duration = 0;  // pi / omega_max of the stiffest contact [s]
   std::int64_t steps_per_period = 0;

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <complex>
 #include <numeric>
 #include <random>
 
@@ -96,6 +97,19 @@ State initial_state(const Model& m, std::uint64_t seed) {
     if (per_unit == 0) break;
     std::vector<Vec3> q = place_cavity(m, per_unit, m.r_max, rng);
     for (int i = 0; i < per_unit; ++i) s.p[u * per_unit + i] = q[i];
+  }
+  if (m.start_on_orbit && !m.fixed) {
+    // The bare structure's steady state under the base motion u = a sin(w t), at t = 0:
+    // x = Im(X), v = w Re(X), X = a (k + i c w) / (k - M w^2 + i c w) (model.md section 1).
+    const double w = m.omega;
+    const std::complex<double> X =
+        m.a * std::complex<double>(m.k, m.c * w) / std::complex<double>(m.k - m.M * w * w, m.c * w);
+    s.x = X.imag();
+    s.v = w * X.real();
+    for (int i = 0; i < m.n; ++i) {  // placed in the container, moving with it
+      s.p[i].x() += s.x;
+      s.vel[i].x() = s.v;
+    }
   }
   return s;
 }

@@ -81,6 +81,12 @@ TEST(TaskKey, FollowsThePhysicsTheFrequencyAndTheSeedOnly) {
   EXPECT_NE(k, key_with("contact.restitution", 0.51));
   EXPECT_NE(k, key_with("simulation.seed", 2));
   EXPECT_NE(k, key_with("simulation.periods", 41));
+  EXPECT_NE(k, key_with("simulation.start", "orbit"));
+  // The default start is not written, so keys (and study hashes) from before the option hold.
+  EXPECT_EQ(k, key_with("simulation.start", "rest"));
+  EXPECT_FALSE(design_to_json(a)["simulation"].contains("start"));
+  const Design orbit = ball({{"simulation.start", "orbit"}});
+  EXPECT_EQ(design_from_json(design_to_json(orbit), "back").simulation.start, Start::orbit);
   // What one run does not depend on.
   EXPECT_EQ(k, key_with("name", "another"));
   EXPECT_EQ(k, key_with("simulation.replicates", 7));

@@ -136,6 +136,7 @@ const BadCase kBadCases[] = {
     {"shape_unknown", "container.shape", R"("sphere")", "container.shape", R"("sphere")", "\"box\" or \"cylinder\""},
     {"integrator_unknown", "simulation.integrator", R"("euler")", "simulation.integrator", R"("euler")",
      "\"verlet\" or \"rk4\""},
+    {"start_unknown", "simulation.start", R"("moving")", "simulation.start", R"("moving")", "\"rest\" or \"orbit\""},
     // NaN-like values: JSON has no NaN, so they arrive as text.
     {"mass_nan_text", "structure.mass", R"("NaN")", "structure.mass", R"("NaN")", "must be a number"},
     {"amplitude_inf_text", "excitation.amplitude", R"("inf")", "excitation.amplitude", R"("inf")", "must be a number"},

@@ -85,6 +85,29 @@ TEST(Structure, VerletBareStructureConvergesAtSecondOrder) {
   }
 }
 
+// simulation.start = "orbit" puts the structure on its bare steady-state orbit at t = 0, so
+// with no particles there is no transient at all: sigma_x over the very first 20 periods is
+// sigma_x0, at zeta = 0.004 where from rest the response rings up over about 40 periods
+// (time constant 1 / (zeta omega) = 3.5 s) and is still far below it. RK4 at 1000 steps per
+// period, so the step's own error (about 1e-6 here) is far below the 1e-3 asked; 20 whole
+// periods average sin^2 exactly. Off resonance too, where the orbit's phase differs.
+TEST(Structure, OrbitStartHasNoTransient) {
+  const double zeta = 0.004;
+  for (double r : {0.9, 1.0, 1.1}) {
+    Design d = bare(zeta, "rk4", 500);
+    d.simulation.periods = 20;
+    d.simulation.transient_periods = 0;
+    const double f = r * d.structure.natural_frequency;
+    const double exact = sigma_x0(f, d.structure.natural_frequency, zeta, d.excitation.amplitude);
+    d.simulation.start = Start::orbit;
+    EXPECT_NEAR(run_one(compile_model(d, f), 1).sigma_x / exact, 1.0, 1e-3) << "f/fn = " << r;
+    d.simulation.start = Start::rest;
+    if (r == 1.0) {
+      EXPECT_LT(run_one(compile_model(d, f), 1).sigma_x / exact, 0.5) << "from rest, still ringing up";
+    }
+  }
+}
+
 // sigma_x0_band_max against a dense scan of 200001 frequencies over the band: the closed-form
 // peak r_p = sqrt(sqrt(1 + 8 zeta^2) - 1) / (2 zeta), clamped to the band, must be at least
 // the scan's maximum and above it by no more than the scan's resolution allows (the peak is
