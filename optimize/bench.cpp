@@ -124,7 +124,8 @@ const std::vector<Solver>& solvers() {
   // Each row differs from a neighbour in one switch, so the table shows what each one buys:
   //   paper -> verlet-fixed: the integrator;  paper -> rk4-peak: the peak search;
   //   verlet-fixed -> verlet-peak: the peak search; verlet-fixed -> verlet-early: the early stop;
-  //   verlet-peak -> default, verlet-early -> default: the other of the two.
+  //   verlet-peak -> default, verlet-early -> default: the other of the two;
+  //   default -> default-25: half the steps per contact.
   static const std::vector<Solver> s = {
       {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
        Integrator::rk4, 0, 250, 50, 0, Method::sweep, 21},
@@ -137,6 +138,8 @@ const std::vector<Solver>& solvers() {
        0.01, Method::sweep, 21},
       {"default", "the default: Verlet, early stop (target_stderr 0.01), peak search", Integrator::verlet, 0, 250, 50,
        0.01, Method::peak, 0},
+      {"default-25", "default at 25 steps per contact instead of 50: the step's cost against its error",
+       Integrator::verlet, 25, 250, 50, 0.01, Method::peak, 0},
   };
   return s;
 }
