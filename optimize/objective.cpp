@@ -127,31 +127,13 @@ void Objective::simulate(const DesignPoint& p, const Design& d, const std::vecto
   runs_ += n;
   // Pool in replicate order, so the numbers do not depend on the thread count.
   for (size_t j = 0, t = 0; j < jobs.size(); ++j) {
-    FrequencyResult more;
-    more.frequency = jobs[j].frequency;
     std::vector<RunResult> reps;
     for (; t < static_cast<size_t>(n) && job_of[t] == static_cast<int>(j); ++t) reps.push_back(std::move(results[t]));
-    double eme = 0;
-    for (const RunResult& r : reps) {
-      eme += r.eme;
-      more.impacts.useful += r.impacts.useful;
-      more.impacts.harmful += r.impacts.harmful;
-      more.impacts.other_wall += r.impacts.other_wall;
-      more.impacts.particle += r.impacts.particle;
-      more.impacts.j_useful += r.impacts.j_useful;
-      more.impacts.j_harmful += r.impacts.j_harmful;
-      more.energy_balance_error = std::max(more.energy_balance_error, r.energy.closing_error());
-      more.max_overlap = std::max(more.max_overlap, r.max_overlap);
-    }
-    more.eme = eme / reps.size();
-    more.replicates = std::move(reps);
+    if (reps.empty()) continue;
+    const FrequencyResult more = frequency_result(d, jobs[j].frequency, std::move(reps));
     FrequencyResult& into = freq_cache_[{p, jobs[j].frequency}];
-    if (into.replicates.empty()) {
-      into.frequency = jobs[j].frequency;
-      into.sigma_x0 = sigma_x0(jobs[j].frequency, d.structure.natural_frequency, d.structure.damping_ratio,
-                               d.excitation.amplitude);
-    }
-    pool(into, more);
+    if (into.replicates.empty()) into = more;
+    else pool(into, more);
   }
 }
 
