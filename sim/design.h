@@ -68,8 +68,9 @@ enum class Integrator { verlet, rk4 };
 // How a run starts. rest: structure and particles at rest (the paper's way); the response then
 // rings up at the bare structure's rate until it is large enough to mobilise the particles,
 // which at zeta = 0.004 takes about 50 periods. orbit: the structure on the bare structure's
-// steady-state orbit at the run's frequency, the particles moving with the container; the
-// particles are mobilised at once and damp the excess away in 15-20 periods (docs/benchmarks.md).
+// steady-state orbit at the run's frequency, the particles moving with the container; they are
+// mobilised at once and bring the response near its steady state in 15-20 periods, but the rest
+// decays slowly from above, so on the baseline it needs 30-40 periods for 1 % (docs/benchmarks.md).
 enum class Start { rest, orbit };
 
 struct SimulationSpec {
