@@ -45,12 +45,7 @@ void pool(FrequencyResult& into, const FrequencyResult& more) {
   const double n1 = static_cast<double>(into.replicates.size()), n2 = static_cast<double>(more.replicates.size());
   if (n2 == 0) return;
   into.eme = (into.eme * n1 + more.eme * n2) / (n1 + n2);
-  into.impacts.useful += more.impacts.useful;
-  into.impacts.harmful += more.impacts.harmful;
-  into.impacts.other_wall += more.impacts.other_wall;
-  into.impacts.particle += more.impacts.particle;
-  into.impacts.j_useful += more.impacts.j_useful;
-  into.impacts.j_harmful += more.impacts.j_harmful;
+  into.impacts += more.impacts;
   into.energy_balance_error = std::max(into.energy_balance_error, more.energy_balance_error);
   into.max_overlap = std::max(into.max_overlap, more.max_overlap);
   for (const RunResult& r : more.replicates) into.replicates.push_back(r);

@@ -24,6 +24,15 @@ struct ImpactTally {
   std::int64_t particle = 0;             // particle-particle episodes
   double j_useful = 0, j_harmful = 0;    // sum |J| [N s]
   std::int64_t total() const { return useful + harmful + other_wall + particle; }
+  ImpactTally& operator+=(const ImpactTally& o) {
+    useful += o.useful;
+    harmful += o.harmful;
+    other_wall += o.other_wall;
+    particle += o.particle;
+    j_useful += o.j_useful;
+    j_harmful += o.j_harmful;
+    return *this;
+  }
 };
 
 // Episode tracking, done once per step (not at RK4's inner stages).

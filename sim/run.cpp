@@ -204,12 +204,7 @@ FrequencyResult frequency_result(const Design& d, double frequency, std::vector<
     sum += r.sigma_x;
     sum_batch_se += r.sigma_x_stderr;
     fr.eme += r.eme / reps;
-    fr.impacts.useful += r.impacts.useful;
-    fr.impacts.harmful += r.impacts.harmful;
-    fr.impacts.other_wall += r.impacts.other_wall;
-    fr.impacts.particle += r.impacts.particle;
-    fr.impacts.j_useful += r.impacts.j_useful;
-    fr.impacts.j_harmful += r.impacts.j_harmful;
+    fr.impacts += r.impacts;
     fr.energy_balance_error = std::max(fr.energy_balance_error, r.energy.closing_error());
     fr.max_overlap = std::max(fr.max_overlap, r.max_overlap);
     fr.replicates.push_back(std::move(r));
