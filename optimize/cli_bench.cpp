@@ -10,6 +10,7 @@
 #include "optimize/bench.h"
 #include "optimize/cli_common.h"
 #include "optimize/output.h"
+#include "optimize/stress.h"
 #include "sim/run.h"
 
 namespace pdamp::cli {
@@ -26,7 +27,7 @@ struct BenchArgs {
   int threads = 0;
   double max_seconds = 0;  // 0: 600, or 60 with --quick
   double target = 0.01;
-  bool json = false, quick = false, list = false, make_reference = false;
+  bool json = false, quick = false, list = false, make_reference = false, stress = false;
   // Reference plan.
   bench::ReferencePlan plan;
   // Peer.
@@ -51,6 +52,23 @@ int run_bench(BenchArgs& a) {
   check_outputs("", {{"--csv", a.csv}, {"--plot", a.plot}});
   if (!a.plot.empty() && !a.plot.ends_with(".svg") && !a.plot.ends_with(".png"))
     throw UsageError(fmt::format("--plot: {}: must end in .svg or .png", a.plot));
+
+  if (a.stress) {
+    if (!a.scenes.empty() || !a.solvers.empty() || !a.peer.empty() || a.make_reference || !a.plot.empty())
+      throw UsageError("--stress: runs the stress sweep alone (no --scene, --solver, --peer, --make-reference, --plot)");
+    const std::vector<stress::Case> cases = a.quick ? stress::suite() : stress::sweep();
+    progress(fmt::format("stress: {} cases ({}), {} thread(s)", cases.size(), a.quick ? "the test suite's" : "the sweep",
+                         a.threads > 0 ? a.threads : default_threads()));
+    const std::vector<stress::Outcome> out = stress::run_all(cases, a.threads, &stop_flag());
+    if (stop_flag().load()) throw SimulationError("stopped before the stress sweep finished");
+    if (!a.csv.empty()) write_file_atomic(a.csv, stress::to_csv(cases, out));
+    int bad = 0;
+    for (size_t i = 0; i < cases.size(); ++i) bad += !out[i].sound(cases[i]);
+    if (a.json) std::cout << stress::to_json(cases, out).dump(2) << "\n";
+    else fmt::print("{}", stress::table(cases, out));
+    if (bad > 0) fmt::print(stderr, "pdamp: bench --stress: {} of {} cases unsound\n", bad, cases.size());
+    return bad > 0 ? 1 : 0;
+  }
 
   std::vector<Override> ov;
   for (const std::string& s : a.sets) ov.push_back(parse_override(s));
@@ -183,6 +201,9 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
       ->check(CLI::Range(1e-3, 100.0));
   b->add_option("--peer-repeats", a->peer_repeats, "Peer runs per code, best taken (default 2; --quick 1)")
       ->check(CLI::Range(1, 100));
+  b->add_flag("--stress", a->stress,
+              "Run the numerical-stability stress sweep (wider grids and longer runs than the test suite; --quick: "
+              "the suite's cases); exit 1 if a case is unsound");
   b->add_flag("--make-reference", a->make_reference, "Compute and write the converged reference of each scene");
   b->add_option("--ref-seeds", a->plan.seeds, "Reference: seeds per measured frequency")->check(CLI::Range(2, 10000));
   b->add_option("--ref-periods", a->plan.periods, "Reference: periods per run")->check(CLI::Range(2.0, 1e6));
