@@ -55,12 +55,43 @@ inline double dashpot_tail(double delta, double gained) {
 // even with several contacts per particle), and its residual creep is the force it transmits
 // over gamma, a few micrometres per cycle back and forth with no drift. A fixed small v_eps
 // instead would make the slope mu |F_n| / v_eps grow with the impact force and blow up.
-inline Vec3 friction_force(const Vec3& vt, double fn_abs, double mu, double gamma) {
-  const double s = vt.norm();
-  if (s == 0) return Vec3::Zero();
-  const double f = std::min(mu * fn_abs, gamma * s);
-  return vt * (-f / s);
+//
+// The contact arithmetic is written on P3, three plain doubles, not on Eigen's Vector3d: there
+// the temporaries (a - Vec3(V, 0, 0), a normal built at the call) went through the stack as
+// scalars and were read back at once as packets, which stalls on store forwarding; perf put
+// half of a wall contact's time on those loads (baseline-16). Plain scalars stay in registers.
+struct P3 {
+  double x, y, z;
+};
+inline P3 p3(const Vec3& v) { return {v.x(), v.y(), v.z()}; }
+inline P3 operator+(P3 a, P3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+inline P3 operator-(P3 a, P3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+inline P3 operator*(double k, P3 a) { return {k * a.x, k * a.y, k * a.z}; }
+inline P3 operator/(P3 a, double k) { return {a.x / k, a.y / k, a.z / k}; }
+inline double dot(P3 a, P3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline P3 cross(P3 a, P3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+inline void add_to(Vec3& v, P3 a) {
+  v.x() += a.x;
+  v.y() += a.y;
+  v.z() += a.z;
 }
+inline void subtract_from(Vec3& v, P3 a) {
+  v.x() -= a.x;
+  v.y() -= a.y;
+  v.z() -= a.z;
+}
+// a - (vx, 0, 0): a velocity relative to the container.
+inline P3 minus_x(const Vec3& a, double vx) { return {a.x() - vx, a.y(), a.z()}; }
+
+inline P3 friction_force(P3 vt, double fn_abs, double mu, double gamma) {
+  const double s = std::sqrt(dot(vt, vt));
+  if (s == 0) return {0, 0, 0};
+  const double f = std::min(mu * fn_abs, gamma * s);
+  return (-f / s) * vt;
+}
+
+// The planes' normals, as constants in memory.
+const Vec3 kUp(0, 0, 1), kDown(0, 0, -1), kPlusX(1, 0, 0), kMinusX(-1, 0, 0), kPlusY(0, 1, 0), kMinusY(0, -1, 0);
 
 // The contact loops. Every constant the loops read is copied in by value, so that writes to
 // the force arrays cannot alias it and the compiler keeps it in a register.
@@ -102,27 +133,29 @@ struct Kernel {
   // One particle-wall contact. n_w points from the wall into the cavity; delta > 0.
   // slot: the wall slot for episode tracking.
   void wall(int i, const Vec3& n_w, double delta, int local, bool x_wall) {
-    const Vec3 w = vel[i] - Vec3(V, 0, 0);  // particle velocity relative to the wall
-    const double ddelta = -(vel_damp[i] - Vec3(V_damp, 0, 0)).dot(n_w);
-    const double wgt = dt_weight > 0 ? dashpot_weight(delta, -w.dot(n_w) * dt_weight) : 1.0;
+    const P3 n = p3(n_w);
+    const P3 w = minus_x(vel[i], V);  // particle velocity relative to the wall
+    const P3 w_damp = minus_x(vel_damp[i], V_damp);
+    const double ddelta = -dot(w_damp, n);
+    const double wgt = dt_weight > 0 ? dashpot_weight(delta, -dot(w, n) * dt_weight) : 1.0;
     const double cd = wall_damping[i] * wgt;
     const double fn = k_wall * delta + cd * ddelta;
-    Vec3 f = fn * n_w;
+    P3 f = fn * n;
     power.contact_damping += cd * ddelta * ddelta;
     if (wall_friction) {
-      const Vec3 arm = -radius[i] * n_w;
-      const Vec3 cp = w + spin[i].cross(arm);
-      const Vec3 vt = cp - cp.dot(n_w) * n_w;
-      const Vec3 ft = friction_force(vt, std::fabs(fn), mu_wall, mass[i] / 3.5 * gamma_scale);
-      f += ft;
-      torque[i] += arm.cross(ft);
+      const P3 arm = -radius[i] * n;
+      const P3 cp = w + cross(p3(spin[i]), arm);
+      const P3 vt = cp - dot(cp, n) * n;
+      const P3 ft = friction_force(vt, std::fabs(fn), mu_wall, mass[i] / 3.5 * gamma_scale);
+      f = f + ft;
+      add_to(torque[i], cross(arm, ft));
       // The power at the predicted velocities (see Config): with the half-step slip the ledger
       // would lag by dt/2, a first-order error of dt / (2 T_contact) of each impact's friction.
-      const Vec3 cp_now = vel_damp[i] - Vec3(V_damp, 0, 0) + spin_damp[i].cross(arm);
-      power.friction -= ft.dot(cp_now);
+      const P3 cp_now = w_damp + cross(p3(spin_damp[i]), arm);
+      power.friction -= dot(ft, cp_now);
     }
-    force[i] += f;
-    fx -= f.x();
+    add_to(force[i], f);
+    fx -= f.x;
     if (track) {
       WallEpisode& ep = track->wall[i * slots + local];
       if (!ep.active) {
@@ -142,7 +175,7 @@ struct Kernel {
           }
         }
       }
-      ep.impulse_x -= f.x() * track->dt;
+      ep.impulse_x -= f.x * track->dt;
     }
   }
 
@@ -151,16 +184,16 @@ struct Kernel {
   void no_wall(int i, const Vec3& n_w, double delta, int local) {
     const int slot = i * slots + local;
     if (dt_weight > 0) {
-      const Vec3 w = vel[i] - Vec3(V, 0, 0);
-      const double ddelta = -w.dot(n_w);  // at mid-step, where the tail is due on average
+      const P3 n = p3(n_w);
+      const double ddelta = -dot(minus_x(vel[i], V), n);  // at mid-step, where the tail is due on average
       const double wgt = dashpot_tail(delta, ddelta * dt_weight);
       if (wgt != 0) {
         const double cd = wall_damping[i] * wgt;
-        const Vec3 f = (cd * ddelta) * n_w;
+        const P3 f = (cd * ddelta) * n;
         power.contact_damping += cd * ddelta * ddelta;
-        force[i] += f;
-        fx -= f.x();
-        if (track && track->wall[slot].active) track->wall[slot].impulse_x -= f.x() * track->dt;
+        add_to(force[i], f);
+        fx -= f.x;
+        if (track && track->wall[slot].active) track->wall[slot].impulse_x -= f.x * track->dt;
       }
     }
     if (!track || !(track->state->wall_active[i] & (1u << local))) return;
@@ -179,20 +212,20 @@ struct Kernel {
     // has no tail to add; with no episode open there it has nothing to do at all. A particle
     // resting on the floor then pays for one plane, not six (the bed of bench/bed-1000). The
     // margin covers rounding: the skipped calls would have added exactly nothing.
-    const Vec3 w = vel[i] - Vec3(V, 0, 0);
-    const double travel = 1.000001 * (std::fabs(w.x()) + std::fabs(w.y()) + std::fabs(w.z())) * dt_weight;
+    const P3 w = minus_x(vel[i], V);
+    const double travel = 1.000001 * (std::fabs(w.x) + std::fabs(w.y) + std::fabs(w.z)) * dt_weight;
     const std::uint8_t open = track ? track->state->wall_active[i] : 0;
     auto plane = [&](double delta, const Vec3& n_w, int slot, bool x_wall) {
       if (delta > 0) wall(i, n_w, delta, slot, x_wall);
       else if (delta >= -travel || (open & (1u << slot))) no_wall(i, n_w, delta, slot);
     };
-    plane(r - q.z(), Vec3(0, 0, 1), wall_floor, false);
-    plane(q.z() + r - dz, Vec3(0, 0, -1), wall_roof, false);
+    plane(r - q.z(), kUp, wall_floor, false);
+    plane(q.z() + r - dz, kDown, wall_roof, false);
     if (box) {
-      plane(r - lx, Vec3(1, 0, 0), wall_x_lo, true);
-      plane(lx + r - dx, Vec3(-1, 0, 0), wall_x_hi, true);
-      plane(r - q.y(), Vec3(0, 1, 0), wall_y_lo, false);
-      plane(q.y() + r - dy, Vec3(0, -1, 0), wall_y_hi, false);
+      plane(r - lx, kPlusX, wall_x_lo, true);
+      plane(lx + r - dx, kMinusX, wall_x_hi, true);
+      plane(r - q.y(), kPlusY, wall_y_lo, false);
+      plane(q.y() + r - dy, kMinusY, wall_y_hi, false);
     } else {
       const double R = 0.5 * dx;
       const double ex = lx - R, ey = q.y() - R;
@@ -200,28 +233,28 @@ struct Kernel {
       const double delta = rho + r - R;
       if (delta > 0 && rho > 0) wall(i, Vec3(-ex / rho, -ey / rho, 0), delta, wall_side, true);
       else if (rho > 0) no_wall(i, Vec3(-ex / rho, -ey / rho, 0), delta, wall_side);
-      else no_wall(i, Vec3(1, 0, 0), -1, wall_side);  // at the axis: far from the side
+      else no_wall(i, kPlusX, -1, wall_side);  // at the axis: far from the side
     }
   }
 
   // The dashpot tail of a pair out of contact (dist2 >= rs^2), see dashpot_weight.
-  void pair_tail(int i, int j, const Vec3& d, double rs, double dist2) {
-    const Vec3 rel = vel[i] - vel[j];
-    const double sep = -rel.dot(d) * dt_weight;  // dist * (distance gained over the last step)
+  void pair_tail(int i, int j, P3 d, double rs, double dist2) {
+    const P3 rel = p3(vel[i]) - p3(vel[j]);
+    const double sep = -dot(rel, d) * dt_weight;  // dist * (distance gained over the last step)
     // It was in contact one step ago only if it gained more than dist - rs; since dist + rs <=
     // 2 dist, sep <= (dist2 - rs^2) / 2 rules that out without a square root.
     if (sep <= 0 || sep <= 0.5 * (dist2 - rs * rs)) return;
     const double dist = std::sqrt(dist2);
-    const Vec3 n = d / dist;
+    const P3 n = d / dist;
     const double ddelta = -sep / (dist * dt_weight);  // at mid-step, see no_wall
     const double wgt = dashpot_tail(rs - dist, ddelta * dt_weight);
     if (wgt == 0) return;
     const double m_red = mass[i] * mass[j] / (mass[i] + mass[j]);
     const double cd = 2 * zeta_part * std::sqrt(m_red * k_part) * wgt;
-    const Vec3 fi = -(cd * ddelta) * n;
+    const P3 fi = -(cd * ddelta) * n;
     power.contact_damping += cd * ddelta * ddelta;
-    force[i] += fi;
-    force[j] -= fi;
+    add_to(force[i], fi);
+    subtract_from(force[j], fi);
   }
 
   // Counts a particle-particle episode when (i, j), i < j, was not in contact at the
@@ -238,39 +271,39 @@ struct Kernel {
   }
 
   void pair(int i, int j) {
-    const Vec3 d = p[j] - p[i];
+    const P3 d = p3(p[j]) - p3(p[i]);
     const double rs = radius[i] + radius[j];
-    const double dist2 = d.squaredNorm();
+    const double dist2 = dot(d, d);
     if (dist2 == 0) return;
     if (dist2 >= rs * rs) {
       if (dt_weight > 0) pair_tail(i, j, d, rs, dist2);
       return;
     }
     const double dist = std::sqrt(dist2);
-    const Vec3 n = d / dist;  // from i to j
+    const P3 n = d / dist;  // from i to j
     const double delta = rs - dist;
-    const Vec3 rel = vel[i] - vel[j];
-    const double ddelta = (vel_damp[i] - vel_damp[j]).dot(n);
+    const P3 rel = p3(vel[i]) - p3(vel[j]);
+    const P3 rel_damp = p3(vel_damp[i]) - p3(vel_damp[j]);
+    const double ddelta = dot(rel_damp, n);
     const double m_red = mass[i] * mass[j] / (mass[i] + mass[j]);
-    const double wgt = dt_weight > 0 ? dashpot_weight(delta, rel.dot(n) * dt_weight) : 1.0;
+    const double wgt = dt_weight > 0 ? dashpot_weight(delta, dot(rel, n) * dt_weight) : 1.0;
     const double cd = 2 * zeta_part * std::sqrt(m_red * k_part) * wgt;
     const double fn = k_part * delta + cd * ddelta;
-    Vec3 fi = -fn * n;
+    P3 fi = -fn * n;
     power.contact_damping += cd * ddelta * ddelta;
     if (part_friction) {
-      const Vec3 cp = rel + (radius[i] * spin[i] + radius[j] * spin[j]).cross(n);
-      const Vec3 vt = cp - cp.dot(n) * n;
-      const Vec3 ft = friction_force(vt, std::fabs(fn), mu_part, m_red / 3.5 * gamma_scale);
-      fi += ft;
-      const Vec3 tn = n.cross(ft);
-      torque[i] += radius[i] * tn;
-      torque[j] += radius[j] * tn;
-      const Vec3 cp_now =
-          vel_damp[i] - vel_damp[j] + (radius[i] * spin_damp[i] + radius[j] * spin_damp[j]).cross(n);
-      power.friction -= ft.dot(cp_now);  // at the predicted velocities, as for walls
+      const P3 cp = rel + cross(radius[i] * p3(spin[i]) + radius[j] * p3(spin[j]), n);
+      const P3 vt = cp - dot(cp, n) * n;
+      const P3 ft = friction_force(vt, std::fabs(fn), mu_part, m_red / 3.5 * gamma_scale);
+      fi = fi + ft;
+      const P3 tn = cross(n, ft);
+      add_to(torque[i], radius[i] * tn);
+      add_to(torque[j], radius[j] * tn);
+      const P3 cp_now = rel_damp + cross(radius[i] * p3(spin_damp[i]) + radius[j] * p3(spin_damp[j]), n);
+      power.friction -= dot(ft, cp_now);  // at the predicted velocities, as for walls
     }
-    force[i] += fi;
-    force[j] -= fi;
+    add_to(force[i], fi);
+    subtract_from(force[j], fi);
     if (track) track_pair(i, j);
   }
 };
