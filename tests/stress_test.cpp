@@ -14,6 +14,7 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -21,6 +22,7 @@
 #include <vector>
 
 #include "optimize/stress.h"
+#include "cli_run.h"
 #include "sim/design.h"
 #include "sim/model.h"
 
@@ -79,6 +81,26 @@ TEST(StressSuite, SpansTheIssuesCorners) {
     EXPECT_TRUE(has(n)) << n;
   // The sweep is a superset of every family, on wider grids.
   EXPECT_GT(stress::sweep().size(), 2 * v.size());
+}
+
+// `pdamp bench --stress --quick` runs the suite's cases through the CLI: every one sound, the
+// JSON and the CSV one row per case; the sweep refuses what does not belong with it.
+TEST(StressCli, QuickSweepReportsEveryCaseSound) {
+  testing::ScratchDir dir("stress_cli");
+  const auto csv = dir.path() / "stress.csv";
+  const auto r = testing::run_cli(fmt::format("bench --stress --quick --threads 2 --json --csv {}", csv.string()));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const json j = json::parse(r.out);
+  const size_t n = stress::suite().size();
+  EXPECT_EQ(j.at("total").get<size_t>(), n);
+  EXPECT_EQ(j.at("sound").get<size_t>(), n);
+  ASSERT_EQ(j.at("cases").size(), n);
+  EXPECT_EQ(j["cases"][0].at("case"), stress::suite()[0].name);
+  const std::string text = testing::slurp_file(csv);
+  EXPECT_EQ(static_cast<size_t>(std::count(text.begin(), text.end(), '\n')), n + 1);
+  const auto bad = testing::run_cli("bench --stress --scene baseline-16");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("--stress"), std::string::npos) << bad.err;
 }
 
 json base_scene() { return stress::base_scene(); }
