@@ -22,7 +22,7 @@ using nlohmann::json;
 
 namespace {
 
-constexpr double kDiameter = 0.0061863582;  // the baseline's spheres [m]
+constexpr double kDiameter = 0.0061863582;    // the baseline's spheres [m]
 constexpr double kAmplitude = 5.3838533e-05;  // the baseline's base amplitude [m]
 
 // A container contact's overlap / radius.
@@ -30,12 +30,16 @@ double wall_overlap(const Model& m, const State& s, int i) {
   const Vec3& q = s.p[i];
   const double r = m.radius[i], lx = q.x() - s.x;
   double d = std::max(r - q.z(), q.z() + r - m.dz);
-  if (m.shape == ContainerShape::box) d = std::max({d, r - lx, lx + r - m.dx, r - q.y(), q.y() + r - m.dy});
-  else d = std::max(d, std::hypot(lx - 0.5 * m.dx, q.y() - 0.5 * m.dy) + r - 0.5 * m.dx);
+  if (m.shape == ContainerShape::box)
+    d = std::max({d, r - lx, lx + r - m.dx, r - q.y(), q.y() + r - m.dy});
+  else
+    d = std::max(d, std::hypot(lx - 0.5 * m.dx, q.y() - 0.5 * m.dy) + r - 0.5 * m.dx);
   return d / r;
 }
 
-std::string g(double x) { return fmt::format("{:g}", x); }
+std::string g(double x) {
+  return fmt::format("{:g}", x);
+}
 
 }  // namespace
 
@@ -58,13 +62,16 @@ std::string Outcome::fault(const Case& c) const {
   if (checks == 0) return "never watched";
   if (!(std::isfinite(r.sigma_x) && std::isfinite(r.eme) && std::isfinite(r.energy.base_work)))
     return "a result is not finite";
-  if (!(worst_overlap < c.overlap)) return fmt::format("overlap {:.3g} r over the limit {:.3g} r", worst_overlap, c.overlap);
+  if (!(worst_overlap < c.overlap))
+    return fmt::format("overlap {:.3g} r over the limit {:.3g} r", worst_overlap, c.overlap);
   if (!(r.energy.closing_error() < c.ledger))
     return fmt::format("ledger {:.3g} over the limit {:.3g}", r.energy.closing_error(), c.ledger);
   return "";
 }
 
-bool Outcome::sound(const Case& c) const { return fault(c).empty(); }
+bool Outcome::sound(const Case& c) const {
+  return fault(c).empty();
+}
 
 Outcome run_case(const Case& c, const std::atomic<bool>* stop) {
   Outcome out;
@@ -97,7 +104,8 @@ Outcome run_case(const Case& c, const std::atomic<bool>* stop) {
                                 return;
                               }
                               for (int i = 0; i < mm.n; ++i) {
-                                const bool finite = st.p[i].allFinite() && st.vel[i].allFinite() && st.spin[i].allFinite();
+                                const bool finite =
+                                    st.p[i].allFinite() && st.vel[i].allFinite() && st.spin[i].allFinite();
                                 if (!finite && out.first_bad.empty())
                                   out.first_bad = fmt::format("particle {} non-finite at t = {}", i, st.t);
                                 out.worst_overlap = std::max(out.worst_overlap, wall_overlap(mm, st, i));
@@ -143,8 +151,8 @@ std::vector<Case> stiffness(const std::vector<double>& ratios, const std::vector
   return v;
 }
 
-std::vector<Case> restitution_friction(const std::vector<double>& restitutions, const std::vector<double>& frictions,
-                                       double periods) {
+std::vector<Case> restitution_friction(const std::vector<double>& restitutions,
+                                       const std::vector<double>& frictions, double periods) {
   std::vector<Case> v;
   for (double e : restitutions)
     for (double mu : frictions) {
@@ -197,15 +205,18 @@ std::vector<Case> geometry(double step_scale) {
   Case column;
   column.family = "geometry";
   column.name = "column_1.03d";
-  column.patch = {{"particles", {{"count", 4}}},
-                  {"container", {{"length", 1.03 * kDiameter}, {"width", 1.03 * kDiameter}, {"height", 0.050}}},
-                  {"contact", {{"friction", 0.5}}},
-                  {"simulation", periods}};
+  column.patch = {
+      {"particles", {{"count", 4}}},
+      {"container", {{"length", 1.03 * kDiameter}, {"width", 1.03 * kDiameter}, {"height", 0.050}}},
+      {"contact", {{"friction", 0.5}}},
+      {"simulation", periods}};
   v.push_back(column);
   Case slot;
   slot.family = "geometry";
   slot.name = "slot_1.03d";
-  slot.patch = {{"container", {{"length", 1.03 * kDiameter}}}, {"contact", {{"friction", 0.5}}}, {"simulation", periods}};
+  slot.patch = {{"container", {{"length", 1.03 * kDiameter}}},
+                {"contact", {{"friction", 0.5}}},
+                {"simulation", periods}};
   v.push_back(slot);
   // A densely packed bed: 64 acrylic spheres of 6 mm on a 4 x 4 x 4 lattice in a 24.5 mm cube
   // (filling 0.48, the placement's lattice fallback), Figure 9's structure and contacts.
@@ -311,7 +322,8 @@ std::vector<Outcome> run_all(const std::vector<Case>& cases, int threads, const 
       out[i] = run_case(cases[i], stop);
     }
   };
-  const int nt = std::max(1, std::min(threads > 0 ? threads : default_threads(), static_cast<int>(cases.size())));
+  const int nt =
+      std::max(1, std::min(threads > 0 ? threads : default_threads(), static_cast<int>(cases.size())));
   std::vector<std::thread> pool;
   for (int i = 1; i < nt; ++i) pool.emplace_back(worker);
   worker();
@@ -320,26 +332,28 @@ std::vector<Outcome> run_all(const std::vector<Case>& cases, int threads, const 
 }
 
 std::string table(const std::vector<Case>& cases, const std::vector<Outcome>& out) {
-  std::string s = fmt::format("{:<36} {:>10} {:>8} {:>9} {:>7} {:>9} {:>7}  {}\n", "case", "steps", "wall [s]",
-                              "overlap/r", "limit", "ledger", "limit", "verdict");
+  std::string s = fmt::format("{:<36} {:>10} {:>8} {:>9} {:>7} {:>9} {:>7}  {}\n", "case", "steps",
+                              "wall [s]", "overlap/r", "limit", "ledger", "limit", "verdict");
   int bad = 0;
   for (size_t i = 0; i < cases.size(); ++i) {
     const Case& c = cases[i];
     const Outcome& o = out[i];
     const std::string fault = o.fault(c);
     bad += !fault.empty();
-    s += fmt::format("{:<36} {:>10} {:>8.2f} {:>9.3g} {:>7.3g} {:>9.2e} {:>7.0e}  {}\n", c.name, o.r.steps, o.seconds,
-                     o.worst_overlap, c.overlap, o.r.energy.closing_error(), c.ledger,
+    s += fmt::format("{:<36} {:>10} {:>8.2f} {:>9.3g} {:>7.3g} {:>9.2e} {:>7.0e}  {}\n", c.name, o.r.steps,
+                     o.seconds, o.worst_overlap, c.overlap, o.r.energy.closing_error(), c.ledger,
                      fault.empty() ? "sound" : "FAIL: " + fault);
   }
-  s += fmt::format("\n{} of {} cases sound: no NaN or infinity, every particle inside its container (overlap under "
-                   "the case's limit, watched every step), energy ledger closed within the case's limit.\n",
-                   cases.size() - bad, cases.size());
+  s += fmt::format(
+      "\n{} of {} cases sound: no NaN or infinity, every particle inside its container (overlap under "
+      "the case's limit, watched every step), energy ledger closed within the case's limit.\n",
+      cases.size() - bad, cases.size());
   return s;
 }
 
 std::string to_csv(const std::vector<Case>& cases, const std::vector<Outcome>& out) {
-  std::string s = "case,family,steps,wall_seconds,worst_overlap,overlap_limit,ledger,ledger_limit,sound,fault\n";
+  std::string s =
+      "case,family,steps,wall_seconds,worst_overlap,overlap_limit,ledger,ledger_limit,sound,fault\n";
   for (size_t i = 0; i < cases.size(); ++i) {
     const std::string fault = out[i].fault(cases[i]);
     std::string quoted = fault;

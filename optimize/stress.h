@@ -11,10 +11,9 @@
 // k3 = 1.0e5 N/m, e = 0.75, mu_s = 0.05) driven at fn = 11.4 Hz; a case is a merge patch on it.
 #pragma once
 
-#include <nlohmann/json.hpp>
-
 #include <atomic>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -24,14 +23,14 @@ namespace pdamp::stress {
 
 struct Case {
   std::string name;
-  std::string family;         // stiffness, restitution-friction, count, geometry, amplitude, long, edge
-  nlohmann::json patch;       // RFC 7386 merge patch on base_scene()
-  double frequency = 11.4;    // [Hz]
-  std::int64_t steps = 0;     // > 0: run this many steps; 0: the patch's periods
-  double v0 = 0;              // > 0: random initial particle velocities of this r.m.s. per axis [m/s]
-  double overlap = 0.05;      // largest overlap / radius allowed, any contact, any time
-  double ledger = 1e-2;       // largest energy closing error allowed (infinity: not checked)
-  std::string why;            // where a tolerance is not the usual one, why
+  std::string family;       // stiffness, restitution-friction, count, geometry, amplitude, long, edge
+  nlohmann::json patch;     // RFC 7386 merge patch on base_scene()
+  double frequency = 11.4;  // [Hz]
+  std::int64_t steps = 0;   // > 0: run this many steps; 0: the patch's periods
+  double v0 = 0;            // > 0: random initial particle velocities of this r.m.s. per axis [m/s]
+  double overlap = 0.05;    // largest overlap / radius allowed, any contact, any time
+  double ledger = 1e-2;     // largest energy closing error allowed (infinity: not checked)
+  std::string why;          // where a tolerance is not the usual one, why
 };
 
 struct Outcome {
@@ -57,8 +56,8 @@ Outcome run_case(const Case& c, const std::atomic<bool>* stop = nullptr);
 std::vector<Case> stiffness(const std::vector<double>& ratios, const std::vector<double>& restitutions,
                             std::int64_t steps);
 // Restitution x friction on the baseline, `periods` from rest.
-std::vector<Case> restitution_friction(const std::vector<double>& restitutions, const std::vector<double>& frictions,
-                                       double periods);
+std::vector<Case> restitution_friction(const std::vector<double>& restitutions,
+                                       const std::vector<double>& frictions, double periods);
 // Particle counts, in containers that hold them; `step_scale` multiplies each case's steps.
 std::vector<Case> counts(const std::vector<int>& n, double step_scale);
 // A column and a slot 1.03 d wide, a densely packed bed, zero gravity.
