@@ -611,10 +611,14 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
       "at {} steps per contact changes sigma_x by {:.2g} at most on halving the step (< 0.1 %). The measurement uses {} "
       "at {} steps per contact{}.",
       ref.check_seeds.size(), f_c, best.horizon, fmt::join(res, ", "), spc_rk4, ref.check_spread, integ, spc,
-      integ == "rk4" ? ""
-                     : fmt::format(" (RK4 was estimated at {:.0f} CPU s, over the budget of {:.0f} s; Verlet at this "
-                                   "resolution is within 0.1 % of the finest RK4 on the check where the table says so)",
-                                   est, plan.budget_seconds));
+      integ == "rk4"           ? ""
+      : plan.integrator == "verlet"
+          ? fmt::format(" (Verlet as asked, --ref-integrator verlet; RK4 was estimated at {:.0f} CPU s; Verlet at this "
+                        "resolution is within 0.1 % of the finest RK4 on the check where the table says so)",
+                        est)
+          : fmt::format(" (RK4 was estimated at {:.0f} CPU s, over the budget of {:.0f} s; Verlet at this "
+                        "resolution is within 0.1 % of the finest RK4 on the check where the table says so)",
+                        est, plan.budget_seconds));
   say(log, fmt::format("{}: reference integrator {} at {} steps per contact", scene.name, integ, spc));
 
   // 4. Measure around the coarse maximum; extend while the largest fine point is at an end.
