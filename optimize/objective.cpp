@@ -247,21 +247,43 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     extended = true;
   }
 
-  // 5's refinement step: the frequencies the next step would add to the samples, or none when
-  // the bracket is narrow, the top is flat within the noise, or `limit` is reached; `pending`
-  // counts samples already asked for but not yet in e.samples.
+  // 3. Guards beyond the bracket: a plateau flanked by humps looks single-peaked from inside.
+  bool guard_higher = false;
+  if (ps.guard > 0 && budget >= 3) {
+    const FrequencyResult top = e.samples[argmax(e.samples)];
+    std::vector<double> g;
+    for (double x : {top.frequency - ps.guard * fn, top.frequency + ps.guard * fn}) {
+      x = std::clamp(x, lo, hi);
+      if (x < e.samples.front().frequency - eps || x > e.samples.back().frequency + eps) g.push_back(x);
+    }
+    sample(e, d, g);
+    for (const FrequencyResult& r : e.samples)
+      guard_higher |= r.sigma_x > top.sigma_x + z * std::hypot(r.sigma_x_stderr, top.sigma_x_stderr);
+  }
+
+  // 4. Not single-peaked: a coarse grid over the band, then refine around its maximum.
+  int limit = std::max(budget, static_cast<int>(e.samples.size()) + (extended ? 2 : 0));
+  if (guard_higher || !single_peaked(e.samples, z)) {
+    e.grid_fallback = true;
+    std::vector<double> grid(ps.grid);
+    for (int k = 0; k < ps.grid; ++k) grid[k] = lo + (hi - lo) * k / (ps.grid - 1);
+    sample(e, d, grid);
+    limit = static_cast<int>(e.samples.size()) + std::max(2, budget / 2);
+  }
+  limit += ps.guard > 0 && budget >= 3 ? 2 : 0;  // the guards do not take from the refinement
+
+  // 5. Refine inside the bracket until it is narrow or the top is flat within the noise.
   const bool two_at_once = ps.refine >= 2;
-  auto refinement = [&](int pending, int limit) -> std::vector<double> {
+  while (static_cast<int>(e.samples.size()) < limit) {
     const int i = argmax(e.samples), n = static_cast<int>(e.samples.size());
-    if (n + pending >= limit) return {};
-    if (i == 0 || i == n - 1) return {};  // the maximum is at the band's edge
+    if (i == 0 || i == n - 1) break;  // the maximum is at the band's edge
     const FrequencyResult &L = e.samples[i - 1], &C = e.samples[i], &R = e.samples[i + 1];
-    if (R.frequency - L.frequency <= 2 * ps.resolution * fn) return {};
+    if (R.frequency - L.frequency <= 2 * ps.resolution * fn) break;
     const double se = std::hypot(C.sigma_x_stderr, std::max(L.sigma_x_stderr, R.sigma_x_stderr));
-    if (C.sigma_x - L.sigma_x <= ps.flat * se && C.sigma_x - R.sigma_x <= ps.flat * se) return {};
+    if (C.sigma_x - L.sigma_x <= ps.flat * se && C.sigma_x - R.sigma_x <= ps.flat * se) break;
     const double wl = C.frequency - L.frequency, wr = R.frequency - C.frequency;
     std::vector<double> next;
-    if (two_at_once && n + pending + 2 <= limit) {
+    if (two_at_once && n + 2 <= limit) {
       if (wl > ps.resolution * fn) next.push_back(C.frequency - 0.5 * wl);
       if (wr > ps.resolution * fn) next.push_back(C.frequency + 0.5 * wr);
     } else {
@@ -273,56 +295,9 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
       else v = std::clamp(v, C.frequency + 0.2 * wr, R.frequency - 0.2 * wr);
       next.push_back(v);
     }
-    return next;
-  };
-  const bool guards = ps.guard > 0 && budget >= 3;
-  const int guard_allowance = guards ? 2 : 0;  // the guards do not take from the refinement
-
-  // 3. Guards beyond the bracket: a plateau flanked by humps looks single-peaked from inside.
-  //    The guards lie outside the bracket, so they change neither its top nor that top's
-  //    neighbours: the first refinement step is planned now and runs beside them (one round
-  //    of the pool instead of two), with the very frequencies it would have had after them.
-  bool guard_higher = false;
-  std::vector<FrequencyResult> screened;  // the samples less the first refinement step's
-  if (guards) {
-    const FrequencyResult top = e.samples[argmax(e.samples)];
-    std::vector<double> g;
-    for (double x : {top.frequency - ps.guard * fn, top.frequency + ps.guard * fn}) {
-      x = std::clamp(x, lo, hi);
-      if (x < e.samples.front().frequency - eps || x > e.samples.back().frequency + eps) g.push_back(x);
-    }
-    const int pending = static_cast<int>(g.size());
-    const int limit = std::max(budget, static_cast<int>(e.samples.size()) + pending + (extended ? 2 : 0)) + guard_allowance;
-    const std::vector<double> first = single_peaked(e.samples, z) ? refinement(pending, limit) : std::vector<double>{};
-    std::vector<double> round = g;
-    round.insert(round.end(), first.begin(), first.end());
-    sample(e, d, round);
-    // The verdicts below are the ones the bracket and guards alone would give: the refinement
-    // samples inside the bracket are the next step's, not evidence of several peaks.
-    for (const FrequencyResult& r : e.samples) {
-      const bool is_guard = std::any_of(g.begin(), g.end(), [&](double x) { return std::fabs(x - r.frequency) <= eps; });
-      const bool is_refinement =
-          std::any_of(first.begin(), first.end(), [&](double x) { return std::fabs(x - r.frequency) <= eps; });
-      if (is_guard) guard_higher |= r.sigma_x > top.sigma_x + z * std::hypot(r.sigma_x_stderr, top.sigma_x_stderr);
-      if (!is_refinement) screened.push_back(r);
-    }
-  } else {
-    screened = e.samples;
+    if (next.empty()) break;
+    sample(e, d, next);
   }
-
-  // 4. Not single-peaked: a coarse grid over the band, then refine around its maximum.
-  int limit = std::max(budget, static_cast<int>(screened.size()) + (extended ? 2 : 0));
-  if (guard_higher || !single_peaked(screened, z)) {
-    e.grid_fallback = true;
-    std::vector<double> grid(ps.grid);
-    for (int k = 0; k < ps.grid; ++k) grid[k] = lo + (hi - lo) * k / (ps.grid - 1);
-    sample(e, d, grid);
-    limit = static_cast<int>(e.samples.size()) + std::max(2, budget / 2);
-  }
-  limit += guard_allowance;
-
-  // 5. Refine inside the bracket until it is narrow or the top is flat within the noise.
-  for (std::vector<double> next; !(next = refinement(0, limit)).empty();) sample(e, d, next);
 
   // 6. The samples that could be the maximum get every replicate; R is measured on them.
   settle(e, d);
