@@ -694,6 +694,7 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
 namespace {
 
 struct Sample {
+  std::vector<Evaluation::Point> points;
   double ratio = nan, ratio_stderr = nan, peak_frequency = nan;
   double work = 0;
   int runs = 0, frequencies = 0;
@@ -701,6 +702,9 @@ struct Sample {
 };
 
 void account(Sample& s, const FrequencyResult& f, const Model& m) {
+  Evaluation::Point pt{f.frequency, f.sigma_x, f.sigma_x_stderr, 0, static_cast<int>(f.replicates.size())};
+  for (const RunResult& r : f.replicates) pt.window_periods += window_periods_of(r, m) / f.replicates.size();
+  s.points.push_back(pt);
   for (const RunResult& r : f.replicates) {
     s.work += static_cast<double>(r.steps) * m.n;
     s.window += window_periods_of(r, m);
@@ -874,6 +878,7 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
         ev.runs = smp.runs;
         ev.frequencies = smp.frequencies;
         ev.window_periods = smp.window;
+        ev.samples = smp.points;
         ev.energy_error = smp.energy;
         ev.max_overlap = smp.overlap;
         // sigma_x at the resonance: one more run with the same settings, not part of the time.
@@ -943,6 +948,17 @@ const Row* find_row(const SceneResult& s, const std::string& solver) {
   return nullptr;
 }
 
+json samples_json(const std::vector<Evaluation::Point>& pts) {
+  json a = json::array();
+  for (const Evaluation::Point& p : pts)
+    a.push_back({{"frequency_hz", p.frequency},
+                 {"sigma_x", p.sigma_x},
+                 {"sigma_x_stderr", p.sigma_x_stderr},
+                 {"replicates", p.replicates},
+                 {"window_periods", p.window_periods}});
+  return a;
+}
+
 }  // namespace
 
 json to_json(const std::vector<SceneResult>& results, const Options& opt) {
@@ -965,7 +981,8 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
                       {"frequencies", e.frequencies},
                       {"window_periods", e.window_periods},
                       {"energy_closing_error", e.energy_error},
-                      {"max_overlap_ratio", e.max_overlap}});
+                      {"max_overlap_ratio", e.max_overlap},
+                      {"samples", samples_json(e.samples)}});
       const Solver* sv = find_solver(r.solver);
       rows.push_back({{"solver", r.solver},
                       {"summary", sv ? sv->summary : ""},

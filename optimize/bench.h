@@ -179,6 +179,12 @@ struct Evaluation {  // one seed of one configuration
   int runs = 0, frequencies = 0;
   double window_periods = 0;  // mean measurement window per run
   double energy_error = 0, max_overlap = 0;  // worst over runs
+  // Every frequency the evaluation simulated: what its band maximum was taken from.
+  struct Point {
+    double frequency = 0, sigma_x = 0, sigma_x_stderr = 0, window_periods = 0;
+    int replicates = 0;
+  };
+  std::vector<Point> samples;
 };
 
 struct Row {  // one scene x one configuration

@@ -174,9 +174,16 @@ int run_simulate(SimArgs& a) {
               {"steps", steps_run},
               {"window_periods", window_periods},
               {"reproduce", repro}};
-    json seeds = json::array(), energy = json::array();
+    json seeds = json::array(), energy = json::array(), runs = json::array();
     for (const RunResult& r : fr.replicates) {
       seeds.push_back(r.seed);
+      // Per seed: the spread over seeds is part of the answer (model.md section 3), and the batch
+      // sigmas show whether the within-run error sees the fluctuations the seeds do.
+      runs.push_back({{"seed", r.seed},
+                      {"sigma_x", r.sigma_x},
+                      {"sigma_x_stderr", r.sigma_x_stderr},
+                      {"window_periods", r.window_periods},
+                      {"batch_sigma", r.batch_sigma}});
       energy.push_back({{"base_work", r.energy.base_work},
                         {"structure_damping", r.energy.structure_damping},
                         {"contact_damping", r.energy.contact_damping},
@@ -186,6 +193,7 @@ int run_simulate(SimArgs& a) {
     }
     j["seeds"] = seeds;
     j["energy"] = energy;
+    j["runs"] = runs;
     j.update(design_facts(d, peak.sigma));
     std::cout << j.dump(2) << "\n";
   } else {
