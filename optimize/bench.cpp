@@ -125,7 +125,7 @@ const std::vector<Solver>& solvers() {
   //   paper -> verlet-fixed: the integrator;  paper -> rk4-peak: the peak search;
   //   verlet-fixed -> verlet-peak: the peak search; verlet-fixed -> verlet-early: the early stop;
   //   verlet-peak -> default, verlet-early -> default: the other of the two;
-  //   default -> default-25: half the steps per contact.
+  //   default -> default-25: half the steps per contact; default -> default-fit: how R is read.
   static const std::vector<Solver> s = {
       {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
        Integrator::rk4, 0, 250, 50, 0, Method::sweep, 21},
@@ -140,6 +140,8 @@ const std::vector<Solver>& solvers() {
        0.01, Method::peak, 0},
       {"default-25", "default at 25 steps per contact instead of 50: the step's cost against its error",
        Integrator::verlet, 25, 250, 50, 0.01, Method::peak, 0},
+      {"default-fit", "default with R from a parabola through the top samples instead of the largest sample",
+       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, true},
   };
   return s;
 }
@@ -696,6 +698,7 @@ namespace {
 struct Sample {
   std::vector<Evaluation::Point> points;
   double ratio = nan, ratio_stderr = nan, peak_frequency = nan;
+  double ratio_fit = nan, ratio_fit_stderr = nan;
   double work = 0;
   int runs = 0, frequencies = 0;
   double window = 0, energy = 0, overlap = 0;
@@ -727,10 +730,18 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     out.ratio = sw.ratio;
     out.ratio_stderr = sw.ratio_stderr;
     out.peak_frequency = sw.peak_frequency;
+    // The sweep's neighbours, one each side.
+    const double spacing = sw.points.size() > 1 ? sw.points[1].frequency - sw.points[0].frequency : 0;
+    const opt::PeakFit fit = opt::fit_peak(opt::peak_points(sw.points), 1.01 * spacing, 1);
+    if (fit.used && sw.sigma_x0_max > 0) {
+      out.ratio_fit = fit.value / sw.sigma_x0_max;
+      out.ratio_fit_stderr = fit.se / sw.sigma_x0_max;
+    }
   } else {
     opt::ObjectiveOptions oo;
     oo.threads = threads;
     oo.stop = stop;
+    if (s.fit) oo.peak.estimate = opt::PeakEstimate::fit;
     opt::Objective obj(d, oo);
     opt::DesignPoint p{d.container.length, d.particles.count, d.particles.diameter, d.particles.density,
                        d.excitation.amplitude};
@@ -747,6 +758,14 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     out.ratio = e.ratio;
     out.ratio_stderr = e.ratio_stderr;
     out.peak_frequency = e.peak_frequency;
+    size_t most = 0;
+    for (const FrequencyResult& f : e.samples) most = std::max(most, f.replicates.size());
+    const opt::PeakFit fit =
+        opt::fit_peak(opt::peak_points(e.samples, most), oo.peak.step * d.structure.natural_frequency);
+    if (fit.used) {
+      out.ratio_fit = fit.value / e.sigma_x0_max;
+      out.ratio_fit_stderr = fit.se / e.sigma_x0_max;
+    }
   }
   if (out.runs > 0) out.window /= out.runs;
   return out;
@@ -873,6 +892,8 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
         ev.cpu_seconds = cpu_now() - c0;
         ev.ratio = smp.ratio;
         ev.ratio_stderr = smp.ratio_stderr;
+        ev.ratio_fit = smp.ratio_fit;
+        ev.ratio_fit_stderr = smp.ratio_fit_stderr;
         ev.peak_frequency = smp.peak_frequency;
         ev.particle_steps = smp.work;
         ev.runs = smp.runs;
@@ -889,19 +910,22 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
         ev.sigma_res = fr.sigma_x;
         ev.sigma_res_stderr = fr.sigma_x_stderr;
         row.evals.push_back(ev);
-        say(opt.log, fmt::format("{} / {} seed {}: R = {:.4f}, {:.1f} s, {} runs at {} frequencies", sc.name, s.name,
-                                 ev.seed, ev.ratio, ev.wall_seconds, ev.runs, ev.frequencies));
+        say(opt.log, fmt::format("{} / {} seed {}: R = {:.4f} (parabola through the top: {:.4f}), {:.1f} s, {} runs at {} "
+                                 "frequencies",
+                                 sc.name, s.name, ev.seed, ev.ratio, ev.ratio_fit, ev.wall_seconds, ev.runs,
+                                 ev.frequencies));
       }
 
     // Statistics.
     for (Row& row : res.rows) {
       if (row.status != "ok" || row.evals.empty()) continue;
-      std::vector<double> r, sg, work, wall, cpu, win;
+      std::vector<double> r, rf, sg, work, wall, cpu, win;
       double best = std::numeric_limits<double>::infinity();
       row.energy_error = 0;
       row.max_overlap = 0;
       for (const Evaluation& e : row.evals) {
         r.push_back(e.ratio);
+        if (std::isfinite(e.ratio_fit)) rf.push_back(e.ratio_fit);
         sg.push_back(e.sigma_res);
         work.push_back(e.particle_steps);
         wall.push_back(e.wall_seconds);
@@ -912,6 +936,7 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
         row.max_overlap = std::max(row.max_overlap, e.max_overlap);
       }
       row.ratio = stat_of(r);
+      if (rf.size() == r.size()) row.ratio_fit = stat_of(rf);
       row.sigma_res = stat_of(sg);
       row.work = stat_of(work).mean;
       row.seconds = row.work * best;
@@ -922,6 +947,8 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
       if (res.have_reference) {
         row.ratio_error = error_of(row.ratio, res.reference.ratio, res.reference.ratio_stderr, opt.target);
         row.sigma_error = error_of(row.sigma_res, res.reference.sigma_res, res.reference.sigma_res_stderr, opt.target);
+        if (row.ratio_fit.n > 0)
+          row.ratio_fit_error = error_of(row.ratio_fit, res.reference.ratio, res.reference.ratio_stderr, opt.target);
       }
     }
     out.push_back(std::move(res));
@@ -971,6 +998,8 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
         ev.push_back({{"seed", e.seed},
                       {"ratio", number_or_null(e.ratio)},
                       {"ratio_stderr", number_or_null(e.ratio_stderr)},
+                      {"ratio_fit", number_or_null(e.ratio_fit)},
+                      {"ratio_fit_stderr", number_or_null(e.ratio_fit_stderr)},
                       {"peak_frequency_hz", number_or_null(e.peak_frequency)},
                       {"sigma_res", number_or_null(e.sigma_res)},
                       {"sigma_res_stderr", number_or_null(e.sigma_res_stderr)},
@@ -997,6 +1026,8 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
                       {"window_periods", number_or_null(r.window_periods)},
                       {"ratio", stat_json(r.ratio)},
                       {"ratio_error", err_json(r.ratio_error)},
+                      {"ratio_fit", stat_json(r.ratio_fit)},
+                      {"ratio_fit_error", err_json(r.ratio_fit_error)},
                       {"sigma_res", stat_json(r.sigma_res)},
                       {"sigma_res_error", err_json(r.sigma_error)},
                       {"energy_closing_error", number_or_null(r.energy_error)},

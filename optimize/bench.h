@@ -47,6 +47,7 @@ struct Solver {
   double target_stderr = 0;                  // > 0: early stop (simulation.target_stderr); 0: fixed window
   Method method = Method::sweep;             // dense band sweep, or opt::Objective's peak search
   int points = 21;                           // sweep only
+  bool fit = false;                          // peak only: R from a parabola through the top (peak.estimate fit)
 };
 
 // The built-in configurations: "paper", "default" and the ablations between them.
@@ -173,6 +174,9 @@ ErrorStat error_of(const Stat& s, double ref, double ref_stderr, double target);
 struct Evaluation {  // one seed of one configuration
   std::uint64_t seed = 0;
   double ratio = nan, ratio_stderr = nan, peak_frequency = nan;
+  // The same samples read by a parabola through the top (optimize/peak_fit.h), whatever the
+  // configuration itself used: the largest sample's upward bias shows as ratio - ratio_fit.
+  double ratio_fit = nan, ratio_fit_stderr = nan;
   double sigma_res = nan, sigma_res_stderr = nan;  // an extra run at the resonance, not timed
   double wall_seconds = 0, cpu_seconds = 0;
   double particle_steps = 0;  // of the R computation
@@ -199,8 +203,8 @@ struct Row {  // one scene x one configuration
   double cpu_seconds = nan;   // mean process CPU seconds per evaluation
   double rate = nan;          // particle-steps per wall second, best seed
   double window_periods = nan;
-  Stat ratio, sigma_res;
-  ErrorStat ratio_error, sigma_error;
+  Stat ratio, sigma_res, ratio_fit;
+  ErrorStat ratio_error, sigma_error, ratio_fit_error;
   double energy_error = nan, max_overlap = nan;
 };
 

@@ -12,6 +12,17 @@
 namespace pdamp::opt {
 namespace {
 
+}  // namespace
+
+std::vector<PeakPoint> peak_points(const std::vector<FrequencyResult>& samples, size_t replicates) {
+  std::vector<PeakPoint> pts;
+  for (const FrequencyResult& s : samples)
+    if (replicates == 0 || s.replicates.size() == replicates) pts.push_back({s.frequency, s.sigma_x, s.sigma_x_stderr});
+  return pts;
+}
+
+namespace {
+
 int argmax(const std::vector<FrequencyResult>& s) {
   int best = 0;
   for (int i = 1; i < static_cast<int>(s.size()); ++i)
@@ -204,6 +215,16 @@ void Objective::finish(Evaluation& e) const {
   e.ratio_stderr = s.sigma_x_stderr / e.sigma_x0_max;
   e.peak_frequency = s.frequency;
   e.replicates = static_cast<int>(s.replicates.size());
+  e.peak_fitted = false;
+  if (opt_.peak.estimate == PeakEstimate::fit) {
+    const PeakFit fit = fit_peak(peak_points(e.samples, most), opt_.peak.step * base_.structure.natural_frequency);
+    if (fit.used) {
+      e.ratio = fit.value / e.sigma_x0_max;
+      e.ratio_stderr = fit.se / e.sigma_x0_max;
+      e.peak_frequency = fit.frequency;
+      e.peak_fitted = true;
+    }
+  }
   const double lo = base_.excitation.band_lo, hi = base_.excitation.band_hi;
   e.peak_at_band_edge = std::fabs(s.frequency - lo) <= 1e-9 * hi || std::fabs(s.frequency - hi) <= 1e-9 * hi;
 }

@@ -36,6 +36,7 @@
 #include <tuple>
 #include <vector>
 
+#include "optimize/peak_fit.h"
 #include "optimize/runner.h"
 #include "optimize/search_spec.h"
 #include "sim/design.h"
@@ -62,6 +63,7 @@ struct Evaluation {
   double sigma_x0_max = 0;             // bare band maximum at this amplitude [m]
   std::vector<FrequencyResult> samples;  // every frequency simulated for this point, ascending
   bool grid_fallback = false;          // the response was not single-peaked: a grid was used
+  bool peak_fitted = false;            // R is a parabola's maximum (peak.estimate = fit), not a sample's
   bool peak_at_band_edge = false;
   int replicates = 0;                  // at the peak frequency (more after top_up)
   int runs = 0;                        // simulations this point cost
@@ -138,6 +140,9 @@ class Objective {
   int runs_ = 0, hits_ = 0, evals_ = 0;
   double eval_seconds_ = 0;
 };
+
+// The samples (ascending) with exactly `replicates` replicates (0: all), for fit_peak.
+std::vector<PeakPoint> peak_points(const std::vector<FrequencyResult>& samples, size_t replicates = 0);
 
 // Pools replicates of the same frequency: mean, and standard error as run_frequencies gives it
 // (spread over seeds, never below the batch-means error). `into` may be empty.

@@ -248,6 +248,9 @@ SearchSpec read_search_spec(const Design& d) {
     s.peak.guard = p.number("guard", s.peak.guard, 0, 0.5);
     s.peak.screen = p.integer("screen", s.peak.screen, 0, 100000);
     s.peak.refine = p.integer("refine", s.peak.refine, 1, 2);
+    const std::string est = p.text("estimate", s.peak.estimate == PeakEstimate::fit ? "fit" : "max");
+    if (est != "max" && est != "fit") p.fail(p.at("estimate"), "must be \"max\" or \"fit\"", json(est));
+    s.peak.estimate = est == "fit" ? PeakEstimate::fit : PeakEstimate::max;
     p.finish();
   }
   {
@@ -314,7 +317,8 @@ nlohmann::json to_json(const SearchSpec& s) {
               {"flat", s.peak.flat},
               {"guard", s.peak.guard},
               {"screen", s.peak.screen},
-              {"refine", s.peak.refine}}},
+              {"refine", s.peak.refine},
+              {"estimate", s.peak.estimate == PeakEstimate::fit ? "fit" : "max"}}},
             {"robustness",
              {{"tolerance", s.robustness.tolerance},
               {"clearance_step", s.robustness.clearance_step},

@@ -58,6 +58,8 @@ struct Range {
 
 // The peak search of one design point (objective.h): bracket the band maximum of sigma_x(f),
 // refine it, fall back to a grid when the response is not single-peaked.
+enum class PeakEstimate { max, fit };
+
 struct PeakSpec {
   double step = 0.01;         // half-spacing of the first three frequencies, fraction of fn
   double resolution = 0.002;  // stop refining when the bracket is narrower than 2 x this x fn
@@ -71,6 +73,10 @@ struct PeakSpec {
   double guard = 0.05;        // one-seed guard runs at the local peak +- guard x fn; one that comes out
                               // higher sends the search to the grid (a plateau flanked by chaotic
                               // humps looks single-peaked from inside). 0: no guards
+  // How R is read off the samples: max, the largest sample (the paper's way, biased upwards
+  // by the noise on a flat top); fit, the maximum of a parabola through the largest sample and
+  // up to two neighbours each side within step x fn (optimize/peak_fit.h).
+  PeakEstimate estimate = PeakEstimate::max;
 };
 
 struct RobustnessSpec {
