@@ -26,17 +26,34 @@
 namespace pdamp::cli {
 namespace {
 
+// One run's +- is its batch means (5-period or window/10 batches), which do not see the regimes
+// of tens of periods that separate seeds: measured 3 x too small on baseline-16 and 9 x on
+// fig9-200 (docs/benchmarks.md, session 5). Said wherever such an error is printed.
+constexpr const char* kOneRunCaveat =
+    "  (+- is the batch-means error of one run, which can be several times smaller than the spread over "
+    "seeds; simulation.replicates >= 2 gives an error that includes it)\n";
+
+std::string stderr_basis(int replicates) {
+  return replicates > 1 ? "spread over seeds (never below the batch means)" : "batch means of one run";
+}
+
 using nlohmann::json;
 
 json impacts_json(const ImpactTally& t) {
-  return {{"useful", t.useful},     {"harmful", t.harmful},         {"other_wall", t.other_wall},
-          {"particle", t.particle}, {"total", t.total()},           {"useful_ratio", t.total() ? double(t.useful) / t.total() : 0.0},
+  return {{"useful", t.useful},
+          {"harmful", t.harmful},
+          {"other_wall", t.other_wall},
+          {"particle", t.particle},
+          {"total", t.total()},
+          {"useful_ratio", t.total() ? double(t.useful) / t.total() : 0.0},
           {"harmful_ratio", t.total() ? double(t.harmful) / t.total() : 0.0}};
 }
 
 // sigma_x / sigma_x0, or null when the bare response is zero (no excitation): R is then
 // undefined, and 0 would read as a perfect damper.
-json ratio_json(double sigma, double sigma0) { return sigma0 > 0 ? json(sigma / sigma0) : json(nullptr); }
+json ratio_json(double sigma, double sigma0) {
+  return sigma0 > 0 ? json(sigma / sigma0) : json(nullptr);
+}
 std::string ratio_text(double sigma, double sigma0, const char* format) {
   return sigma0 > 0 ? fmt::format(fmt::runtime(format), sigma / sigma0) : std::string("n/a");
 }
@@ -70,7 +87,8 @@ struct Stopped {
   int code;
 };
 Stopped stop_reason(const Deadline& deadline) {
-  if (deadline.reached()) return {fmt::format("--time-limit {} s reached", deadline.seconds()), exit_time_limit};
+  if (deadline.reached())
+    return {fmt::format("--time-limit {} s reached", deadline.seconds()), exit_time_limit};
   return {"interrupted (SIGINT or SIGTERM)", exit_signal};
 }
 
@@ -84,8 +102,8 @@ int run_simulate(SimArgs& a) {
   const double time_limit = time_limit_seconds(a.common);
   Design d = load(a.common);
   const double fn = d.structure.natural_frequency;
-  const BandPeak peak = sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, fn, d.structure.damping_ratio,
-                                          d.excitation.amplitude);
+  const BandPeak peak = sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, fn,
+                                          d.structure.damping_ratio, d.excitation.amplitude);
   const double f = a.frequency.value_or(peak.frequency);
   if (!std::isfinite(f) || f <= 0)
     throw UsageError(fmt::format("--frequency: must be a positive frequency in Hz (got {})", f));
@@ -112,17 +130,18 @@ int run_simulate(SimArgs& a) {
   if (!a.dump.empty()) {
     dump = std::make_unique<AtomicFile>(a.dump);
     const long every = a.dump_every > 0 ? a.dump_every : std::max<long>(1, m.steps_per_period / 20);
-    ctl.watchers.push_back({every, [&o = dump->stream()](const Model& mm, const State& s) {
-                              // LAMMPS text dump: OVITO and ParaView read it as is.
-                              o << "ITEM: TIMESTEP\n" << s.step << "\nITEM: NUMBER OF ATOMS\n" << mm.n << "\n";
-                              o << "ITEM: BOX BOUNDS ff ff ff\n"
-                                << fmt::format("{:.9g} {:.9g}\n0 {:.9g}\n0 {:.9g}\n", s.x, s.x + mm.dx, mm.dy, mm.dz);
-                              o << "ITEM: ATOMS id type x y z vx vy vz radius\n";
-                              for (int i = 0; i < mm.n; ++i)
-                                o << fmt::format("{} {} {:.9g} {:.9g} {:.9g} {:.6g} {:.6g} {:.6g} {:.6g}\n", i + 1,
-                                                 mm.unit[i] + 1, s.p[i].x(), s.p[i].y(), s.p[i].z(), s.vel[i].x(),
-                                                 s.vel[i].y(), s.vel[i].z(), mm.radius[i]);
-                            }});
+    ctl.watchers.push_back(
+        {every, [&o = dump->stream()](const Model& mm, const State& s) {
+           // LAMMPS text dump: OVITO and ParaView read it as is.
+           o << "ITEM: TIMESTEP\n" << s.step << "\nITEM: NUMBER OF ATOMS\n" << mm.n << "\n";
+           o << "ITEM: BOX BOUNDS ff ff ff\n"
+             << fmt::format("{:.9g} {:.9g}\n0 {:.9g}\n0 {:.9g}\n", s.x, s.x + mm.dx, mm.dy, mm.dz);
+           o << "ITEM: ATOMS id type x y z vx vy vz radius\n";
+           for (int i = 0; i < mm.n; ++i)
+             o << fmt::format("{} {} {:.9g} {:.9g} {:.9g} {:.6g} {:.6g} {:.6g} {:.6g}\n", i + 1,
+                              mm.unit[i] + 1, s.p[i].x(), s.p[i].y(), s.p[i].z(), s.vel[i].x(), s.vel[i].y(),
+                              s.vel[i].z(), mm.radius[i]);
+         }});
   }
   if (stderr_is_terminal()) ctl.progress = [](double x) { progress_line(x, "simulate"); };
 
@@ -173,6 +192,7 @@ int run_simulate(SimArgs& a) {
               {"dt", m.dt},
               {"steps", steps_run},
               {"window_periods", window_periods},
+              {"stderr_basis", stderr_basis(nrep)},
               {"reproduce", repro}};
     json seeds = json::array(), energy = json::array(), runs = json::array();
     for (const RunResult& r : fr.replicates) {
@@ -197,17 +217,18 @@ int run_simulate(SimArgs& a) {
     j.update(design_facts(d, peak.sigma));
     std::cout << j.dump(2) << "\n";
   } else {
-    fmt::print("{} at {:.4g} Hz ({} replicate{}, dt {:.3g} s, {} steps each)\n", d.name, f, nrep, nrep > 1 ? "s" : "",
-               m.dt, m.total_steps);
+    fmt::print("{} at {:.4g} Hz ({} replicate{}, dt {:.3g} s, {} steps each)\n", d.name, f, nrep,
+               nrep > 1 ? "s" : "", m.dt, m.total_steps);
     fmt::print("  sigma_x   {:.4e} m  +- {:.2e}\n", fr.sigma_x, fr.sigma_x_stderr);
+    if (nrep == 1) fmt::print("{}", kOneRunCaveat);
     fmt::print("  sigma_x0  {:.4e} m  (bare structure, closed form)\n", s0);
     fmt::print("  ratio     {}\n", ratio_text(fr.sigma_x, s0, "{:.4f}"));
     fmt::print("  EME       {:.4f}\n", fr.eme);
     fmt::print("  impacts   {} useful, {} harmful, {} total\n", fr.impacts.useful, fr.impacts.harmful,
                fr.impacts.total());
     fmt::print("  energy ledger closing error {:.2e}\n", fr.energy_balance_error);
-    fmt::print("  mass ratio {:.4f}, filling ratio {:.4f}, gap clearance {:.4g} mm\n", mass_ratio(d), filling_ratio(d),
-               1e3 * (d.container.length - d.particles.diameter));
+    fmt::print("  mass ratio {:.4f}, filling ratio {:.4f}, gap clearance {:.4g} mm\n", mass_ratio(d),
+               filling_ratio(d), 1e3 * (d.container.length - d.particles.diameter));
     fmt::print("  reproduce: {}\n", repro);
   }
   return 0;
@@ -219,7 +240,9 @@ int run_simulate(SimArgs& a) {
 // another design, another --points or another version is refused, not mixed in.
 constexpr int checkpoint_format = 1;
 
-std::string checkpoint_path(const std::string& csv) { return csv + ".checkpoint"; }
+std::string checkpoint_path(const std::string& csv) {
+  return csv + ".checkpoint";
+}
 
 std::string sweep_key(const Design& d, int points) {
   // FNV-1a, 64 bits: stable across platforms and standard libraries (std::hash is neither).
@@ -272,8 +295,12 @@ void write_checkpoint(const std::string& path, const Design& d, const std::strin
   json finished = json::array();
   for (size_t i = 0; i < done.size(); ++i)
     if (done[i]) finished.push_back(point_json(static_cast<int>(i), *done[i]));
-  const json j = {{"pdamp_checkpoint", "sweep"}, {"format", checkpoint_format}, {"version", PDAMP_VERSION},
-                  {"key", key},                  {"design", d.name},           {"points", done.size()},
+  const json j = {{"pdamp_checkpoint", "sweep"},
+                  {"format", checkpoint_format},
+                  {"version", PDAMP_VERSION},
+                  {"key", key},
+                  {"design", d.name},
+                  {"points", done.size()},
                   {"finished", finished}};
   write_file_atomic(path, j.dump(1) + "\n");
 }
@@ -321,8 +348,10 @@ int run_sweep(SweepArgs& a) {
   const double time_limit = time_limit_seconds(a.common);
   Design d = load(a.common);
   const int points = a.points.value_or(d.simulation.points);
-  if (points < 1 || points > 10000) throw UsageError(fmt::format("--points: must be in [1, 10000] (got {})", points));
-  if (a.resume && a.csv.empty()) throw UsageError("--resume: needs --csv FILE; the checkpoint is kept beside it");
+  if (points < 1 || points > 10000)
+    throw UsageError(fmt::format("--points: must be in [1, 10000] (got {})", points));
+  if (a.resume && a.csv.empty())
+    throw UsageError("--resume: needs --csv FILE; the checkpoint is kept beside it");
   const std::string ckpt = a.csv.empty() ? "" : checkpoint_path(a.csv);
   check_outputs(a.common.design_path, {{"--csv", a.csv}, {"--csv's checkpoint", ckpt}});
   const std::vector<double> freqs = band_frequencies(d, points);
@@ -338,8 +367,11 @@ int run_sweep(SweepArgs& a) {
   int finished = 0;
   if (a.resume) {
     finished = read_checkpoint(ckpt, key, freqs, done);
-    if (finished == 0) fmt::print(stderr, "pdamp: --resume: no checkpoint {}; the sweep starts from the beginning\n", one_line(ckpt));
-    else fmt::print(stderr, "pdamp: --resume: {} of {} frequencies from {}\n", finished, points, one_line(ckpt));
+    if (finished == 0)
+      fmt::print(stderr, "pdamp: --resume: no checkpoint {}; the sweep starts from the beginning\n",
+                 one_line(ckpt));
+    else
+      fmt::print(stderr, "pdamp: --resume: {} of {} frequencies from {}\n", finished, points, one_line(ckpt));
   }
 
   // Every (frequency, replicate) of the frequencies left goes to the runner (this process's
@@ -380,11 +412,12 @@ int run_sweep(SweepArgs& a) {
   if (finished < points) {
     const Stopped st = stop_reason(deadline);
     if (show) fmt::print(stderr, "\n");
-    fmt::print(stderr, "pdamp: sweep {} after {:.1f} s: {} of {} frequencies finished; {}\n", st.why, wall, finished,
-               points,
+    fmt::print(stderr, "pdamp: sweep {} after {:.1f} s: {} of {} frequencies finished; {}\n", st.why, wall,
+               finished, points,
                ckpt.empty() ? std::string("nothing written (give --csv FILE to keep a checkpoint)")
-               : finished > 0 ? one_line(fmt::format("kept in {}; the same command with --resume continues", ckpt))
-                              : std::string("nothing written"));
+               : finished > 0
+                   ? one_line(fmt::format("kept in {}; the same command with --resume continues", ckpt))
+                   : std::string("nothing written"));
     return st.code;
   }
   std::vector<FrequencyResult> results;
@@ -396,9 +429,10 @@ int run_sweep(SweepArgs& a) {
   if (!a.csv.empty()) {
     std::string out = "frequency_hz,sigma_x,sigma_x_stderr,sigma_x0,ratio,eme,useful,harmful,total\n";
     for (const FrequencyResult& p : s.points)
-      out += fmt::format("{:.9g},{:.9g},{:.9g},{:.9g},{},{:.9g},{},{},{}\n", p.frequency, p.sigma_x, p.sigma_x_stderr,
-                         p.sigma_x0, p.sigma_x0 > 0 ? fmt::format("{:.9g}", p.sigma_x / p.sigma_x0) : "", p.eme, p.impacts.useful,
-                         p.impacts.harmful, p.impacts.total());
+      out += fmt::format("{:.9g},{:.9g},{:.9g},{:.9g},{},{:.9g},{},{},{}\n", p.frequency, p.sigma_x,
+                         p.sigma_x_stderr, p.sigma_x0,
+                         p.sigma_x0 > 0 ? fmt::format("{:.9g}", p.sigma_x / p.sigma_x0) : "", p.eme,
+                         p.impacts.useful, p.impacts.harmful, p.impacts.total());
     write_file_atomic(a.csv, out);
     std::remove(ckpt.c_str());  // the answer is in place; the checkpoint has served
   }
@@ -421,6 +455,7 @@ int run_sweep(SweepArgs& a) {
               {"sigma_x0_peak_frequency_hz", s.sigma_x0_peak_frequency},
               {"points", pts},
               {"replicates", d.simulation.replicates},
+              {"stderr_basis", stderr_basis(d.simulation.replicates)},
               {"seed", d.simulation.seed},
               {"wall_seconds", s.wall_seconds},
               {"reproduce", repro}};
@@ -429,14 +464,18 @@ int run_sweep(SweepArgs& a) {
   } else {
     fmt::print("{}: sweep of {} points over [{:.4g}, {:.4g}] Hz, {} replicate(s) each\n", d.name, points,
                d.excitation.band_lo, d.excitation.band_hi, d.simulation.replicates);
-    fmt::print("  {:>10} {:>12} {:>10} {:>12} {:>8} {:>8}\n", "f [Hz]", "sigma_x [m]", "+-", "sigma_x0 [m]", "ratio",
-               "EME");
+    fmt::print("  {:>10} {:>12} {:>10} {:>12} {:>8} {:>8}\n", "f [Hz]", "sigma_x [m]", "+-", "sigma_x0 [m]",
+               "ratio", "EME");
     for (const FrequencyResult& p : s.points)
       fmt::print("  {:>10.4f} {:>12.4e} {:>10.2e} {:>12.4e} {:>8} {:>8.4f}\n", p.frequency, p.sigma_x,
                  p.sigma_x_stderr, p.sigma_x0, ratio_text(p.sigma_x, p.sigma_x0, "{:.4f}"), p.eme);
     if (s.sigma_x0_max > 0)
-      fmt::print("  R = max sigma_x / max sigma_x0 = {:.4f} +- {:.4f} (peak at {:.4g} Hz; bare peak {:.4e} m at {:.4g} Hz)\n",
-                 s.ratio, s.ratio_stderr, s.peak_frequency, s.sigma_x0_max, s.sigma_x0_peak_frequency);
+      fmt::print(
+          "  R = max sigma_x / max sigma_x0 = {:.4f} +- {:.4f} (peak at {:.4g} Hz; bare peak {:.4e} m at "
+          "{:.4g} Hz)\n",
+          s.ratio, s.ratio_stderr, s.peak_frequency, s.sigma_x0_max, s.sigma_x0_peak_frequency);
+    if (d.simulation.replicates == 1)
+      fmt::print("{}", kOneRunCaveat);
     else
       fmt::print("  R undefined: the bare structure does not move (excitation.amplitude = 0)\n");
     fmt::print("  wall time {:.2f} s; reproduce: {}\n", s.wall_seconds, repro);
@@ -446,13 +485,15 @@ int run_sweep(SweepArgs& a) {
 
 }  // namespace
 
-void add_sim_commands(CLI::App& app, std::vector<std::function<int()>>& runners, const RunnerFactory& runner_factory) {
+void add_sim_commands(CLI::App& app, std::vector<std::function<int()>>& runners,
+                      const RunnerFactory& runner_factory) {
   auto sim = std::make_shared<SimArgs>();
   CLI::App* s = app.add_subcommand("simulate", "Simulate one excitation frequency");
   add_common(s, sim->common);
   sim->common.runner_factory = runner_factory;
   add_run_limits(s, sim->common);
-  s->add_option("--frequency", sim->frequency, "Excitation frequency [Hz] (default: the bare structure's peak)")
+  s->add_option("--frequency", sim->frequency,
+                "Excitation frequency [Hz] (default: the bare structure's peak)")
       ->check(nonempty);
   s->add_option("--trace", sim->trace, "CSV time history of t, x, u, F_x")->check(nonempty);
   s->add_option("--trace-every", sim->trace_every, "Steps between trace rows (default: 100 per period)")
@@ -472,7 +513,8 @@ void add_sim_commands(CLI::App& app, std::vector<std::function<int()>>& runners,
   w->add_option("--points", sw->points, "Frequency points (default: simulation.points)")->check(nonempty);
   w->add_option("--csv", sw->csv, "Write the curve as CSV (and, while it runs, a checkpoint CSV.checkpoint)")
       ->check(nonempty);
-  w->add_flag("--resume", sw->resume, "Continue from the checkpoint of an interrupted sweep with the same --csv");
+  w->add_flag("--resume", sw->resume,
+              "Continue from the checkpoint of an interrupted sweep with the same --csv");
   runners.push_back([w, sw] { return w->parsed() ? run_sweep(*sw) : -1; });
 }
 
