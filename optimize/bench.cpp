@@ -46,7 +46,9 @@ void check_stop(const ProgressSink& log) {
   if (log.stop && log.stop->load()) throw SimulationError("stopped before the bench finished");
 }
 
-const char* integrator_name(Integrator i) { return i == Integrator::rk4 ? "rk4" : "verlet"; }
+const char* integrator_name(Integrator i) {
+  return i == Integrator::rk4 ? "rk4" : "verlet";
+}
 
 // RunResult::window_periods arrives with the early stop; until then the window is the fixed one.
 template <class R>
@@ -58,7 +60,9 @@ double window_periods_of(const R& r, const Model& m) {
   }
 }
 
-json number_or_null(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
+json number_or_null(double x) {
+  return std::isfinite(x) ? json(x) : json(nullptr);
+}
 double number_or_nan(const json& j, const char* key) {
   auto it = j.find(key);
   return it == j.end() || it->is_null() ? nan : it->get<double>();
@@ -131,13 +135,14 @@ const std::vector<Solver>& solvers() {
        Integrator::rk4, 0, 250, 50, 0, Method::sweep, 21},
       {"rk4-peak", "paper with the peak search instead of the dense sweep", Integrator::rk4, 0, 250, 50, 0,
        Method::peak, 0},
-      {"verlet-fixed", "paper with velocity Verlet instead of RK4", Integrator::verlet, 0, 250, 50, 0, Method::sweep,
-       21},
-      {"verlet-peak", "Verlet, fixed 250 periods, peak search", Integrator::verlet, 0, 250, 50, 0, Method::peak, 0},
-      {"verlet-early", "Verlet, early stop (target_stderr 0.01), dense 21-point sweep", Integrator::verlet, 0, 250, 50,
-       0.01, Method::sweep, 21},
-      {"default", "the default: Verlet, early stop (target_stderr 0.01), peak search", Integrator::verlet, 0, 250, 50,
-       0.01, Method::peak, 0},
+      {"verlet-fixed", "paper with velocity Verlet instead of RK4", Integrator::verlet, 0, 250, 50, 0,
+       Method::sweep, 21},
+      {"verlet-peak", "Verlet, fixed 250 periods, peak search", Integrator::verlet, 0, 250, 50, 0,
+       Method::peak, 0},
+      {"verlet-early", "Verlet, early stop (target_stderr 0.01), dense 21-point sweep", Integrator::verlet, 0,
+       250, 50, 0.01, Method::sweep, 21},
+      {"default", "the default: Verlet, early stop (target_stderr 0.01), peak search", Integrator::verlet, 0,
+       250, 50, 0.01, Method::peak, 0},
       {"default-25", "default at 25 steps per contact instead of 50: the step's cost against its error",
        Integrator::verlet, 25, 250, 50, 0.01, Method::peak, 0},
       {"default-fit", "default with R from a parabola through the top samples instead of the largest sample",
@@ -255,9 +260,12 @@ ErrorStat error_of(const Stat& s, double ref, double ref_stderr, double target) 
   const double se = std::isfinite(s.stderr_) ? s.stderr_ : 0.0;
   e.floor = std::hypot(se, std::isfinite(ref_stderr) ? ref_stderr : 0.0) / std::fabs(ref);
   const double a = std::fabs(e.error);
-  if (a + 2 * e.floor <= target) e.verdict = "ok";
-  else if (a - 2 * e.floor <= target) e.verdict = "ok?";
-  else e.verdict = "FAIL";
+  if (a + 2 * e.floor <= target)
+    e.verdict = "ok";
+  else if (a - 2 * e.floor <= target)
+    e.verdict = "ok?";
+  else
+    e.verdict = "FAIL";
   return e;
 }
 
@@ -271,9 +279,9 @@ json scene_fingerprint(const Design& d) {
   j.erase("search");
   // The bench sets these itself; a scene differing only in them is the same physics.
   if (j.contains("simulation") && j["simulation"].is_object())
-    for (const char* k : {"periods", "transient_periods", "seed", "replicates", "points", "integrator",
-                          "steps_per_contact", "time_step", "batches", "target_stderr", "batch_periods",
-                          "min_batches"})
+    for (const char* k :
+         {"periods", "transient_periods", "seed", "replicates", "points", "integrator", "steps_per_contact",
+          "time_step", "batches", "target_stderr", "batch_periods", "min_batches"})
       j["simulation"].erase(k);
   return j;
 }
@@ -281,11 +289,14 @@ json scene_fingerprint(const Design& d) {
 namespace {
 
 json point_json(const ReferencePoint& p) {
-  return {{"frequency_hz", p.frequency}, {"sigma_x", p.sigma_x}, {"sigma_x_stderr", p.sigma_x_stderr}, {"seeds", p.seeds}};
+  return {{"frequency_hz", p.frequency},
+          {"sigma_x", p.sigma_x},
+          {"sigma_x_stderr", p.sigma_x_stderr},
+          {"seeds", p.seeds}};
 }
 ReferencePoint point_from(const json& j) {
-  return {j.at("frequency_hz").get<double>(), j.at("sigma_x").get<double>(), j.at("sigma_x_stderr").get<double>(),
-          j.at("seeds").get<int>()};
+  return {j.at("frequency_hz").get<double>(), j.at("sigma_x").get<double>(),
+          j.at("sigma_x_stderr").get<double>(), j.at("seeds").get<int>()};
 }
 
 // Mean over replicates and the standard error over seeds (the batch error for one seed).
@@ -301,8 +312,8 @@ ReferencePoint point_of(const FrequencyResult& f) {
   return p;
 }
 
-Design with_sim(const Scene& scene, const std::string& integrator, double spc, double periods, double transient,
-                int replicates, std::uint64_t seed) {
+Design with_sim(const Scene& scene, const std::string& integrator, double spc, double periods,
+                double transient, int replicates, std::uint64_t seed) {
   json j = scene.design.raw;
   j.erase("search");
   json& s = j["simulation"];
@@ -320,7 +331,8 @@ Design with_sim(const Scene& scene, const std::string& integrator, double spc, d
 // run (about 2e6 particle-steps) at the band's centre.
 double seconds_per_particle_step(const Design& d, double frequency) {
   Model m = compile_model(d, frequency);
-  const std::int64_t steps = std::clamp<std::int64_t>(static_cast<std::int64_t>(2e6 / std::max(1, m.n)), 200, 200000);
+  const std::int64_t steps =
+      std::clamp<std::int64_t>(static_cast<std::int64_t>(2e6 / std::max(1, m.n)), 200, 200000);
   m.total_steps = steps;
   m.transient_steps = 0;
   const RunResult r = run_one(m, d.simulation.seed);
@@ -353,8 +365,15 @@ json to_json(const Reference& r) {
           {"integrator", r.integrator},
           {"steps_per_contact", r.steps_per_contact},
           {"locate",
-           {{"periods", r.locate_periods}, {"transient_periods", r.locate_transient}, {"seeds", r.locate_seeds}, {"points", loc}}},
-          {"measure", {{"periods", r.periods}, {"transient_periods", r.transient_periods}, {"seeds", r.seeds}, {"points", pts}}},
+           {{"periods", r.locate_periods},
+            {"transient_periods", r.locate_transient},
+            {"seeds", r.locate_seeds},
+            {"points", loc}}},
+          {"measure",
+           {{"periods", r.periods},
+            {"transient_periods", r.transient_periods},
+            {"seeds", r.seeds},
+            {"points", pts}}},
           {"sigma_x0_max", r.sigma_x0_max},
           {"ratio", r.ratio},
           {"ratio_stderr", r.ratio_stderr},
@@ -379,9 +398,10 @@ Reference reference_from_json(const json& j) {
   r.check_periods = c.at("periods").get<double>();
   r.check_seeds = c.at("seeds").get<std::vector<std::uint64_t>>();
   for (const json& row : c.at("rows"))
-    r.convergence.push_back({row.at("integrator").get<std::string>(), row.at("steps_per_contact").get<double>(),
-                             row.at("dt").get<double>(), row.at("sigma_x").get<double>(),
-                             number_or_nan(row, "change_on_halving_the_step"), number_or_nan(row, "vs_finest_rk4")});
+    r.convergence.push_back(
+        {row.at("integrator").get<std::string>(), row.at("steps_per_contact").get<double>(),
+         row.at("dt").get<double>(), row.at("sigma_x").get<double>(),
+         number_or_nan(row, "change_on_halving_the_step"), number_or_nan(row, "vs_finest_rk4")});
   r.check_spread = number_or_nan(c, "largest_change_over_seeds");
   r.how = c.value("how", "");
   r.integrator = j.at("integrator").get<std::string>();
@@ -417,7 +437,8 @@ bool load_reference(const std::string& dir, const Scene& scene, Reference& out, 
   const fs::path p = fs::path(dir) / (scene.name + ".json");
   std::error_code ec;
   if (!fs::is_regular_file(p, ec)) {
-    note = fmt::format("no reference ({} missing: pdamp bench --make-reference --scene {})", p.string(), scene.name);
+    note = fmt::format("no reference ({} missing: pdamp bench --make-reference --scene {})", p.string(),
+                       scene.name);
     return false;
   }
   try {
@@ -433,7 +454,8 @@ bool load_reference(const std::string& dir, const Scene& scene, Reference& out, 
   return true;
 }
 
-Reference make_reference(const Scene& scene, const ReferencePlan& plan, int threads, const ProgressSink& log) {
+Reference make_reference(const Scene& scene, const ReferencePlan& plan, int threads,
+                         const ProgressSink& log) {
   const double cpu0 = cpu_now();
   const Design& d = scene.design;
   Reference ref;
@@ -453,10 +475,12 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
     ref.locate_periods = plan.locate_periods;
     ref.locate_transient = plan.locate_transient;
     ref.locate_seeds = plan.locate_seeds;
-    const Design dl = with_sim(scene, "verlet", 0, plan.locate_periods, plan.locate_transient, plan.locate_seeds, ref_seed);
+    const Design dl =
+        with_sim(scene, "verlet", 0, plan.locate_periods, plan.locate_transient, plan.locate_seeds, ref_seed);
     const auto got = run_frequencies(dl, band_frequencies(dl, plan.locate_points), po);
     for (const FrequencyResult& f : got) ref.locate.push_back(point_of(f));
-    say(log, fmt::format("{}: located: coarse maximum at {:.4g} Hz ({} points, {} periods, {} seed(s))", scene.name,
+    say(log, fmt::format("{}: located: coarse maximum at {:.4g} Hz ({} points, {} periods, {} seed(s))",
+                         scene.name,
                          std::max_element(ref.locate.begin(), ref.locate.end(),
                                           [](auto& a, auto& b) { return a.sigma_x < b.sigma_x; })
                              ->frequency,
@@ -502,7 +526,8 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
     std::atomic<int> next{0};
     auto worker = [&] {
       for (int i; (i = next.fetch_add(1)) < tasks;) {
-        const int c = i / static_cast<int>(ref.check_seeds.size()), s = i % static_cast<int>(ref.check_seeds.size());
+        const int c = i / static_cast<int>(ref.check_seeds.size()),
+                  s = i % static_cast<int>(ref.check_seeds.size());
         try {
           RunControl ctl;
           ctl.stop = log.stop;
@@ -540,15 +565,18 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
     return true;
   };
   std::vector<double> horizons;
-  if (plan.check_periods > 0) horizons = {plan.check_periods};
-  else horizons = {0.5, 1, 2, 4, 8, 16};
+  if (plan.check_periods > 0)
+    horizons = {plan.check_periods};
+  else
+    horizons = {0.5, 1, 2, 4, 8, 16};
   Trial best;
   bool have = false;
   for (double h : horizons) {
     check_stop(log);
     Trial t = run_trial(h);
     const bool ok = converges(t);
-    say(log, fmt::format("{}: step check over {} period(s): {}", scene.name, h, ok ? "converges" : "does not converge (chaos)"));
+    say(log, fmt::format("{}: step check over {} period(s): {}", scene.name, h,
+                         ok ? "converges" : "does not converge (chaos)"));
     if (ok || !have) {
       best = std::move(t);
       have = true;
@@ -570,13 +598,21 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
   const std::vector<double>& v0 = best.rk4[0];
   const double finest = v0.back();
   for (size_t i = 0; i < res.size(); ++i) {
-    ConvergenceRow row{"rk4", res[i], best.dt[i], v0[i], i + 1 < res.size() ? std::fabs(v0[i] / v0[i + 1] - 1) : nan,
+    ConvergenceRow row{"rk4",
+                       res[i],
+                       best.dt[i],
+                       v0[i],
+                       i + 1 < res.size() ? std::fabs(v0[i] / v0[i + 1] - 1) : nan,
                        std::fabs(v0[i] / finest - 1)};
     ref.convergence.push_back(row);
   }
   for (size_t i = 0; i < best.verlet[0].size(); ++i) {
     const std::vector<double>& w = best.verlet[0];
-    ConvergenceRow row{"verlet", res[i], best.dt[i], w[i], i + 1 < w.size() ? std::fabs(w[i] / w[i + 1] - 1) : nan,
+    ConvergenceRow row{"verlet",
+                       res[i],
+                       best.dt[i],
+                       w[i],
+                       i + 1 < w.size() ? std::fabs(w[i] / w[i + 1] - 1) : nan,
                        std::fabs(w[i] / finest - 1)};
     ref.convergence.push_back(row);
   }
@@ -607,15 +643,20 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
   ref.integrator = integ;
   ref.steps_per_contact = spc;
   ref.how = fmt::format(
-      "From {} start(s) at {:.4g} Hz (the coarse maximum), sigma_x over the first {} period(s) with RK4 at {} steps per "
-      "contact: this is the longest horizon of those tried on which the change on halving the step shrinks as the step "
-      "falls for every start (further out the trajectories part, chaos, and a change measures that, not the step). RK4 "
-      "at {} steps per contact changes sigma_x by {:.2g} at most on halving the step (< 0.1 %). The measurement uses {} "
+      "From {} start(s) at {:.4g} Hz (the coarse maximum), sigma_x over the first {} period(s) with RK4 at "
+      "{} steps per "
+      "contact: this is the longest horizon of those tried on which the change on halving the step shrinks "
+      "as the step "
+      "falls for every start (further out the trajectories part, chaos, and a change measures that, not the "
+      "step). RK4 "
+      "at {} steps per contact changes sigma_x by {:.2g} at most on halving the step (< 0.1 %). The "
+      "measurement uses {} "
       "at {} steps per contact{}.",
       ref.check_seeds.size(), f_c, best.horizon, fmt::join(res, ", "), spc_rk4, ref.check_spread, integ, spc,
-      integ == "rk4"           ? ""
+      integ == "rk4" ? ""
       : plan.integrator == "verlet"
-          ? fmt::format(" (Verlet as asked, --ref-integrator verlet; RK4 was estimated at {:.0f} CPU s; Verlet at this "
+          ? fmt::format(" (Verlet as asked, --ref-integrator verlet; RK4 was estimated at {:.0f} CPU s; "
+                        "Verlet at this "
                         "resolution is within 0.1 % of the finest RK4 on the check where the table says so)",
                         est)
           : fmt::format(" (RK4 was estimated at {:.0f} CPU s, over the budget of {:.0f} s; Verlet at this "
@@ -627,7 +668,8 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
   ref.periods = plan.periods;
   ref.transient_periods = plan.transient_periods;
   ref.seeds = plan.seeds;
-  const Design dm = with_sim(scene, integ, spc, plan.periods, plan.transient_periods, plan.seeds, ref_seed + 2);
+  const Design dm =
+      with_sim(scene, integ, spc, plan.periods, plan.transient_periods, plan.seeds, ref_seed + 2);
   const double h = plan.fine_spacing * fn;
   std::vector<double> f;
   const int half = plan.fine_points / 2;
@@ -636,22 +678,28 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
   auto measure = [&](const std::vector<double>& fs) {
     check_stop(log);
     for (const FrequencyResult& r : run_frequencies(dm, fs, po)) ref.points.push_back(point_of(r));
-    std::sort(ref.points.begin(), ref.points.end(), [](auto& a, auto& b) { return a.frequency < b.frequency; });
-    say(log, fmt::format("{}: measured {} point(s), {} seeds x {} periods", scene.name, fs.size(), plan.seeds, plan.periods));
+    std::sort(ref.points.begin(), ref.points.end(),
+              [](auto& a, auto& b) { return a.frequency < b.frequency; });
+    say(log, fmt::format("{}: measured {} point(s), {} seeds x {} periods", scene.name, fs.size(), plan.seeds,
+                         plan.periods));
   };
   measure(f);
   for (int extra = 0; extra < 4; ++extra) {
-    const auto top = std::max_element(ref.points.begin(), ref.points.end(), [](auto& a, auto& b) { return a.sigma_x < b.sigma_x; });
-    if (top == ref.points.begin() && top->frequency > lo + 1e-9 * hi) measure({std::max(lo, top->frequency - h)});
-    else if (top == ref.points.end() - 1 && top->frequency < hi - 1e-9 * hi) measure({std::min(hi, top->frequency + h)});
-    else break;
+    const auto top = std::max_element(ref.points.begin(), ref.points.end(),
+                                      [](auto& a, auto& b) { return a.sigma_x < b.sigma_x; });
+    if (top == ref.points.begin() && top->frequency > lo + 1e-9 * hi)
+      measure({std::max(lo, top->frequency - h)});
+    else if (top == ref.points.end() - 1 && top->frequency < hi - 1e-9 * hi)
+      measure({std::min(hi, top->frequency + h)});
+    else
+      break;
   }
   // Refine: halve the spacing around the largest point until it is below plan.resolution x fn
   //    or both neighbours are within one combined standard error of it (a flat top, where
   //    further points would only pick noise).
   auto top_index = [&] {
     return static_cast<int>(std::max_element(ref.points.begin(), ref.points.end(),
-                                              [](auto& a, auto& b) { return a.sigma_x < b.sigma_x; }) -
+                                             [](auto& a, auto& b) { return a.sigma_x < b.sigma_x; }) -
                             ref.points.begin());
   };
   for (int round = 0; round < 12; ++round) {
@@ -661,8 +709,10 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
     const bool flat = C.sigma_x - L.sigma_x <= std::hypot(C.sigma_x_stderr, L.sigma_x_stderr) &&
                       C.sigma_x - R.sigma_x <= std::hypot(C.sigma_x_stderr, R.sigma_x_stderr);
     std::vector<double> next;
-    if (C.frequency - L.frequency > 2 * plan.resolution * fn) next.push_back(0.5 * (L.frequency + C.frequency));
-    if (R.frequency - C.frequency > 2 * plan.resolution * fn) next.push_back(0.5 * (C.frequency + R.frequency));
+    if (C.frequency - L.frequency > 2 * plan.resolution * fn)
+      next.push_back(0.5 * (L.frequency + C.frequency));
+    if (R.frequency - C.frequency > 2 * plan.resolution * fn)
+      next.push_back(0.5 * (C.frequency + R.frequency));
     if (flat || next.empty()) break;
     measure(next);
   }
@@ -678,13 +728,14 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
   //    the two standard errors combined (conservative: the same starts correlate them).
   if (plan.stat_check) {
     check_stop(log);
-    const Design d2 = with_sim(scene, integ, 2 * spc, plan.periods, plan.transient_periods, plan.seeds, ref_seed + 2);
+    const Design d2 =
+        with_sim(scene, integ, 2 * spc, plan.periods, plan.transient_periods, plan.seeds, ref_seed + 2);
     const ReferencePoint p2 = point_of(run_frequencies(d2, {top.frequency}, po)[0]);
     ref.half_step_sigma = p2.sigma_x;
     ref.half_step_change = top.sigma_x / p2.sigma_x - 1;
     ref.half_step_floor = std::hypot(top.sigma_x_stderr, p2.sigma_x_stderr) / p2.sigma_x;
-    say(log, fmt::format("{}: halving the step at {:.4g} Hz changes sigma_x by {:+.3f} % (floor {:.3f} %)", scene.name,
-                         top.frequency, 100 * ref.half_step_change, 100 * ref.half_step_floor));
+    say(log, fmt::format("{}: halving the step at {:.4g} Hz changes sigma_x by {:+.3f} % (floor {:.3f} %)",
+                         scene.name, top.frequency, 100 * ref.half_step_change, 100 * ref.half_step_floor));
   }
   ref.cpu_seconds = cpu_now() - cpu0;
   return ref;
@@ -797,16 +848,19 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
     res.scene = sc;
     res.have_reference = load_reference(opt.reference_dir, sc, res.reference, res.reference_note);
     const Design& d = sc.design;
-    const BandPeak bare = sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
-                                            d.structure.damping_ratio, d.excitation.amplitude);
+    const BandPeak bare =
+        sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
+                          d.structure.damping_ratio, d.excitation.amplitude);
     const double f_res = res.have_reference ? res.reference.resonance_frequency : bare.frequency;
-    if (!res.have_reference) say(opt.log, fmt::format("{}: {}; errors not measured", sc.name, res.reference_note));
+    if (!res.have_reference)
+      say(opt.log, fmt::format("{}: {}; errors not measured", sc.name, res.reference_note));
 
     // Set-up: configured designs for every seed (errors surface before any work), cost estimates.
     std::vector<std::uint64_t> seeds;
     for (int k = 0; k < opt.seeds; ++k) seeds.push_back(opt.seed_base + static_cast<std::uint64_t>(k));
     std::vector<std::vector<Design>> designs(list.size());
-    std::map<std::pair<int, double>, double> sps;  // (integrator, dt) -> seconds per particle-step, one thread
+    std::map<std::pair<int, double>, double>
+        sps;  // (integrator, dt) -> seconds per particle-step, one thread
     for (size_t c = 0; c < list.size(); ++c) {
       const Solver& s = *list[c];
       Row row;
@@ -815,8 +869,10 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
       row.particles = d.particles.count * d.container.units;
       for (std::uint64_t seed : seeds) designs[c].push_back(configure(d, s, seed));
       if (s.target_stderr > 0 && !early_stop_available())
-        row.note = "early stop unavailable in this build (the design reader does not know simulation.target_stderr): "
-                   "fixed window";
+        row.note =
+            "early stop unavailable in this build (the design reader does not know "
+            "simulation.target_stderr): "
+            "fixed window";
       const Design& d0 = designs[c][0];
       const Model m0 = compile_model(d0, f_res);
       const auto key = std::pair(static_cast<int>(s.integrator), m0.dt);
@@ -845,7 +901,8 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
       const Design& full = designs[c][0];
       const double work_full = planned_work(full, s, f_res);
       const Model m0 = compile_model(full, f_res);
-      const double per_period = static_cast<double>(m0.steps_per_period) * m0.n;  // particle-steps per period, one run
+      const double per_period =
+          static_cast<double>(m0.steps_per_period) * m0.n;  // particle-steps per period, one run
       const double sp = sps[std::pair(static_cast<int>(s.integrator), m0.dt)];
       // About a minute of measurement (at most max_seconds / 4) on `threads` frequencies at once.
       const double periods =
@@ -870,9 +927,10 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
       row.seconds_mean = row.seconds;
       row.cpu_seconds = cpu / smp.work * work_full;
       row.window_periods = s.periods - s.transient_periods;
-      row.note = fmt::format("scaled: measured on {} frequencies x {} periods ({:.3g} particle-steps, {:.1f} s) and "
-                             "scaled linearly to {} x {} periods; no error measured",
-                             fs.size(), periods, smp.work, wall, full.simulation.points, s.periods);
+      row.note = fmt::format(
+          "scaled: measured on {} frequencies x {} periods ({:.3g} particle-steps, {:.1f} s) and "
+          "scaled linearly to {} x {} periods; no error measured",
+          fs.size(), periods, smp.work, wall, full.simulation.points, s.periods);
       say(opt.log, fmt::format("{} / {}: {}", sc.name, s.name, row.note));
     }
 
@@ -910,10 +968,11 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
         ev.sigma_res = fr.sigma_x;
         ev.sigma_res_stderr = fr.sigma_x_stderr;
         row.evals.push_back(ev);
-        say(opt.log, fmt::format("{} / {} seed {}: R = {:.4f} (parabola through the top: {:.4f}), {:.1f} s, {} runs at {} "
-                                 "frequencies",
-                                 sc.name, s.name, ev.seed, ev.ratio, ev.ratio_fit, ev.wall_seconds, ev.runs,
-                                 ev.frequencies));
+        say(opt.log,
+            fmt::format(
+                "{} / {} seed {}: R = {:.4f} (parabola through the top: {:.4f}), {:.1f} s, {} runs at {} "
+                "frequencies",
+                sc.name, s.name, ev.seed, ev.ratio, ev.ratio_fit, ev.wall_seconds, ev.runs, ev.frequencies));
       }
 
     // Statistics.
@@ -946,9 +1005,11 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
       row.window_periods = stat_of(win).mean;
       if (res.have_reference) {
         row.ratio_error = error_of(row.ratio, res.reference.ratio, res.reference.ratio_stderr, opt.target);
-        row.sigma_error = error_of(row.sigma_res, res.reference.sigma_res, res.reference.sigma_res_stderr, opt.target);
+        row.sigma_error =
+            error_of(row.sigma_res, res.reference.sigma_res, res.reference.sigma_res_stderr, opt.target);
         if (row.ratio_fit.n > 0)
-          row.ratio_fit_error = error_of(row.ratio_fit, res.reference.ratio, res.reference.ratio_stderr, opt.target);
+          row.ratio_fit_error =
+              error_of(row.ratio_fit, res.reference.ratio, res.reference.ratio_stderr, opt.target);
       }
     }
     out.push_back(std::move(res));
@@ -961,12 +1022,20 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
 
 namespace {
 
-std::string pct(double x, int digits = 2) { return std::isfinite(x) ? fmt::format("{:.{}f}", 100 * x, digits) : "-"; }
-std::string num(double x, const char* f = "{:.4g}") { return std::isfinite(x) ? fmt::format(fmt::runtime(f), x) : "-"; }
+std::string pct(double x, int digits = 2) {
+  return std::isfinite(x) ? fmt::format("{:.{}f}", 100 * x, digits) : "-";
+}
+std::string num(double x, const char* f = "{:.4g}") {
+  return std::isfinite(x) ? fmt::format(fmt::runtime(f), x) : "-";
+}
 
-json stat_json(const Stat& s) { return {{"mean", number_or_null(s.mean)}, {"stderr", number_or_null(s.stderr_)}, {"n", s.n}}; }
+json stat_json(const Stat& s) {
+  return {{"mean", number_or_null(s.mean)}, {"stderr", number_or_null(s.stderr_)}, {"n", s.n}};
+}
 json err_json(const ErrorStat& e) {
-  return {{"relative_error", number_or_null(e.error)}, {"noise_floor", number_or_null(e.floor)}, {"verdict", e.verdict}};
+  return {{"relative_error", number_or_null(e.error)},
+          {"noise_floor", number_or_null(e.floor)},
+          {"verdict", e.verdict}};
 }
 
 const Row* find_row(const SceneResult& s, const std::string& solver) {
@@ -1057,28 +1126,35 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
           {"target", opt.target},
           {"early_stop_available", early_stop_available()},
           {"timing",
-           "seconds = particle-steps of an evaluation x the smallest wall seconds per particle-step over its seeds "
+           "seconds = particle-steps of an evaluation x the smallest wall seconds per particle-step over its "
+           "seeds "
            "(min-of-k); seeds of all configurations interleaved"},
           {"scenes", scenes}};
 }
 
 std::string to_csv(const std::vector<SceneResult>& results) {
   std::string out =
-      "scene,solver,status,particles,seconds,seconds_mean,cpu_seconds,particle_steps,particle_steps_per_second,"
-      "window_periods,seeds,ratio,ratio_stderr,ratio_ref,ratio_error,ratio_noise_floor,ratio_verdict,sigma_res,"
-      "sigma_res_stderr,sigma_res_ref,sigma_error,sigma_noise_floor,energy_closing_error,max_overlap_ratio,note\n";
+      "scene,solver,status,particles,seconds,seconds_mean,cpu_seconds,particle_steps,particle_steps_per_"
+      "second,"
+      "window_periods,seeds,ratio,ratio_stderr,ratio_ref,ratio_error,ratio_noise_floor,ratio_verdict,sigma_"
+      "res,"
+      "sigma_res_stderr,sigma_res_ref,sigma_error,sigma_noise_floor,energy_closing_error,max_overlap_ratio,"
+      "ratio_fit,"
+      "ratio_fit_error,note\n";
   auto f = [](double x) { return std::isfinite(x) ? fmt::format("{:.9g}", x) : std::string(); };
   for (const SceneResult& s : results)
     for (const Row& r : s.rows) {
       std::string note = r.note;
       std::replace(note.begin(), note.end(), '"', '\'');
-      out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"\n", s.scene.name,
-                         r.solver, r.status, r.particles, f(r.seconds), f(r.seconds_mean), f(r.cpu_seconds), f(r.work),
-                         f(r.rate), f(r.window_periods), r.ratio.n, f(r.ratio.mean), f(r.ratio.stderr_),
-                         s.have_reference ? f(s.reference.ratio) : "", f(r.ratio_error.error), f(r.ratio_error.floor),
-                         r.ratio_error.verdict, f(r.sigma_res.mean), f(r.sigma_res.stderr_),
-                         s.have_reference ? f(s.reference.sigma_res) : "", f(r.sigma_error.error),
-                         f(r.sigma_error.floor), f(r.energy_error), f(r.max_overlap), note);
+      out += fmt::format(
+          "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"\n",
+          s.scene.name, r.solver, r.status, r.particles, f(r.seconds), f(r.seconds_mean), f(r.cpu_seconds),
+          f(r.work), f(r.rate), f(r.window_periods), r.ratio.n, f(r.ratio.mean), f(r.ratio.stderr_),
+          s.have_reference ? f(s.reference.ratio) : "", f(r.ratio_error.error), f(r.ratio_error.floor),
+          r.ratio_error.verdict, f(r.sigma_res.mean), f(r.sigma_res.stderr_),
+          s.have_reference ? f(s.reference.sigma_res) : "", f(r.sigma_error.error), f(r.sigma_error.floor),
+          f(r.energy_error), f(r.max_overlap), r.ratio_fit.n > 0 ? f(r.ratio_fit.mean) : "",
+          r.ratio_fit.n > 0 ? f(r.ratio_fit_error.error) : "", note);
     }
   return out;
 }
@@ -1089,17 +1165,17 @@ std::string table(const std::vector<SceneResult>& results, const Options& opt) {
     out += fmt::format("\n{} ({} particles)", s.scene.name,
                        s.scene.design.particles.count * s.scene.design.container.units);
     if (s.have_reference)
-      out += fmt::format(": reference R = {:.4f} +- {:.4f}, sigma_x = {:.4e} m +- {:.2g} % at {:.4g} Hz ({} at {} steps "
-                         "per contact, {} seeds x {} periods)\n",
-                         s.reference.ratio, s.reference.ratio_stderr, s.reference.sigma_res,
-                         100 * s.reference.sigma_res_stderr / s.reference.sigma_res, s.reference.resonance_frequency,
-                         s.reference.integrator, s.reference.steps_per_contact, s.reference.seeds,
-                         s.reference.periods);
+      out += fmt::format(
+          ": reference R = {:.4f} +- {:.4f}, sigma_x = {:.4e} m +- {:.2g} % at {:.4g} Hz ({} at {} steps "
+          "per contact, {} seeds x {} periods)\n",
+          s.reference.ratio, s.reference.ratio_stderr, s.reference.sigma_res,
+          100 * s.reference.sigma_res_stderr / s.reference.sigma_res, s.reference.resonance_frequency,
+          s.reference.integrator, s.reference.steps_per_contact, s.reference.seeds, s.reference.periods);
     else
       out += fmt::format(": {}\n", s.reference_note);
-    out += fmt::format("  {:<13} {:>9} {:>9} {:>10} {:>7} {:>15} {:>8} {:>7} {:>5} {:>8} {:>7} {:>8}\n", "solver",
-                       "time [s]", "mean [s]", "psteps/s", "window", "R (+- se)", "err R %", "floor %", "", "err sx %",
-                       "floor %", "ledger");
+    out += fmt::format("  {:<13} {:>9} {:>9} {:>10} {:>7} {:>15} {:>8} {:>7} {:>5} {:>8} {:>7} {:>8}\n",
+                       "solver", "time [s]", "mean [s]", "psteps/s", "window", "R (+- se)", "err R %",
+                       "floor %", "", "err sx %", "floor %", "ledger");
     for (const Row& r : s.rows) {
       if (r.status == "skipped") {
         out += fmt::format("  {:<13} {}\n", r.solver, r.note);
@@ -1108,43 +1184,58 @@ std::string table(const std::vector<SceneResult>& results, const Options& opt) {
       const std::string rr = std::isfinite(r.ratio.mean)
                                  ? fmt::format("{:.4f}+-{}", r.ratio.mean, num(r.ratio.stderr_, "{:.4f}"))
                                  : std::string("-");
-      out += fmt::format("  {:<13} {:>9} {:>9} {:>10} {:>7} {:>15} {:>8} {:>7} {:>5} {:>8} {:>7} {:>8}{}\n", r.solver,
-                         num(r.seconds, "{:.4g}"), num(r.seconds_mean, "{:.4g}"), num(r.rate, "{:.3g}"),
-                         num(r.window_periods, "{:.0f}"), rr, pct(r.ratio_error.error), pct(r.ratio_error.floor),
-                         r.ratio_error.verdict, pct(r.sigma_error.error), pct(r.sigma_error.floor),
-                         num(r.energy_error, "{:.1e}"), r.status == "scaled" ? "  (scaled)" : "");
+      out += fmt::format("  {:<13} {:>9} {:>9} {:>10} {:>7} {:>15} {:>8} {:>7} {:>5} {:>8} {:>7} {:>8}{}\n",
+                         r.solver, num(r.seconds, "{:.4g}"), num(r.seconds_mean, "{:.4g}"),
+                         num(r.rate, "{:.3g}"), num(r.window_periods, "{:.0f}"), rr, pct(r.ratio_error.error),
+                         pct(r.ratio_error.floor), r.ratio_error.verdict, pct(r.sigma_error.error),
+                         pct(r.sigma_error.floor), num(r.energy_error, "{:.1e}"),
+                         r.status == "scaled" ? "  (scaled)" : "");
       if (!r.note.empty() && r.status != "scaled") out += fmt::format("  {:<13}   note: {}\n", "", r.note);
     }
     for (const Row& r : s.rows)
       if (r.status == "scaled") out += fmt::format("  {}: {}\n", r.solver, r.note);
+    // The same samples read by a parabola (a diagnostic beside every row, see peak_fit.h).
+    for (const Row& r : s.rows)
+      if (r.ratio_fit.n > 0)
+        out += fmt::format(
+            "  {}: R read by a parabola through the top samples {:.4f} +- {}, err {} % (floor {} %) {}\n",
+            r.solver, r.ratio_fit.mean, num(r.ratio_fit.stderr_, "{:.4f}"), pct(r.ratio_fit_error.error),
+            pct(r.ratio_fit_error.floor), r.ratio_fit_error.verdict);
   }
   out += fmt::format(
-      "\ntime: particle-steps x the best seconds per particle-step over {} seed(s), {} thread(s); mean: mean wall "
-      "seconds per evaluation; window: mean measurement periods per run; errors relative to the reference, floor = "
-      "combined standard error (seeds of the configuration and of the reference); verdict against {} %: ok = |err| + 2 "
-      "floor <= target, ok? = within 2 floors of it, FAIL = beyond; sx = sigma_x at the reference's resonance (an "
+      "\ntime: particle-steps x the best seconds per particle-step over {} seed(s), {} thread(s); mean: mean "
+      "wall "
+      "seconds per evaluation; window: mean measurement periods per run; errors relative to the reference, "
+      "floor = "
+      "combined standard error (seeds of the configuration and of the reference); verdict against {} %: ok = "
+      "|err| + 2 "
+      "floor <= target, ok? = within 2 floors of it, FAIL = beyond; sx = sigma_x at the reference's "
+      "resonance (an "
       "extra run per seed, not timed); ledger = worst energy closing error.\n",
       opt.seeds, opt.threads > 0 ? opt.threads : default_threads(), 100 * opt.target);
   return out;
 }
 
-std::string speed_factors(const std::vector<SceneResult>& results, const std::string& fast, const std::string& slow) {
+std::string speed_factors(const std::vector<SceneResult>& results, const std::string& fast,
+                          const std::string& slow) {
   std::string out;
   for (const SceneResult& s : results) {
     const Row* a = find_row(s, fast);
     const Row* b = find_row(s, slow);
     if (!a || !b || !std::isfinite(a->seconds) || !std::isfinite(b->seconds) || a->seconds <= 0) continue;
-    out += fmt::format("{}: {} is {:.1f} x faster than {} ({:.4g} s vs {:.4g} s{}); {} error of R {} % (floor {} %): {}\n",
-                       s.scene.name, fast, b->seconds / a->seconds, slow, a->seconds, b->seconds,
-                       b->status == "scaled" ? ", the latter scaled" : "", fast, pct(a->ratio_error.error),
-                       pct(a->ratio_error.floor), a->ratio_error.verdict.empty() ? "not measured" : a->ratio_error.verdict);
+    out += fmt::format(
+        "{}: {} is {:.1f} x faster than {} ({:.4g} s vs {:.4g} s{}); {} error of R {} % (floor {} %): {}\n",
+        s.scene.name, fast, b->seconds / a->seconds, slow, a->seconds, b->seconds,
+        b->status == "scaled" ? ", the latter scaled" : "", fast, pct(a->ratio_error.error),
+        pct(a->ratio_error.floor), a->ratio_error.verdict.empty() ? "not measured" : a->ratio_error.verdict);
   }
   return out;
 }
 
 void plot(const std::vector<SceneResult>& results, const std::string& path) {
   const bool svg = path.ends_with(".svg");
-  if (!svg && !path.ends_with(".png")) throw std::runtime_error(fmt::format("{}: the picture must end in .svg or .png", path));
+  if (!svg && !path.ends_with(".png"))
+    throw std::runtime_error(fmt::format("{}: the picture must end in .svg or .png", path));
   TempDir tmp;
   const fs::path out = tmp.path / (svg ? "plot.svg" : "plot.png");
   const int n = static_cast<int>(results.size());
@@ -1153,8 +1244,11 @@ void plot(const std::vector<SceneResult>& results, const std::string& path) {
   g += fmt::format("set terminal {} size {},{} {}\n", svg ? "svg" : "pngcairo", 640 * cols, 420 * rows,
                    svg ? "dynamic enhanced font 'sans,11'" : "enhanced font 'sans,10'");
   g += fmt::format("set output '{}'\n", out.string());
-  g += fmt::format("set multiplot layout {},{} title 'pdamp bench: |error of R| against time (Pareto front in red)'\n", rows, cols);
-  g += "set logscale xy\nset grid\nset key off\nset xlabel 'time per evaluation [s]'\nset ylabel '|error of R| [%]'\n";
+  g += fmt::format(
+      "set multiplot layout {},{} title 'pdamp bench: |error of R| against time (Pareto front in red)'\n",
+      rows, cols);
+  g += "set logscale xy\nset grid\nset key off\nset xlabel 'time per evaluation [s]'\nset ylabel '|error of "
+       "R| [%]'\n";
   g += "set format y '%g'\n";
   int block = 0;
   for (const SceneResult& s : results) {
@@ -1166,7 +1260,8 @@ void plot(const std::vector<SceneResult>& results, const std::string& path) {
     for (const Row& r : s.rows) {
       if (!std::isfinite(r.seconds)) continue;
       if (std::isfinite(r.ratio_error.error))
-        pts.push_back({r.seconds, std::max(1e-4, 100 * std::fabs(r.ratio_error.error)), 100 * r.ratio_error.floor, r.solver});
+        pts.push_back({r.seconds, std::max(1e-4, 100 * std::fabs(r.ratio_error.error)),
+                       100 * r.ratio_error.floor, r.solver});
       else
         timed.push_back({r.seconds, 0, 0, r.solver});
     }
@@ -1182,7 +1277,8 @@ void plot(const std::vector<SceneResult>& results, const std::string& path) {
     if (!pts.empty()) {
       g += fmt::format("$d{} << EOD\n", block);
       for (const P& p : pts)
-        g += fmt::format("{:.6g} {:.6g} {:.6g} {:.6g} \"{}\"\n", p.t, p.e, std::max(ymin / 2, p.e - p.f), p.e + p.f, p.name);
+        g += fmt::format("{:.6g} {:.6g} {:.6g} {:.6g} \"{}\"\n", p.t, p.e, std::max(ymin / 2, p.e - p.f),
+                         p.e + p.f, p.name);
       g += "EOD\n";
       g += fmt::format("$f{} << EOD\n", block);
       for (const P& p : front) g += fmt::format("{:.6g} {:.6g}\n", p.t, p.e);
@@ -1193,14 +1289,17 @@ void plot(const std::vector<SceneResult>& results, const std::string& path) {
     }
     if (!timed.empty()) {
       g += fmt::format("$t{} << EOD\n", block);
-      for (const P& p : timed) g += fmt::format("{:.6g} {:.6g} \"{} (time only)\"\n", p.t, ytop / 1.5, p.name);
+      for (const P& p : timed)
+        g += fmt::format("{:.6g} {:.6g} \"{} (time only)\"\n", p.t, ytop / 1.5, p.name);
       g += "EOD\n";
       clauses.push_back(fmt::format("$t{} using 1:2 with points pt 6 lc rgb 'blue'", block));
       clauses.push_back(fmt::format("$t{} using 1:2:3 with labels offset 1,-0.6 left font ',9'", block));
     }
     std::string title = s.scene.name;
-    if (s.have_reference) title += fmt::format(" (R_{{ref}} = {:.4f})", s.reference.ratio);
-    else title += " (no reference: time only)";
+    if (s.have_reference)
+      title += fmt::format(" (R_{{ref}} = {:.4f})", s.reference.ratio);
+    else
+      title += " (no reference: time only)";
     g += fmt::format("set title '{}'\nset yrange [{:.3g}:{:.3g}]\n", title, ymin / 2, ytop);
     g += fmt::format("plot {}\n", fmt::join(clauses, ", "));
     ++block;
@@ -1213,7 +1312,8 @@ void plot(const std::vector<SceneResult>& results, const std::string& path) {
   if (rc != 0) {
     std::string e = read_text(err);
     if (e.size() > 600) e = e.substr(0, 600);
-    throw std::runtime_error(fmt::format("--plot: gnuplot failed (exit {}){}{}", rc, e.empty() ? "" : ": ", e));
+    throw std::runtime_error(
+        fmt::format("--plot: gnuplot failed (exit {}){}{}", rc, e.empty() ? "" : ": ", e));
   }
   write_file_atomic(path, read_text(out));
 }
@@ -1260,22 +1360,23 @@ Design peer_design(const PeerCase& c, const PeerOptions& o) {
   // 0.1) driven at 11.4 Hz with a = 5 mm follows the base within 0.02 % and is not moved by the
   // particles, so the container moves as LAMMPS's walls do (phase aside).
   const double f = 11.4;
-  json j = {{"name", fmt::format("lammps-peer-{}", c.n)},
-            {"description", "pdamp's side of the LAMMPS peer scene (optimize/bench.cpp, peer_design)"},
-            {"structure", {{"mass", 100.0}, {"natural_frequency", 1000.0}, {"damping_ratio", 0.1}}},
-            {"excitation", {{"amplitude", 0.005}, {"band", {0.9 * f, 1.1 * f}}}},
-            {"container", {{"length", c.dx}, {"width", c.dy}, {"height", c.dz}}},
-            {"particles", {{"count", c.n}, {"diameter", c.d}, {"density", 7800}}},
-            {"contact",
-             {{"restitution", 0.75}, {"friction", 0.05}, {"wall_stiffness", 1.3e5}, {"particle_stiffness", 1.3e5}}},
-            {"gravity", 9.81},
-            {"simulation",
-             {{"periods", o.duration * f},
-              {"transient_periods", 0},
-              {"integrator", "verlet"},
-              {"time_step", o.dt},
-              {"seed", 12345},
-              {"replicates", 1}}}};
+  json j = {
+      {"name", fmt::format("lammps-peer-{}", c.n)},
+      {"description", "pdamp's side of the LAMMPS peer scene (optimize/bench.cpp, peer_design)"},
+      {"structure", {{"mass", 100.0}, {"natural_frequency", 1000.0}, {"damping_ratio", 0.1}}},
+      {"excitation", {{"amplitude", 0.005}, {"band", {0.9 * f, 1.1 * f}}}},
+      {"container", {{"length", c.dx}, {"width", c.dy}, {"height", c.dz}}},
+      {"particles", {{"count", c.n}, {"diameter", c.d}, {"density", 7800}}},
+      {"contact",
+       {{"restitution", 0.75}, {"friction", 0.05}, {"wall_stiffness", 1.3e5}, {"particle_stiffness", 1.3e5}}},
+      {"gravity", 9.81},
+      {"simulation",
+       {{"periods", o.duration * f},
+        {"transient_periods", 0},
+        {"integrator", "verlet"},
+        {"time_step", o.dt},
+        {"seed", 12345},
+        {"replicates", 1}}}};
   return design_from_json(j, "<lammps peer>");
 }
 
@@ -1288,9 +1389,10 @@ std::vector<PeerResult> run_lammps_peer(const PeerOptions& o) {
     r.c = c;
     const fs::path dir = tmp.path / fmt::format("s{}", c.n);
     const fs::path err = tmp.path / "err.txt";
-    const std::string g = fmt::format("{} {} --n {} --d {} --dx {} --dy {} --dz {} --seed 12345 --outdir {} > /dev/null 2> {}",
-                                      quote(o.python), quote(gen.string()), c.n, c.d, c.dx, c.dy, c.dz,
-                                      quote(dir.string()), quote(err.string()));
+    const std::string g =
+        fmt::format("{} {} --n {} --d {} --dx {} --dy {} --dz {} --seed 12345 --outdir {} > /dev/null 2> {}",
+                    quote(o.python), quote(gen.string()), c.n, c.d, c.dx, c.dy, c.dz, quote(dir.string()),
+                    quote(err.string()));
     if (shell(g) != 0) {
       r.note = "gen_scene.py failed: " + read_text(err);
       out.push_back(r);
@@ -1321,10 +1423,12 @@ std::vector<PeerResult> run_lammps_peer(const PeerOptions& o) {
     r.pdamp_dt = m.dt;
     r.pdamp_steps = m.total_steps;
     const std::string lmp_cmd = fmt::format(
-        "cd {} && {} -in {} -var POSFILE {} -var D {} -var DX {} -var DY {} -var DZ {} -var DT {} -var T {} -var SKIN {} "
+        "cd {} && {} -in {} -var POSFILE {} -var D {} -var DX {} -var DY {} -var DZ {} -var DT {} -var T {} "
+        "-var SKIN {} "
         "-var DIAG 0 -var OUTDIR {} -log {} -screen none > /dev/null 2> {}",
-        quote(dir.string()), quote(o.lmp), quote(in.string()), quote((dir / "positions.in").string()), c.d, c.dx, c.dy,
-        c.dz, o.dt, o.duration, c.skin, quote(dir.string()), quote((dir / "log.lammps").string()), quote(err.string()));
+        quote(dir.string()), quote(o.lmp), quote(in.string()), quote((dir / "positions.in").string()), c.d,
+        c.dx, c.dy, c.dz, o.dt, o.duration, c.skin, quote(dir.string()), quote((dir / "log.lammps").string()),
+        quote(err.string()));
     for (int k = 0; k < std::max(1, o.repeats); ++k) {
       check_stop(o.log);
       // LAMMPS.
@@ -1346,11 +1450,14 @@ std::vector<PeerResult> run_lammps_peer(const PeerOptions& o) {
       RunControl ctl;
       ctl.stop = o.log.stop;
       const RunResult rr = run_from(m, s0, d.simulation.seed, ctl);
-      if (!std::isfinite(r.pdamp_seconds) || rr.wall_seconds < r.pdamp_seconds) r.pdamp_seconds = rr.wall_seconds;
+      if (!std::isfinite(r.pdamp_seconds) || rr.wall_seconds < r.pdamp_seconds)
+        r.pdamp_seconds = rr.wall_seconds;
       r.pdamp_steps = rr.steps;
-      say(o.log, fmt::format("peer {} particles, try {}: LAMMPS {:.2f} s, pdamp {:.2f} s", c.n, k + 1, secs, rr.wall_seconds));
+      say(o.log, fmt::format("peer {} particles, try {}: LAMMPS {:.2f} s, pdamp {:.2f} s", c.n, k + 1, secs,
+                             rr.wall_seconds));
     }
-    if (std::isfinite(r.lmp_seconds) && r.lmp_seconds > 0) r.lmp_rate = static_cast<double>(c.n) * r.steps / r.lmp_seconds;
+    if (std::isfinite(r.lmp_seconds) && r.lmp_seconds > 0)
+      r.lmp_rate = static_cast<double>(c.n) * r.steps / r.lmp_seconds;
     if (std::isfinite(r.pdamp_seconds) && r.pdamp_seconds > 0)
       r.pdamp_rate = static_cast<double>(c.n) * r.pdamp_steps / r.pdamp_seconds;
     if (std::isfinite(r.lmp_rate) && std::isfinite(r.pdamp_rate)) r.ratio = r.pdamp_rate / r.lmp_rate;
@@ -1360,12 +1467,13 @@ std::vector<PeerResult> run_lammps_peer(const PeerOptions& o) {
 }
 
 std::string peer_table(const std::vector<PeerResult>& r) {
-  std::string out = fmt::format("  {:>6} {:>9} {:>11} {:>9} {:>11} {:>12} {:>12} {:>7}\n", "N", "steps", "LAMMPS [s]",
-                                "pdamp [s]", "pdamp dt", "LAMMPS ps/s", "pdamp ps/s", "ratio");
+  std::string out = fmt::format("  {:>6} {:>9} {:>11} {:>9} {:>11} {:>12} {:>12} {:>7}\n", "N", "steps",
+                                "LAMMPS [s]", "pdamp [s]", "pdamp dt", "LAMMPS ps/s", "pdamp ps/s", "ratio");
   for (const PeerResult& p : r) {
-    out += fmt::format("  {:>6} {:>9} {:>11} {:>9} {:>11} {:>12} {:>12} {:>7}\n", p.c.n, p.steps, num(p.lmp_seconds, "{:.3f}"),
-                       num(p.pdamp_seconds, "{:.3f}"), num(p.pdamp_dt, "{:.4g}"), num(p.lmp_rate, "{:.3g}"),
-                       num(p.pdamp_rate, "{:.3g}"), num(p.ratio, "{:.2f}"));
+    out +=
+        fmt::format("  {:>6} {:>9} {:>11} {:>9} {:>11} {:>12} {:>12} {:>7}\n", p.c.n, p.steps,
+                    num(p.lmp_seconds, "{:.3f}"), num(p.pdamp_seconds, "{:.3f}"), num(p.pdamp_dt, "{:.4g}"),
+                    num(p.lmp_rate, "{:.3g}"), num(p.pdamp_rate, "{:.3g}"), num(p.ratio, "{:.2f}"));
     if (!p.note.empty()) out += fmt::format("         note: {}\n", p.note);
   }
   return out;
