@@ -129,7 +129,8 @@ const std::vector<Solver>& solvers() {
   //   paper -> verlet-fixed: the integrator;  paper -> rk4-peak: the peak search;
   //   verlet-fixed -> verlet-peak: the peak search; verlet-fixed -> verlet-early: the early stop;
   //   verlet-peak -> default, verlet-early -> default: the other of the two;
-  //   default -> default-25: half the steps per contact; default -> default-fit: how R is read.
+  //   default -> default-25: half the steps per contact; default -> default-fit: how R is read;
+  //   default -> settled: a longer transient and more seeds at the top.
   static const std::vector<Solver> s = {
       {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
        Integrator::rk4, 0, 250, 50, 0, Method::sweep, 21},
@@ -147,6 +148,10 @@ const std::vector<Solver>& solvers() {
        Integrator::verlet, 25, 250, 50, 0.01, Method::peak, 0},
       {"default-fit", "default with R from a parabola through the top samples instead of the largest sample",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, true},
+      {"settled",
+       "default with a 100-period transient and 4 seeds at the samples near the top: what a dense bed's slow "
+       "settling and seed spread ask for (session 5)",
+       Integrator::verlet, 0, 250, 100, 0.01, Method::peak, 0, false, 4},
   };
   return s;
 }
@@ -223,7 +228,7 @@ Design configure(const Design& scene, const Solver& s, std::uint64_t seed) {
   if (s.steps_per_contact > 0) sim["steps_per_contact"] = s.steps_per_contact;
   sim["periods"] = s.periods;
   sim["transient_periods"] = s.transient_periods;
-  sim["replicates"] = 1;
+  sim["replicates"] = s.method == Method::peak ? s.replicates : 1;
   sim["seed"] = seed;
   if (s.points > 0) sim["points"] = s.points;
   if (s.target_stderr > 0 && early_stop_available()) sim["target_stderr"] = s.target_stderr;

@@ -40,14 +40,16 @@ enum class Method { sweep, peak };
 
 struct Solver {
   std::string name;
-  std::string summary;                       // one line: what it is, what it switches
+  std::string summary;  // one line: what it is, what it switches
   Integrator integrator = Integrator::verlet;
-  double steps_per_contact = 0;              // 0: the scene's own (simulation.steps_per_contact)
+  double steps_per_contact = 0;  // 0: the scene's own (simulation.steps_per_contact)
   double periods = 250, transient_periods = 50;
-  double target_stderr = 0;                  // > 0: early stop (simulation.target_stderr); 0: fixed window
-  Method method = Method::sweep;             // dense band sweep, or opt::Objective's peak search
-  int points = 21;                           // sweep only
-  bool fit = false;                          // peak only: R from a parabola through the top (peak.estimate fit)
+  double target_stderr = 0;       // > 0: early stop (simulation.target_stderr); 0: fixed window
+  Method method = Method::sweep;  // dense band sweep, or opt::Objective's peak search
+  int points = 21;                // sweep only
+  bool fit = false;               // peak only: R from a parabola through the top (peak.estimate fit)
+  int replicates =
+      1;  // peak only: seeds at the samples near the top (screened with one, objective.h's settle)
 };
 
 // The built-in configurations: "paper", "default" and the ablations between them.
@@ -61,7 +63,7 @@ bool early_stop_available();
 struct Scene {
   std::string name;  // the file's stem
   std::string path;
-  Design design;     // --set overrides applied
+  Design design;  // --set overrides applied
 };
 
 // The bench's scene folder: ./bench if it holds scenes, else bench/ beside the folder of the
@@ -70,7 +72,8 @@ std::string default_scene_dir();
 // The *.json stems in `dir`, sorted.
 std::vector<std::string> scene_names(const std::string& dir);
 // A scene by name (dir/NAME.json) or by path (anything ending in .json). Throws DesignError.
-Scene load_scene(const std::string& name_or_path, const std::string& dir, const std::vector<Override>& sets = {});
+Scene load_scene(const std::string& name_or_path, const std::string& dir,
+                 const std::vector<Override>& sets = {});
 
 // The design a configuration evaluates: the scene with the configuration's integrator, step,
 // window and early stop, one replicate, seed `seed`. Throws DesignError.
@@ -85,7 +88,7 @@ struct ConvergenceRow {
   std::string integrator;
   double steps_per_contact = 0, dt = 0;
   double sigma_x = 0;
-  double change = nan;  // |sigma_x / sigma_x(twice the resolution, same integrator) - 1|
+  double change = nan;     // |sigma_x / sigma_x(twice the resolution, same integrator) - 1|
   double vs_finest = nan;  // |sigma_x / sigma_x(finest RK4) - 1|
 };
 
@@ -102,10 +105,10 @@ struct Reference {
   double check_frequency = 0, check_periods = 0;
   std::vector<std::uint64_t> check_seeds;
   std::vector<ConvergenceRow> convergence;  // first check seed
-  double check_spread = nan;  // largest |change| of the chosen step over all check seeds
-  std::string integrator;     // of the measurement: "rk4" (or "verlet" where RK4 is too costly)
+  double check_spread = nan;                // largest |change| of the chosen step over all check seeds
+  std::string integrator;                   // of the measurement: "rk4" (or "verlet" where RK4 is too costly)
   double steps_per_contact = 0;
-  std::string how;            // one paragraph: how convergence was established
+  std::string how;  // one paragraph: how convergence was established
   // Locating the band maximum (coarse) and measuring around it (fine).
   double locate_periods = 0, locate_transient = 0;
   int locate_seeds = 0;
@@ -129,20 +132,21 @@ Reference reference_from_json(const nlohmann::json& j);
 nlohmann::json scene_fingerprint(const Design& d);
 
 struct ReferencePlan {
-  double check_periods = 0;  // 0: automatic (the longest horizon of 16, 8, 4, 2, 1, 0.5 periods that converges)
+  double check_periods =
+      0;  // 0: automatic (the longest horizon of 16, 8, 4, 2, 1, 0.5 periods that converges)
   int check_seeds = 2;
   std::vector<double> check_resolutions = {50, 100, 200, 400};  // steps per contact, RK4
   int locate_points = 11;
   double locate_periods = 150, locate_transient = 50;
   int locate_seeds = 1;
-  int fine_points = 3;           // odd: the coarse maximum and neighbours
-  double fine_spacing = 0.01;    // fraction of fn between fine points
-  double resolution = 0.001;     // refine the maximum down to this spacing (fraction of fn)
-  bool stat_check = true;        // measure the resonance again at half the step
+  int fine_points = 3;         // odd: the coarse maximum and neighbours
+  double fine_spacing = 0.01;  // fraction of fn between fine points
+  double resolution = 0.001;   // refine the maximum down to this spacing (fraction of fn)
+  bool stat_check = true;      // measure the resonance again at half the step
   double periods = 450, transient_periods = 50;
   int seeds = 8;
   std::string integrator = "auto";  // "rk4", "verlet", "auto": rk4 unless its estimate exceeds budget_seconds
-  double budget_seconds = 3600;     // CPU seconds the measurement may take with RK4 before "auto" picks Verlet
+  double budget_seconds = 3600;  // CPU seconds the measurement may take with RK4 before "auto" picks Verlet
 };
 
 struct ProgressSink {
@@ -181,7 +185,7 @@ struct Evaluation {  // one seed of one configuration
   double wall_seconds = 0, cpu_seconds = 0;
   double particle_steps = 0;  // of the R computation
   int runs = 0, frequencies = 0;
-  double window_periods = 0;  // mean measurement window per run
+  double window_periods = 0;                 // mean measurement window per run
   double energy_error = 0, max_overlap = 0;  // worst over runs
   // Every frequency the evaluation simulated: what its band maximum was taken from.
   struct Point {
@@ -227,8 +231,8 @@ struct SceneResult {
   std::vector<Row> rows;
 };
 
-std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::vector<const Solver*>& solvers,
-                                   const Options& opt);
+std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes,
+                                   const std::vector<const Solver*>& solvers, const Options& opt);
 
 // Reads dir/NAME.json; false (and why, in `note`) when it is missing or for another scene.
 bool load_reference(const std::string& dir, const Scene& scene, Reference& out, std::string& note);
@@ -238,7 +242,8 @@ nlohmann::json to_json(const std::vector<SceneResult>& r, const Options& opt);
 std::string to_csv(const std::vector<SceneResult>& r);
 std::string table(const std::vector<SceneResult>& r, const Options& opt);
 // Speed factors of `fast` over `slow` per scene where both ran: "default vs paper".
-std::string speed_factors(const std::vector<SceneResult>& r, const std::string& fast, const std::string& slow);
+std::string speed_factors(const std::vector<SceneResult>& r, const std::string& fast,
+                          const std::string& slow);
 // A gnuplot picture: |error of R| against time per scene, one panel each, the Pareto front drawn.
 // `path` ends in .svg or .png; written atomically. Throws std::runtime_error when gnuplot fails.
 void plot(const std::vector<SceneResult>& r, const std::string& path);
@@ -252,7 +257,7 @@ struct PeerCase {
 };
 
 struct PeerOptions {
-  std::string peer_dir;      // gen_scene.py, in.damper
+  std::string peer_dir;  // gen_scene.py, in.damper
   std::string lmp = "lmp";
   std::string python = "python3";
   double dt = 5e-6, duration = 2.0;  // [s]; 400 000 steps, as the peer's README measured
