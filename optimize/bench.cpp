@@ -476,7 +476,19 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
   const std::uint64_t ref_seed = 7777;  // a seed family of its own: not the bench's seeds
 
   // 1. Locate the band maximum roughly: a coarse sweep with the scene's Verlet (only where).
-  {
+  //    Given frequencies (a top known from an earlier reference) skip it: the step check then
+  //    runs at their middle one.
+  for (double f : plan.frequencies)
+    if (f < lo || f > hi)
+      throw DesignError(
+          fmt::format("--ref-frequencies: {} Hz is outside {}'s band [{}, {}] Hz", f, scene.name, lo, hi));
+  if (!plan.frequencies.empty()) {
+    ref.locate_periods = plan.locate_periods;
+    ref.locate_transient = plan.locate_transient;
+    ref.locate_seeds = 0;
+    say(log, fmt::format("{}: no coarse sweep: measuring at the {} given frequencies", scene.name,
+                         plan.frequencies.size()));
+  } else {
     ref.locate_periods = plan.locate_periods;
     ref.locate_transient = plan.locate_transient;
     ref.locate_seeds = plan.locate_seeds;
@@ -491,9 +503,11 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
                              ->frequency,
                          plan.locate_points, plan.locate_periods, plan.locate_seeds));
   }
-  const double f_c = std::max_element(ref.locate.begin(), ref.locate.end(), [](auto& a, auto& b) {
-                       return a.sigma_x < b.sigma_x;
-                     })->frequency;
+  const double f_c = !plan.frequencies.empty()
+                         ? plan.frequencies[plan.frequencies.size() / 2]
+                         : std::max_element(ref.locate.begin(), ref.locate.end(), [](auto& a, auto& b) {
+                             return a.sigma_x < b.sigma_x;
+                           })->frequency;
   ref.check_frequency = f_c;
 
   // 2. Step convergence, RK4 and Verlet at rising resolutions from the same start, over the
@@ -648,7 +662,7 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
   ref.integrator = integ;
   ref.steps_per_contact = spc;
   ref.how = fmt::format(
-      "From {} start(s) at {:.4g} Hz (the coarse maximum), sigma_x over the first {} period(s) with RK4 at "
+      "From {} start(s) at {:.4g} Hz ({}), sigma_x over the first {} period(s) with RK4 at "
       "{} steps per "
       "contact: this is the longest horizon of those tried on which the change on halving the step shrinks "
       "as the step "
@@ -657,7 +671,9 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
       "at {} steps per contact changes sigma_x by {:.2g} at most on halving the step (< 0.1 %). The "
       "measurement uses {} "
       "at {} steps per contact{}.",
-      ref.check_seeds.size(), f_c, best.horizon, fmt::join(res, ", "), spc_rk4, ref.check_spread, integ, spc,
+      ref.check_seeds.size(), f_c,
+      plan.frequencies.empty() ? "the coarse maximum" : "the middle given frequency", best.horizon,
+      fmt::join(res, ", "), spc_rk4, ref.check_spread, integ, spc,
       integ == "rk4" ? ""
       : plan.integrator == "verlet"
           ? fmt::format(" (Verlet as asked, --ref-integrator verlet; RK4 was estimated at {:.0f} CPU s; "
@@ -688,8 +704,9 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
     say(log, fmt::format("{}: measured {} point(s), {} seeds x {} periods", scene.name, fs.size(), plan.seeds,
                          plan.periods));
   };
+  if (!plan.frequencies.empty()) f = plan.frequencies;
   measure(f);
-  for (int extra = 0; extra < 4; ++extra) {
+  for (int extra = 0; extra < 4 && plan.frequencies.empty(); ++extra) {
     const auto top = std::max_element(ref.points.begin(), ref.points.end(),
                                       [](auto& a, auto& b) { return a.sigma_x < b.sigma_x; });
     if (top == ref.points.begin() && top->frequency > lo + 1e-9 * hi)
@@ -707,7 +724,7 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
                                              [](auto& a, auto& b) { return a.sigma_x < b.sigma_x; }) -
                             ref.points.begin());
   };
-  for (int round = 0; round < 12; ++round) {
+  for (int round = 0; round < 12 && plan.frequencies.empty(); ++round) {
     const int i = top_index(), n = static_cast<int>(ref.points.size());
     if (i == 0 || i == n - 1) break;  // at the band's edge
     const ReferencePoint &L = ref.points[i - 1], &C = ref.points[i], &R = ref.points[i + 1];

@@ -146,6 +146,9 @@ struct ReferencePlan {
   double periods = 450, transient_periods = 50;
   int seeds = 8;
   std::string integrator = "auto";  // "rk4", "verlet", "auto": rk4 unless its estimate exceeds budget_seconds
+  // Measure exactly these frequencies [Hz], ascending (no coarse sweep, no extension, no
+  // refinement); empty: locate and refine as above.
+  std::vector<double> frequencies;
   double budget_seconds = 3600;  // CPU seconds the measurement may take with RK4 before "auto" picks Verlet
 };
 

@@ -3,6 +3,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -36,7 +37,9 @@ struct BenchArgs {
   int peer_repeats = 0;      // 0: 2, or 1 with --quick
 };
 
-void progress(const std::string& s) { fmt::print(stderr, "bench: {}\n", s); }
+void progress(const std::string& s) {
+  fmt::print(stderr, "bench: {}\n", s);
+}
 
 int run_bench(BenchArgs& a) {
   const std::string dir = a.scene_dir.empty() ? bench::default_scene_dir() : a.scene_dir;
@@ -45,27 +48,33 @@ int run_bench(BenchArgs& a) {
     for (const std::string& n : bench::scene_names(dir)) fmt::print("  {}\n", n);
     fmt::print("solvers:\n");
     for (const bench::Solver& s : bench::solvers()) fmt::print("  {:<13} {}\n", s.name, s.summary);
-    fmt::print("early stop (simulation.target_stderr) in this build: {}\n", bench::early_stop_available() ? "yes" : "no");
+    fmt::print("early stop (simulation.target_stderr) in this build: {}\n",
+               bench::early_stop_available() ? "yes" : "no");
     return 0;
   }
-  if (!a.peer.empty() && a.peer != "lammps") throw UsageError(fmt::format("--peer: only 'lammps' is known (got {})", a.peer));
+  if (!a.peer.empty() && a.peer != "lammps")
+    throw UsageError(fmt::format("--peer: only 'lammps' is known (got {})", a.peer));
   check_outputs("", {{"--csv", a.csv}, {"--plot", a.plot}});
   if (!a.plot.empty() && !a.plot.ends_with(".svg") && !a.plot.ends_with(".png"))
     throw UsageError(fmt::format("--plot: {}: must end in .svg or .png", a.plot));
 
   if (a.stress) {
     if (!a.scenes.empty() || !a.solvers.empty() || !a.peer.empty() || a.make_reference || !a.plot.empty())
-      throw UsageError("--stress: runs the stress sweep alone (no --scene, --solver, --peer, --make-reference, --plot)");
+      throw UsageError(
+          "--stress: runs the stress sweep alone (no --scene, --solver, --peer, --make-reference, --plot)");
     const std::vector<stress::Case> cases = a.quick ? stress::suite() : stress::sweep();
-    progress(fmt::format("stress: {} cases ({}), {} thread(s)", cases.size(), a.quick ? "the test suite's" : "the sweep",
+    progress(fmt::format("stress: {} cases ({}), {} thread(s)", cases.size(),
+                         a.quick ? "the test suite's" : "the sweep",
                          a.threads > 0 ? a.threads : default_threads()));
     const std::vector<stress::Outcome> out = stress::run_all(cases, a.threads, &stop_flag());
     if (stop_flag().load()) throw SimulationError("stopped before the stress sweep finished");
     if (!a.csv.empty()) write_file_atomic(a.csv, stress::to_csv(cases, out));
     int bad = 0;
     for (size_t i = 0; i < cases.size(); ++i) bad += !out[i].sound(cases[i]);
-    if (a.json) std::cout << stress::to_json(cases, out).dump(2) << "\n";
-    else fmt::print("{}", stress::table(cases, out));
+    if (a.json)
+      std::cout << stress::to_json(cases, out).dump(2) << "\n";
+    else
+      fmt::print("{}", stress::table(cases, out));
     if (bad > 0) fmt::print(stderr, "pdamp: bench --stress: {} of {} cases unsound\n", bad, cases.size());
     return bad > 0 ? 1 : 0;
   }
@@ -75,13 +84,16 @@ int run_bench(BenchArgs& a) {
   const bool peer_only = !a.peer.empty() && a.scenes.empty() && a.solvers.empty() && !a.make_reference;
   std::vector<std::string> names = a.scenes;
   if (names.empty()) {
-    if (a.quick) names = {"single-nograv", "baseline-16"};
-    else names = bench::scene_names(dir);
+    if (a.quick)
+      names = {"single-nograv", "baseline-16"};
+    else
+      names = bench::scene_names(dir);
   }
   std::vector<bench::Scene> scenes;
   if (!peer_only)
     for (const std::string& n : names) scenes.push_back(bench::load_scene(n, dir, ov));
-  const std::string ref_dir = a.reference_dir.empty() ? (fs::path(dir) / "reference").string() : a.reference_dir;
+  const std::string ref_dir =
+      a.reference_dir.empty() ? (fs::path(dir) / "reference").string() : a.reference_dir;
   bench::ProgressSink log{progress, &stop_flag()};
 
   if (a.make_reference) {
@@ -92,24 +104,31 @@ int run_bench(BenchArgs& a) {
       check_output("--reference-dir", p.string());
     }
     for (const bench::Scene& s : scenes) {
-      bench::Reference r = naming_design(s.design, [&] { return bench::make_reference(s, a.plan, a.threads, log); });
-      std::string cmd = fmt::format("pdamp bench --make-reference --scene {} --ref-seeds {} --ref-periods {} "
-                                    "--ref-transient {} --ref-fine-points {} --ref-integrator {} --ref-budget {}",
-                                    s.name, a.plan.seeds, a.plan.periods, a.plan.transient_periods,
-                                    a.plan.fine_points, a.plan.integrator, a.plan.budget_seconds);
+      bench::Reference r =
+          naming_design(s.design, [&] { return bench::make_reference(s, a.plan, a.threads, log); });
+      std::string cmd = fmt::format(
+          "pdamp bench --make-reference --scene {} --ref-seeds {} --ref-periods {} "
+          "--ref-transient {} --ref-fine-points {} --ref-integrator {} --ref-budget {}",
+          s.name, a.plan.seeds, a.plan.periods, a.plan.transient_periods, a.plan.fine_points,
+          a.plan.integrator, a.plan.budget_seconds);
       if (a.plan.check_periods > 0) cmd += fmt::format(" --ref-check-periods {}", a.plan.check_periods);
-      cmd += fmt::format(" --ref-locate-periods {} --ref-locate-points {} --ref-locate-seeds {} --ref-resolutions {}",
-                         a.plan.locate_periods, a.plan.locate_points, a.plan.locate_seeds,
-                         fmt::join(a.plan.check_resolutions, " "));
+      cmd += fmt::format(
+          " --ref-locate-periods {} --ref-locate-points {} --ref-locate-seeds {} --ref-resolutions {}",
+          a.plan.locate_periods, a.plan.locate_points, a.plan.locate_seeds,
+          fmt::join(a.plan.check_resolutions, " "));
       if (!a.plan.stat_check) cmd += " --ref-no-half-step";
+      if (!a.plan.frequencies.empty())
+        cmd += fmt::format(" --ref-frequencies {}", fmt::join(a.plan.frequencies, " "));
       for (const std::string& o : a.sets) cmd += fmt::format(" --set '{}'", o);
       r.command = cmd;
       const fs::path p = fs::path(ref_dir) / (s.name + ".json");
       write_file_atomic(p.string(), bench::to_json(r).dump(2) + "\n");
-      fmt::print("{}: R_ref = {:.4f} +- {:.4f} at {:.4g} Hz; sigma_x = {:.4e} m +- {:.2e}; {} at {} steps per contact; "
-                 "{:.0f} CPU s -> {}\n  {}\n",
-                 s.name, r.ratio, r.ratio_stderr, r.resonance_frequency, r.sigma_res, r.sigma_res_stderr, r.integrator,
-                 r.steps_per_contact, r.cpu_seconds, p.string(), r.how);
+      fmt::print(
+          "{}: R_ref = {:.4f} +- {:.4f} at {:.4g} Hz; sigma_x = {:.4e} m +- {:.2e}; {} at {} steps per "
+          "contact; "
+          "{:.0f} CPU s -> {}\n  {}\n",
+          s.name, r.ratio, r.ratio_stderr, r.resonance_frequency, r.sigma_res, r.sigma_res_stderr,
+          r.integrator, r.steps_per_contact, r.cpu_seconds, p.string(), r.how);
     }
     return 0;
   }
@@ -139,7 +158,8 @@ int run_bench(BenchArgs& a) {
     const std::vector<bench::SceneResult> r = bench::run_bench(scenes, list, o);
     if (!a.csv.empty()) write_file_atomic(a.csv, bench::to_csv(r));
     if (!a.plot.empty()) bench::plot(r, a.plot);
-    if (a.json) out = bench::to_json(r, o);
+    if (a.json)
+      out = bench::to_json(r, o);
     else {
       fmt::print("{}", bench::table(r, o));
       const std::string f = bench::speed_factors(r, "default", "paper");
@@ -155,15 +175,19 @@ int run_bench(BenchArgs& a) {
     po.log = log;
     const std::string why = bench::peer_unavailable(po);
     if (!why.empty()) {
-      if (a.json) out["peer"] = {{"peer", "lammps"}, {"skipped", why}};
-      else fmt::print("\nLAMMPS peer skipped: {}\n", why);
+      if (a.json)
+        out["peer"] = {{"peer", "lammps"}, {"skipped", why}};
+      else
+        fmt::print("\nLAMMPS peer skipped: {}\n", why);
     } else {
       const auto r = bench::run_lammps_peer(po);
-      if (a.json) out["peer"] = bench::to_json(r, po);
+      if (a.json)
+        out["peer"] = bench::to_json(r, po);
       else
-        fmt::print("\nLAMMPS peer ({}), one core each, dt = {} s, {} s simulated, best of {}; the same spheres "
-                   "(gen_scene.py's positions.csv) in both:\n{}",
-                   po.peer_dir, po.dt, po.duration, po.repeats, bench::peer_table(r));
+        fmt::print(
+            "\nLAMMPS peer ({}), one core each, dt = {} s, {} s simulated, best of {}; the same spheres "
+            "(gen_scene.py's positions.csv) in both:\n{}",
+            po.peer_dir, po.dt, po.duration, po.repeats, bench::peer_table(r));
     }
   }
   if (a.json) std::cout << out.dump(2) << "\n";
@@ -174,61 +198,89 @@ int run_bench(BenchArgs& a) {
 
 void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runners) {
   auto a = std::make_shared<BenchArgs>();
-  CLI::App* b = app.add_subcommand("bench", "Benchmark: run time against the error of R per scene and solver; LAMMPS peer");
-  b->add_option("--scene", a->scenes, "Scene name in the scene folder, or a design file (repeatable; default: all)");
+  CLI::App* b = app.add_subcommand(
+      "bench", "Benchmark: run time against the error of R per scene and solver; LAMMPS peer");
+  b->add_option("--scene", a->scenes,
+                "Scene name in the scene folder, or a design file (repeatable; default: all)");
   b->add_option("--solver", a->solvers, "Solver configuration (repeatable; default: all; --list shows them)");
-  b->add_option("--seeds", a->seeds, "Evaluations per configuration, each on its own seed (default 3; --quick 2)")
+  b->add_option("--seeds", a->seeds,
+                "Evaluations per configuration, each on its own seed (default 3; --quick 2)")
       ->check(CLI::Range(1, 1000));
-  b->add_option("--seed-base", a->seed_base, "First seed (default 1)")->check(CLI::Range(std::int64_t{0}, std::int64_t{1} << 40));
+  b->add_option("--seed-base", a->seed_base, "First seed (default 1)")
+      ->check(CLI::Range(std::int64_t{0}, std::int64_t{1} << 40));
   b->add_option("--threads", a->threads, "Worker threads (default: all cores)")->check(CLI::Range(0, 4096));
-  b->add_option("--max-seconds", a->max_seconds,
-                "Longest estimated evaluation run in full; beyond it a fixed-work configuration is scaled, another "
-                "skipped (default 600; --quick 60)")
+  b->add_option(
+       "--max-seconds", a->max_seconds,
+       "Longest estimated evaluation run in full; beyond it a fixed-work configuration is scaled, another "
+       "skipped (default 600; --quick 60)")
       ->check(CLI::Range(1.0, 1e7));
-  b->add_option("--target", a->target, "Accuracy target in R, relative (default 0.01)")->check(CLI::Range(1e-6, 1.0));
+  b->add_option("--target", a->target, "Accuracy target in R, relative (default 0.01)")
+      ->check(CLI::Range(1e-6, 1.0));
   b->add_option("--set", a->sets, "Override a field of every scene, PATH=VALUE (repeatable)");
-  b->add_option("--scenes", a->scene_dir, "Scene folder (default: ./bench, else bench/ beside the build folder)");
+  b->add_option("--scenes", a->scene_dir,
+                "Scene folder (default: ./bench, else bench/ beside the build folder)");
   b->add_option("--reference-dir", a->reference_dir, "Reference folder (default: SCENES/reference)");
   b->add_flag("--json", a->json, "Print one JSON object on stdout");
   b->add_option("--csv", a->csv, "Write the table as CSV");
   b->add_option("--plot", a->plot, "Write the Pareto pictures (gnuplot), FILE.svg or FILE.png");
-  b->add_flag("--quick", a->quick, "Fewer seeds, scenes single-nograv and baseline-16 unless --scene, shorter peer runs");
+  b->add_flag("--quick", a->quick,
+              "Fewer seeds, scenes single-nograv and baseline-16 unless --scene, shorter peer runs");
   b->add_flag("--list", a->list, "List the scenes and solver configurations");
-  b->add_option("--peer", a->peer, "Run a peer code on the same particles: 'lammps' (alone unless --scene/--solver)");
+  b->add_option("--peer", a->peer,
+                "Run a peer code on the same particles: 'lammps' (alone unless --scene/--solver)");
   b->add_option("--peer-dir", a->peer_dir, "The peer's folder (default ../shared/peers/lammps)");
   b->add_option("--lmp", a->lmp, "The LAMMPS binary (default lmp)");
-  b->add_option("--peer-duration", a->peer_duration, "Simulated seconds per peer run (default 2; --quick 0.5)")
+  b->add_option("--peer-duration", a->peer_duration,
+                "Simulated seconds per peer run (default 2; --quick 0.5)")
       ->check(CLI::Range(1e-3, 100.0));
   b->add_option("--peer-repeats", a->peer_repeats, "Peer runs per code, best taken (default 2; --quick 1)")
       ->check(CLI::Range(1, 100));
-  b->add_flag("--stress", a->stress,
-              "Run the numerical-stability stress sweep (wider grids and longer runs than the test suite; --quick: "
-              "the suite's cases); exit 1 if a case is unsound");
-  b->add_flag("--make-reference", a->make_reference, "Compute and write the converged reference of each scene");
-  b->add_option("--ref-seeds", a->plan.seeds, "Reference: seeds per measured frequency")->check(CLI::Range(2, 10000));
+  b->add_flag(
+      "--stress", a->stress,
+      "Run the numerical-stability stress sweep (wider grids and longer runs than the test suite; --quick: "
+      "the suite's cases); exit 1 if a case is unsound");
+  b->add_flag("--make-reference", a->make_reference,
+              "Compute and write the converged reference of each scene");
+  b->add_option("--ref-seeds", a->plan.seeds, "Reference: seeds per measured frequency")
+      ->check(CLI::Range(2, 10000));
   b->add_option("--ref-periods", a->plan.periods, "Reference: periods per run")->check(CLI::Range(2.0, 1e6));
-  b->add_option("--ref-transient", a->plan.transient_periods, "Reference: transient periods")->check(CLI::Range(0.0, 1e6));
-  b->add_option("--ref-fine-points", a->plan.fine_points, "Reference: measured frequencies around the maximum (odd)")
+  b->add_option("--ref-transient", a->plan.transient_periods, "Reference: transient periods")
+      ->check(CLI::Range(0.0, 1e6));
+  b->add_option("--ref-fine-points", a->plan.fine_points,
+                "Reference: measured frequencies around the maximum (odd)")
       ->check(CLI::Range(1, 99));
-  b->add_option("--ref-locate-points", a->plan.locate_points, "Reference: coarse sweep points")->check(CLI::Range(3, 1000));
-  b->add_option("--ref-locate-periods", a->plan.locate_periods, "Reference: coarse sweep periods (50 transient)")
+  b->add_option("--ref-locate-points", a->plan.locate_points, "Reference: coarse sweep points")
+      ->check(CLI::Range(3, 1000));
+  b->add_option("--ref-locate-periods", a->plan.locate_periods,
+                "Reference: coarse sweep periods (50 transient)")
       ->check(CLI::Range(60.0, 1e6));
-  b->add_option("--ref-check-periods", a->plan.check_periods, "Reference: step-check horizon (default: automatic)")
+  b->add_option("--ref-check-periods", a->plan.check_periods,
+                "Reference: step-check horizon (default: automatic)")
       ->check(CLI::Range(0.0, 1e4));
   b->add_option("--ref-resolutions", a->plan.check_resolutions,
                 "Reference: steps per contact of the step check, RK4 (default 50 100 200 400)")
       ->check(CLI::Range(4.0, 1e5))
       ->expected(2, 16);
   b->add_flag("!--ref-no-half-step", a->plan.stat_check, "Reference: skip the resonance at half the step");
-  b->add_option("--ref-locate-seeds", a->plan.locate_seeds, "Reference: seeds of the coarse sweep")->check(CLI::Range(1, 1000));
+  b->add_option("--ref-locate-seeds", a->plan.locate_seeds, "Reference: seeds of the coarse sweep")
+      ->check(CLI::Range(1, 1000));
   b->add_option("--ref-integrator", a->plan.integrator, "Reference: rk4, verlet or auto")
       ->check(CLI::IsMember({"rk4", "verlet", "auto"}));
-  b->add_option("--ref-budget", a->plan.budget_seconds, "Reference: CPU seconds RK4 may take before auto picks Verlet")
+  b->add_option("--ref-budget", a->plan.budget_seconds,
+                "Reference: CPU seconds RK4 may take before auto picks Verlet")
       ->check(CLI::Range(1.0, 1e8));
+  b->add_option("--ref-frequencies", a->plan.frequencies,
+                "Reference: measure exactly these frequencies [Hz] (no coarse sweep, no refinement)")
+      ->check(CLI::Range(1e-3, 1e6))
+      ->expected(1, 99);
   runners.push_back([b, a] {
     if (!b->parsed()) return -1;
     if (a->plan.transient_periods >= a->plan.periods)
       throw UsageError("--ref-transient: must be less than --ref-periods");
+    auto& f = a->plan.frequencies;
+    std::sort(f.begin(), f.end());
+    if (std::adjacent_find(f.begin(), f.end()) != f.end())
+      throw UsageError("--ref-frequencies: a frequency is given twice");
     return run_bench(*a);
   });
 }
