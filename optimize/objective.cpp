@@ -10,9 +10,6 @@
 #include "sim/response.h"
 
 namespace pdamp::opt {
-namespace {
-
-}  // namespace
 
 std::vector<PeakPoint> peak_points(const std::vector<FrequencyResult>& samples, size_t replicates) {
   std::vector<PeakPoint> pts;
