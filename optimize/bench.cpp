@@ -831,10 +831,8 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     out.ratio = e.ratio;
     out.ratio_stderr = e.ratio_stderr;
     out.peak_frequency = e.peak_frequency;
-    size_t most = 0;
-    for (const FrequencyResult& f : e.samples) most = std::max(most, f.replicates.size());
-    const opt::PeakFit fit =
-        opt::fit_peak(opt::peak_points(e.samples, most), oo.peak.step * d.structure.natural_frequency);
+    const opt::PeakFit fit = opt::fit_peak(opt::peak_points(e.samples, static_cast<size_t>(e.replicates)),
+                                           oo.peak.step * d.structure.natural_frequency);
     if (fit.used) {
       out.ratio_fit = fit.value / e.sigma_x0_max;
       out.ratio_fit_stderr = fit.se / e.sigma_x0_max;
