@@ -318,6 +318,7 @@ Design design_from_json(const json& j, const std::string& source) {
     d.simulation.target_stderr = s.in_range("target_stderr", false, 0, 0, 1, false, "must be in [0, 1]");
     d.simulation.batch_periods = s.in_range("batch_periods", false, 0, 0, 1e6, false, "must be in [0, 1e6]");
     d.simulation.min_batches = static_cast<int>(s.integer("min_batches", false, 8, 2, 10000));
+    d.simulation.free_flight = s.boolean("free_flight", false);
     s.finish();
   }
   if (const json* sr = root.find("search")) {
@@ -449,6 +450,7 @@ json design_to_json(const Design& d) {
   // Written only when not the default, so that the identities (task keys, study hashes) of
   // designs from before the option stay what they were.
   if (s.start == Start::orbit) j["simulation"]["start"] = "orbit";
+  if (s.free_flight) j["simulation"]["free_flight"] = true;
   return j;
 }
 

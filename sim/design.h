@@ -89,6 +89,11 @@ struct SimulationSpec {
   double target_stderr = 0;
   double batch_periods = 0;
   int min_batches = 8;
+  // The largest step the contacts present allow: while no particle touches anything and none
+  // can within many steps (ballistic bounds), the particles fly on their exact parabolas and
+  // only the structure is stepped (sim/free_flight.h). Velocity Verlet in a box only; elsewhere
+  // it is ignored.
+  bool free_flight = false;
   int points = 21;                // frequency points of a sweep
 };
 

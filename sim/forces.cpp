@@ -129,6 +129,7 @@ struct Kernel {
   Vec3* torque;
   double fx = 0;
   Powers power;
+  int contacts = 0;
 
   // One particle-wall contact. n_w points from the wall into the cavity; delta > 0.
   // slot: the wall slot for episode tracking.
@@ -140,6 +141,7 @@ struct Kernel {
     const double wgt = dt_weight > 0 ? dashpot_weight(delta, -dot(w, n) * dt_weight) : 1.0;
     const double cd = wall_damping[i] * wgt;
     const double fn = k_wall * delta + cd * ddelta;
+    ++contacts;
     P3 f = fn * n;
     power.contact_damping += cd * ddelta * ddelta;
     if (wall_friction) {
@@ -289,6 +291,7 @@ struct Kernel {
     const double wgt = dt_weight > 0 ? dashpot_weight(delta, dot(rel, n) * dt_weight) : 1.0;
     const double cd = 2 * zeta_part * std::sqrt(m_red * k_part) * wgt;
     const double fn = k_part * delta + cd * ddelta;
+    ++contacts;
     P3 fi = -fn * n;
     power.contact_damping += cd * ddelta * ddelta;
     if (part_friction) {
@@ -432,14 +435,19 @@ void compute_forces(const Model& m, const Config& c, ForceOut& out, GridScratch&
   }
   out.fx = k.fx;
   out.power = k.power;
-  // Structure: the base acts through the spring k and damper c (paper Eq. 1).
-  const double sn = phase ? phase[0] : std::sin(m.omega * c.t);
-  const double cs = phase ? phase[1] : std::cos(m.omega * c.t);
+  out.contacts = k.contacts;
+  structure_force(m, c.t, c.x, c.v_damp, phase, out);
+}
+
+void structure_force(const Model& m, double t, double x, double v_damp, const double* phase, ForceOut& out) {
+  // The base acts through the spring k and damper c (paper Eq. 1).
+  const double sn = phase ? phase[0] : std::sin(m.omega * t);
+  const double cs = phase ? phase[1] : std::cos(m.omega * t);
   const double u = m.a * sn;
   const double ud = m.a * m.omega * cs;
-  out.fbase = m.k * (u - c.x) + m.c * (ud - c.v_damp);
+  out.fbase = m.k * (u - x) + m.c * (ud - v_damp);
   out.power.base = out.fbase * ud;
-  out.power.structure_damping = m.c * (ud - c.v_damp) * (ud - c.v_damp);
+  out.power.structure_damping = m.c * (ud - v_damp) * (ud - v_damp);
 }
 
 double max_overlap_ratio(const Model& m, const State& s) {

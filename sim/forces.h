@@ -79,10 +79,15 @@ struct ForceOut {
   Vec3* torque;
   double fx = 0, fbase = 0;
   Powers power;
+  int contacts = 0;  // particle-wall and particle-particle contacts in overlap
 };
 // `phase`, when given, holds {sin(w t), cos(w t)} (the leapfrog loop carries them by rotation).
 void compute_forces(const Model& m, const Config& c, ForceOut& out, GridScratch& grid, Tracker* track,
                     const double* phase = nullptr);
+
+// The structure's part of compute_forces: the base force k (u - x) + c (u' - v_damp) at time t
+// (phase as there) into out.fbase, and its powers. Free flight steps the structure with it alone.
+void structure_force(const Model& m, double t, double x, double v_damp, const double* phase, ForceOut& out);
 
 // Largest overlap over radius among all contacts of a configuration (diagnostic).
 double max_overlap_ratio(const Model& m, const State& s);

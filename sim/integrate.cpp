@@ -21,7 +21,22 @@ void evaluate(const Model& m, State& s, Scratch& scratch, Tracker* track, Powers
   compute_forces(m, c, out, scratch.grid, track, phase);
   s.fx = out.fx;
   s.fbase = out.fbase;
+  s.contacts = out.contacts;
   power = out.power;
+}
+
+// The excitation's phase advances by a rotation of w dt (two multiplies instead of sin and
+// cos); since a period is a whole number of steps, it is reset exactly once per period.
+void advance_phase(const Model& m, State& s) {
+  if (++s.phase_steps == m.steps_per_period) {
+    s.phase_steps = 0;
+    s.phase[0] = std::sin(m.omega * s.t);
+    s.phase[1] = std::cos(m.omega * s.t);
+  } else {
+    const double sn = s.phase[0], cs = s.phase[1];
+    s.phase[0] = sn * m.cos_wdt + cs * m.sin_wdt;
+    s.phase[1] = cs * m.cos_wdt - sn * m.sin_wdt;
+  }
 }
 
 // Kick-drift-kick. When the forces at t + dt are evaluated, the state's velocity is the
@@ -200,18 +215,24 @@ void leapfrog_step(const Model& m, State& s, Scratch& scratch, Tracker* track, P
   if (!m.fixed) s.x += dt * s.v;
   s.t += dt;
   ++s.step;
-  // The excitation's phase advances by a rotation of w dt (two multiplies instead of sin and
-  // cos); since a period is a whole number of steps, it is reset exactly once per period.
-  if (++s.phase_steps == m.steps_per_period) {
-    s.phase_steps = 0;
-    s.phase[0] = std::sin(m.omega * s.t);
-    s.phase[1] = std::cos(m.omega * s.t);
-  } else {
-    const double sn = s.phase[0], cs = s.phase[1];
-    s.phase[0] = sn * m.cos_wdt + cs * m.sin_wdt;
-    s.phase[1] = cs * m.cos_wdt - sn * m.sin_wdt;
-  }
+  advance_phase(m, s);
   evaluate(m, s, scratch, track, power, vd, s.v + h * a_struct, spin_damp, s.phase);
+  add_flows(s.flows, power, dt);
+}
+
+void structure_step(const Model& m, State& s, Powers& power) {
+  const double h = 0.5 * m.dt, dt = m.dt;
+  const double a_struct = m.fixed ? 0.0 : (s.fbase + s.fx) / m.M;
+  s.v += dt * a_struct;
+  if (!m.fixed) s.x += dt * s.v;
+  s.t += dt;
+  ++s.step;
+  advance_phase(m, s);
+  ForceOut out{nullptr, nullptr, 0, 0, {}};
+  structure_force(m, s.t, s.x, s.v + h * a_struct, s.phase, out);
+  s.fx = 0;
+  s.fbase = out.fbase;
+  power = out.power;
   add_flows(s.flows, power, dt);
 }
 

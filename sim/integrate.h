@@ -33,5 +33,9 @@ void step(const Model& m, State& s, Scratch& scratch, Tracker* track, Powers& la
 void leapfrog_begin(const Model& m, State& s);
 void leapfrog_step(const Model& m, State& s, Scratch& scratch, Tracker* track, Powers& last, bool first);
 void leapfrog_end(const Model& m, State& s);
+// A leapfrog step of the structure alone, for free flight (sim/free_flight.h): the same
+// arithmetic as leapfrog_step's structure part with no particle force on the container (s.fx
+// is 0 there); the particles are not touched. The step's powers go to `last` and the ledger.
+void structure_step(const Model& m, State& s, Powers& last);
 
 }  // namespace pdamp

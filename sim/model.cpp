@@ -107,6 +107,8 @@ Model compile_model(const Design& d, double frequency_hz) {
   m.integrator = d.simulation.integrator;
   m.start_on_orbit = d.simulation.start == Start::orbit;
   m.onset_correction = m.integrator == Integrator::verlet;
+  m.free_flight = d.simulation.free_flight && m.integrator == Integrator::verlet &&
+                  m.shape == ContainerShape::box && m.n > 0;
   double dt = d.simulation.time_step > 0 ? d.simulation.time_step
                                          : m.contact_duration / d.simulation.steps_per_contact;
   // Stability: velocity Verlet needs w dt < 2 for an undamped spring, RK4 about 2.8; the

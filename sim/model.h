@@ -60,6 +60,7 @@ struct Model {
   PairSearch pairs = PairSearch::none;
   bool friction = false;  // tangential forces and rotation
   bool onset_correction = true;  // damping weighted over the partial first/last step (Verlet)
+  bool free_flight = false;      // SimulationSpec::free_flight where it applies (Verlet, box)
 
   // Neighbour list (pairs == list): skin [m] beyond contact distance; cells of size cell[]
   // (>= 2 r_max + skin) over each cavity, ncell[] per axis.

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <thread>
 
+#include "sim/free_flight.h"
 #include "sim/integrate.h"
 #include "sim/response.h"
 
@@ -102,16 +103,42 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
 
   Powers last;
   if (leapfrog) leapfrog_begin(m, s);
+  // Free flight (sim/free_flight.h): while `flight.steps` > `flown`, the particles are where
+  // the flight began and only the structure steps; fly_particles brings them up to date.
+  FreeFlight flight;
+  std::int64_t flown = 0;
+  int backoff = 0, next_plan = 0;  // after a plan that found no flight, wait before the next
+  auto land = [&] {
+    if (flown > 0) fly_particles(m, s, flown);
+    r.flown_steps += flown;
+    flight.steps = flown = 0;
+  };
   std::int64_t k = 0;
   for (; k < m.total_steps; ++k) {
     const bool in_window = k >= m.transient_steps;
     track.in_window = in_window;
-    if (leapfrog) leapfrog_step(m, s, scratch, &track, last, k == 0);
-    else step(m, s, scratch, &track, last);
-    if (m.pairs != PairSearch::none) {
-      std::swap(s.partners_now, s.partners_before);
-      std::swap(s.n_now, s.n_before);
-      std::fill(s.n_now.begin(), s.n_now.end(), 0);
+    if (flight.steps > 0) {
+      structure_step(m, s, last);
+      if (++flown == flight.steps || flight.over(m, s, flown)) land();
+    } else {
+      if (leapfrog) leapfrog_step(m, s, scratch, &track, last, k == 0);
+      else step(m, s, scratch, &track, last);
+      if (m.pairs != PairSearch::none) {
+        std::swap(s.partners_now, s.partners_before);
+        std::swap(s.n_now, s.n_before);
+        std::fill(s.n_now.begin(), s.n_now.end(), 0);
+      }
+      if (m.free_flight && s.contacts == 0 && --next_plan <= 0) {
+        // A flight must end where a watcher looks at the particles.
+        std::int64_t max_steps = m.total_steps - k - 1;
+        for (const Watcher& w : control.watchers)
+          if (w.every > 0) max_steps = std::min(max_steps, w.every - s.step % w.every);
+        flight = plan_free_flight(m, s, scratch.grid, max_steps);
+        // Backing off 1, 2, 4, ... 32 steps after plans that fail keeps a scene that seldom
+        // flies (a bed on its floor between impacts) from paying for a plan at every step.
+        backoff = flight.steps > 0 ? 0 : std::min(32, std::max(1, 2 * backoff));
+        next_plan = backoff;
+      }
     }
     if (!std::isfinite(s.x) || !std::isfinite(s.v))
       throw SimulationError(fmt::format("the structure's motion became non-finite at t = {:.6g} s (f = {} Hz)", s.t,
@@ -125,13 +152,15 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
             relative_stderr(sum_x2.data(), count.data(), b + 1) <= m.target_stderr) {
           used_batches = b + 1;
           ++k;
+          land();
           break;
         }
         if (b + 1 < batches) ++b;
       }
     }
-    for (const Watcher& w : control.watchers)
-      if (w.every > 0 && s.step % w.every == 0) w.on_step(m, s);
+    if (flown == 0)  // the particles are up to date: a flight ends at every watched step
+      for (const Watcher& w : control.watchers)
+        if (w.every > 0 && s.step % w.every == 0) w.on_step(m, s);
     if (--progress_countdown <= 0) {
       progress_countdown = progress_every;
       if (control.progress) control.progress(static_cast<double>(k) / static_cast<double>(m.total_steps));
@@ -142,6 +171,7 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
           throw SimulationError(fmt::format("particle {} became non-finite at t = {:.6g} s", i, s.t));
     }
   }
+  land();
   if (leapfrog) leapfrog_end(m, s);
   sum_x2.resize(used_batches);
   count.resize(used_batches);

@@ -44,6 +44,7 @@ struct RunResult {
   double max_overlap = 0;     // largest overlap / radius at the end of the run
   double dt = 0;
   std::int64_t steps = 0;
+  std::int64_t flown_steps = 0;  // of `steps`, those in free flight (structure alone)
   double window_periods = 0;  // measurement window actually used (early stop may shorten it)
   double wall_seconds = 0;
 };

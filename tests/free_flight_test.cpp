@@ -1,0 +1,99 @@
+// Free flight (sim/free_flight.h): with no contact in reach the particles fly on their exact
+// parabolas while the structure steps alone. It must give the fixed step's trajectory to
+// rounding, end every flight before a contact, and close the energy ledger.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "physics_scene.h"
+#include "sim/run.h"
+
+namespace pdamp {
+namespace {
+
+using nlohmann::json;
+
+// One steel sphere in a driven box: no gravity (single-nograv's kind of scene, a 1-D impact
+// damper) or with it (a sphere bouncing on the floor of a shaken box).
+Design shaken(double gravity, bool free_flight) {
+  return test::scene({{"structure", {{"mass", 0.573}, {"natural_frequency", 11.4}, {"damping_ratio", 0.004},
+                                     {"fixed", false}}},
+                      {"excitation", {{"amplitude", 5.4e-4}, {"band", {9.12, 13.68}}}},
+                      {"container", {{"length", 0.0236}, {"width", 0.0476}, {"height", 0.1}}},
+                      {"particles", {{"diameter", 0.0156}}},
+                      {"contact", {{"restitution", 0.75}, {"friction", 0.05}, {"wall_stiffness", 1.3e5}}},
+                      {"gravity", gravity},
+                      {"simulation", {{"periods", 6}, {"transient_periods", 1}, {"free_flight", free_flight}}}});
+}
+
+struct Ending {
+  RunResult r;
+  Vec3 p, v;
+};
+
+Ending run_watched(const Design& d, double f) {
+  const Model m = compile_model(d, f);
+  Ending e;
+  RunControl c;
+  // Watched at the end of every period: a flight must land there.
+  c.watchers.push_back({m.steps_per_period, [&](const Model&, const State& s) {
+                          e.p = s.p[0];
+                          e.v = s.vel[0];
+                        }});
+  e.r = run_one(m, 3, c);
+  return e;
+}
+
+void expect_same_run(const Ending& fixed, const Ending& flown, double tol) {
+  EXPECT_NEAR(flown.r.sigma_x, fixed.r.sigma_x, tol * fixed.r.sigma_x);
+  EXPECT_EQ(flown.r.impacts.useful, fixed.r.impacts.useful);
+  EXPECT_EQ(flown.r.impacts.harmful, fixed.r.impacts.harmful);
+  EXPECT_EQ(flown.r.impacts.other_wall, fixed.r.impacts.other_wall);
+  EXPECT_NEAR(flown.r.energy.base_work, fixed.r.energy.base_work, tol * std::fabs(fixed.r.energy.base_work));
+  EXPECT_NEAR(flown.r.energy.contact_damping, fixed.r.energy.contact_damping,
+              tol * fixed.r.energy.contact_damping);
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_NEAR(flown.p[a], fixed.p[a], 1e-6 * 0.0156) << "axis " << a;
+    EXPECT_NEAR(flown.v[a], fixed.v[a], tol * (std::fabs(fixed.v[a]) + 1e-3)) << "axis " << a;
+  }
+  EXPECT_LT(flown.r.energy.closing_error(), 1e-3);
+  EXPECT_EQ(flown.r.steps, fixed.r.steps);
+}
+
+TEST(FreeFlight, ImpactDamperWithoutGravityFliesMostStepsAndKeepsTheTrajectory) {
+  // At 12 Hz the sphere rattles between the x walls: most steps are flight. The two runs differ
+  // in rounding only (a jump along the parabola instead of K steps), but impacts amplify a
+  // difference about tenfold a period (1e-13 m/s after one period, 5e-11 after six, with
+  // gravity), so six periods are compared, where 1e-6 is far above the rounding and far below
+  // any physics tolerance.
+  const Ending fixed = run_watched(shaken(0, false), 12.0);
+  const Ending flown = run_watched(shaken(0, true), 12.0);
+  EXPECT_EQ(fixed.r.flown_steps, 0);
+  EXPECT_GT(flown.r.flown_steps, fixed.r.steps / 2);
+  EXPECT_GE(fixed.r.impacts.useful + fixed.r.impacts.harmful, 5);  // flights that had to end at a wall
+  expect_same_run(fixed, flown, 1e-6);
+}
+
+TEST(FreeFlight, BouncingOnTheFloorUnderGravityLandsOnTheFixedStepsTrajectory) {
+  // With gravity the sphere hops on the floor and hits the x walls: parabolas that end on the
+  // floor, the roof never reached. The flights must end before each landing.
+  const Ending fixed = run_watched(shaken(9.81, false), 11.4);
+  const Ending flown = run_watched(shaken(9.81, true), 11.4);
+  EXPECT_GT(fixed.r.impacts.other_wall, 3);  // floor landings in the window
+  EXPECT_GT(flown.r.flown_steps, 0);
+  expect_same_run(fixed, flown, 1e-6);
+}
+
+TEST(FreeFlight, IsOffForRk4AndInCylinders) {
+  Design d = shaken(0, true);
+  EXPECT_TRUE(compile_model(d, 12.0).free_flight);
+  d.simulation.integrator = Integrator::rk4;
+  EXPECT_FALSE(compile_model(d, 12.0).free_flight);
+  Design c = shaken(0, true);
+  c.container.shape = ContainerShape::cylinder;
+  c.container.width = c.container.length;
+  EXPECT_FALSE(compile_model(c, 12.0).free_flight);
+}
+
+}  // namespace
+}  // namespace pdamp
