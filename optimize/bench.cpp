@@ -130,7 +130,8 @@ const std::vector<Solver>& solvers() {
   //   verlet-fixed -> verlet-peak: the peak search; verlet-fixed -> verlet-early: the early stop;
   //   verlet-peak -> default, verlet-early -> default: the other of the two;
   //   default -> default-25: half the steps per contact; default -> default-fit: how R is read;
-  //   default -> settled: a longer transient and more seeds at the top.
+  //   default -> settled: a longer transient and more seeds at the top;
+  //   default -> free-flight: the largest step the contacts present allow.
   static const std::vector<Solver> s = {
       {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
        Integrator::rk4, 0, 250, 50, 0, Method::sweep, 21},
@@ -152,6 +153,10 @@ const std::vector<Solver>& solvers() {
        "default with a 100-period transient and 4 seeds at the samples near the top: what a dense bed's slow "
        "settling and seed spread ask for (session 5)",
        Integrator::verlet, 0, 250, 100, 0.01, Method::peak, 0, false, 4},
+      {"free-flight",
+       "default with free flight: while no contact is in reach the particles jump along their parabolas and the "
+       "structure steps alone (simulation.free_flight)",
+       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, true},
   };
   return s;
 }
@@ -232,6 +237,7 @@ Design configure(const Design& scene, const Solver& s, std::uint64_t seed) {
   sim["seed"] = seed;
   if (s.points > 0) sim["points"] = s.points;
   if (s.target_stderr > 0 && early_stop_available()) sim["target_stderr"] = s.target_stderr;
+  sim["free_flight"] = s.free_flight;
   j.erase("search");
   return design_from_json(j, scene.source);
 }
@@ -286,7 +292,7 @@ json scene_fingerprint(const Design& d) {
   if (j.contains("simulation") && j["simulation"].is_object())
     for (const char* k :
          {"periods", "transient_periods", "seed", "replicates", "points", "integrator", "steps_per_contact",
-          "time_step", "batches", "target_stderr", "batch_periods", "min_batches"})
+          "time_step", "batches", "target_stderr", "batch_periods", "min_batches", "free_flight"})
       j["simulation"].erase(k);
   return j;
 }
@@ -772,7 +778,7 @@ struct Sample {
   std::vector<Evaluation::Point> points;
   double ratio = nan, ratio_stderr = nan, peak_frequency = nan;
   double ratio_fit = nan, ratio_fit_stderr = nan;
-  double work = 0;
+  double work = 0, flown = 0;
   int runs = 0, frequencies = 0;
   double window = 0, energy = 0, overlap = 0;
 };
@@ -783,6 +789,7 @@ void account(Sample& s, const FrequencyResult& f, const Model& m) {
   s.points.push_back(pt);
   for (const RunResult& r : f.replicates) {
     s.work += static_cast<double>(r.steps) * m.n;
+    s.flown += static_cast<double>(r.flown_steps) * m.n;
     s.window += window_periods_of(r, m);
     s.energy = std::max(s.energy, r.energy.closing_error());
     s.overlap = std::max(s.overlap, r.max_overlap);
@@ -974,6 +981,7 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
         ev.ratio_fit_stderr = smp.ratio_fit_stderr;
         ev.peak_frequency = smp.peak_frequency;
         ev.particle_steps = smp.work;
+        ev.flown_steps = smp.flown;
         ev.runs = smp.runs;
         ev.frequencies = smp.frequencies;
         ev.window_periods = smp.window;
@@ -991,8 +999,11 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
         say(opt.log,
             fmt::format(
                 "{} / {} seed {}: R = {:.4f} (parabola through the top: {:.4f}), {:.1f} s, {} runs at {} "
-                "frequencies",
-                sc.name, s.name, ev.seed, ev.ratio, ev.ratio_fit, ev.wall_seconds, ev.runs, ev.frequencies));
+                "frequencies{}",
+                sc.name, s.name, ev.seed, ev.ratio, ev.ratio_fit, ev.wall_seconds, ev.runs, ev.frequencies,
+                ev.flown_steps > 0 ? fmt::format(", {:.1f} % of the steps flown",
+                                                 100 * ev.flown_steps / ev.particle_steps)
+                                   : ""));
       }
 
     // Statistics.
@@ -1095,6 +1106,7 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
                       {"wall_seconds", e.wall_seconds},
                       {"cpu_seconds", e.cpu_seconds},
                       {"particle_steps", e.particle_steps},
+                      {"flown_steps", e.flown_steps},
                       {"runs", e.runs},
                       {"frequencies", e.frequencies},
                       {"window_periods", e.window_periods},

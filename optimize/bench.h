@@ -50,6 +50,7 @@ struct Solver {
   bool fit = false;               // peak only: R from a parabola through the top (peak.estimate fit)
   int replicates =
       1;  // peak only: seeds at the samples near the top (screened with one, objective.h's settle)
+  bool free_flight = false;  // simulation.free_flight: the structure alone while no contact is in reach
 };
 
 // The built-in configurations: "paper", "default" and the ablations between them.
@@ -187,6 +188,7 @@ struct Evaluation {  // one seed of one configuration
   double sigma_res = nan, sigma_res_stderr = nan;  // an extra run at the resonance, not timed
   double wall_seconds = 0, cpu_seconds = 0;
   double particle_steps = 0;  // of the R computation
+  double flown_steps = 0;     // of particle_steps, those in free flight (the structure alone)
   int runs = 0, frequencies = 0;
   double window_periods = 0;                 // mean measurement window per run
   double energy_error = 0, max_overlap = 0;  // worst over runs

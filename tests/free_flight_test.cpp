@@ -31,8 +31,17 @@ struct Ending {
   Vec3 p, v;
 };
 
-Ending run_watched(const Design& d, double f) {
+// `speed` > 0: every particle starts with a velocity of up to that in each component (a fixed
+// pseudo-random sequence), so that particles meet without waiting for the walls to throw them.
+Ending run_watched(const Design& d, double f, double speed = 0) {
   const Model m = compile_model(d, f);
+  State start = initial_state(m, 3);
+  std::uint64_t z = 12345;
+  for (Vec3& v : start.vel)
+    for (int a = 0; a < 3; ++a) {
+      z = z * 6364136223846793005ULL + 1442695040888963407ULL;
+      v[a] = speed * (2.0 * static_cast<double>(z >> 11) / 9007199254740992.0 - 1.0);
+    }
   Ending e;
   RunControl c;
   // Watched at the end of every period: a flight must land there.
@@ -40,7 +49,7 @@ Ending run_watched(const Design& d, double f) {
                           e.p = s.p[0];
                           e.v = s.vel[0];
                         }});
-  e.r = run_one(m, 3, c);
+  e.r = run_from(m, start, 3, c);
   return e;
 }
 
@@ -82,6 +91,34 @@ TEST(FreeFlight, BouncingOnTheFloorUnderGravityLandsOnTheFixedStepsTrajectory) {
   EXPECT_GT(fixed.r.impacts.other_wall, 3);  // floor landings in the window
   EXPECT_GT(flown.r.flown_steps, 0);
   expect_same_run(fixed, flown, 1e-6);
+}
+
+TEST(FreeFlight, ParticlesThatMeetEachOtherEndTheFlightToo) {
+  // Without gravity in a wide box, spheres started at up to 0.5 m/s meet each other: flights
+  // must also end before particle-particle contacts, through all pairs (3 spheres) and through
+  // the neighbour list and its skin (20).
+  for (int count : {3, 20}) {
+    auto design = [&](bool free_flight) {
+      Design d = shaken(0, free_flight);
+      d.particles.count = count;
+      d.particles.diameter = 0.008;
+      d.container.length = 0.06;
+      d.container.width = 0.04;
+      d.container.height = 0.04;
+      // Collisions among 20 spheres amplify a rounding difference faster than the impacts of
+      // one (1e-12 m/s after half a period, 1e-8 after two, 1e-7 after 2.5), so two periods
+      // for them; three spheres meet seldom and run four.
+      d.simulation.periods = count == 3 ? 4 : 2;
+      return d;
+    };
+    const Ending fixed = run_watched(design(false), 12.0, 0.5);
+    const Ending flown = run_watched(design(true), 12.0, 0.5);
+    SCOPED_TRACE(count);
+    EXPECT_GT(fixed.r.impacts.particle, 0);
+    EXPECT_EQ(flown.r.impacts.particle, fixed.r.impacts.particle);
+    EXPECT_GT(flown.r.flown_steps, fixed.r.steps / 10);
+    expect_same_run(fixed, flown, 1e-6);
+  }
 }
 
 TEST(FreeFlight, IsOffForRk4AndInCylinders) {
