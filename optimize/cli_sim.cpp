@@ -169,10 +169,11 @@ int run_simulate(SimArgs& a) {
   const FrequencyResult& fr = *result;
   if (trace) trace->commit();
   if (dump) dump->commit();
-  std::int64_t steps_run = 0;
+  std::int64_t steps_run = 0, steps_flown = 0;
   double window_periods = 0;
   for (const RunResult& r : fr.replicates) {
     steps_run += r.steps;
+    steps_flown += r.flown_steps;
     window_periods += r.window_periods / static_cast<double>(fr.replicates.size());
   }
   const double s0 = sigma_x0(f, fn, d.structure.damping_ratio, d.excitation.amplitude);
@@ -191,6 +192,7 @@ int run_simulate(SimArgs& a) {
               {"replicates", nrep},
               {"dt", m.dt},
               {"steps", steps_run},
+              {"flown_steps", steps_flown},
               {"window_periods", window_periods},
               {"stderr_basis", stderr_basis(nrep)},
               {"reproduce", repro}};
@@ -203,6 +205,7 @@ int run_simulate(SimArgs& a) {
                       {"sigma_x", r.sigma_x},
                       {"sigma_x_stderr", r.sigma_x_stderr},
                       {"window_periods", r.window_periods},
+                      {"flown_steps", r.flown_steps},
                       {"batch_sigma", r.batch_sigma}});
       energy.push_back({{"base_work", r.energy.base_work},
                         {"structure_damping", r.energy.structure_damping},
@@ -227,6 +230,9 @@ int run_simulate(SimArgs& a) {
     fmt::print("  impacts   {} useful, {} harmful, {} total\n", fr.impacts.useful, fr.impacts.harmful,
                fr.impacts.total());
     fmt::print("  energy ledger closing error {:.2e}\n", fr.energy_balance_error);
+    if (m.free_flight)
+      fmt::print("  free flight {:.1f} % of the steps (the structure alone)\n",
+                 steps_run > 0 ? 100.0 * static_cast<double>(steps_flown) / static_cast<double>(steps_run) : 0.0);
     fmt::print("  mass ratio {:.4f}, filling ratio {:.4f}, gap clearance {:.4g} mm\n", mass_ratio(d),
                filling_ratio(d), 1e3 * (d.container.length - d.particles.diameter));
     fmt::print("  reproduce: {}\n", repro);

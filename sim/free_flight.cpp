@@ -17,7 +17,9 @@ double reach_time(double speed, double accel, double gap) {
   return 2 * gap / (speed + std::sqrt(speed * speed + 2 * accel * gap));  // no cancellation
 }
 
-double norm1(const Vec3& v) { return std::fabs(v.x()) + std::fabs(v.y()) + std::fabs(v.z()); }
+double norm1(const Vec3& v) {
+  return std::fabs(v.x()) + std::fabs(v.y()) + std::fabs(v.z());
+}
 
 }  // namespace
 
@@ -54,7 +56,8 @@ FreeFlight plan_free_flight(const Model& m, const State& s, const GridScratch& g
     const double lx = q.x() - s.x, wx = std::fabs(v.x() - ff.v0);
     T = std::min(T, reach_time(wx, ax, 0.5 * (lx - r - gap)));
     T = std::min(T, reach_time(wx, ax, 0.5 * (m.dx - r - lx - gap)));
-    if (list) T = std::min(T, reach_time(v.norm(), a.norm(), 0.5 * m.skin - (q - grid.p_built[i]).norm() - gap));
+    if (list)
+      T = std::min(T, reach_time(v.norm(), a.norm(), 0.5 * m.skin - (q - grid.p_built[i]).norm() - gap));
   }
   auto pair_time = [&](int i, int j) {
     const Vec3 d = s.p[j] - s.p[i];

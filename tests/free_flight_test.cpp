@@ -16,14 +16,15 @@ using nlohmann::json;
 // One steel sphere in a driven box: no gravity (single-nograv's kind of scene, a 1-D impact
 // damper) or with it (a sphere bouncing on the floor of a shaken box).
 Design shaken(double gravity, bool free_flight) {
-  return test::scene({{"structure", {{"mass", 0.573}, {"natural_frequency", 11.4}, {"damping_ratio", 0.004},
-                                     {"fixed", false}}},
-                      {"excitation", {{"amplitude", 5.4e-4}, {"band", {9.12, 13.68}}}},
-                      {"container", {{"length", 0.0236}, {"width", 0.0476}, {"height", 0.1}}},
-                      {"particles", {{"diameter", 0.0156}}},
-                      {"contact", {{"restitution", 0.75}, {"friction", 0.05}, {"wall_stiffness", 1.3e5}}},
-                      {"gravity", gravity},
-                      {"simulation", {{"periods", 6}, {"transient_periods", 1}, {"free_flight", free_flight}}}});
+  return test::scene(
+      {{"structure",
+        {{"mass", 0.573}, {"natural_frequency", 11.4}, {"damping_ratio", 0.004}, {"fixed", false}}},
+       {"excitation", {{"amplitude", 5.4e-4}, {"band", {9.12, 13.68}}}},
+       {"container", {{"length", 0.0236}, {"width", 0.0476}, {"height", 0.1}}},
+       {"particles", {{"diameter", 0.0156}}},
+       {"contact", {{"restitution", 0.75}, {"friction", 0.05}, {"wall_stiffness", 1.3e5}}},
+       {"gravity", gravity},
+       {"simulation", {{"periods", 6}, {"transient_periods", 1}, {"free_flight", free_flight}}}});
 }
 
 struct Ending {
@@ -130,6 +131,22 @@ TEST(FreeFlight, IsOffForRk4AndInCylinders) {
   c.container.shape = ContainerShape::cylinder;
   c.container.width = c.container.length;
   EXPECT_FALSE(compile_model(c, 12.0).free_flight);
+}
+
+TEST(FreeFlight, IsADesignSwitchWrittenOnlyWhenOn) {
+  const Design on = shaken(0, true), off = shaken(0, false);
+  EXPECT_TRUE(design_to_json(on)["simulation"].value("free_flight", false));
+  EXPECT_TRUE(design_from_json(design_to_json(on), "back").simulation.free_flight);
+  // Off is the default and is not written, so task keys of designs from before the switch hold.
+  EXPECT_FALSE(design_to_json(off)["simulation"].contains("free_flight"));
+  json j = design_to_json(off);
+  j["simulation"]["free_flight"] = "yes";
+  try {
+    design_from_json(j, "d.json");
+    ADD_FAILURE() << "a non-boolean free_flight was accepted";
+  } catch (const DesignError& e) {
+    EXPECT_NE(std::string(e.what()).find("free_flight"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace
