@@ -154,8 +154,8 @@ const std::vector<Solver>& solvers() {
        "settling and seed spread ask for (session 5)",
        Integrator::verlet, 0, 250, 100, 0.01, Method::peak, 0, false, 4},
       {"free-flight",
-       "default with free flight: while no contact is in reach the particles jump along their parabolas and the "
-       "structure steps alone (simulation.free_flight)",
+       "default with free flight: while no contact is in reach the particles jump along their parabolas "
+       "and the structure steps alone (simulation.free_flight)",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, true},
   };
   return s;
@@ -1001,9 +1001,9 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
                 "{} / {} seed {}: R = {:.4f} (parabola through the top: {:.4f}), {:.1f} s, {} runs at {} "
                 "frequencies{}",
                 sc.name, s.name, ev.seed, ev.ratio, ev.ratio_fit, ev.wall_seconds, ev.runs, ev.frequencies,
-                ev.flown_steps > 0 ? fmt::format(", {:.1f} % of the steps flown",
-                                                 100 * ev.flown_steps / ev.particle_steps)
-                                   : ""));
+                ev.flown_steps > 0
+                    ? fmt::format(", {:.1f} % of the steps flown", 100 * ev.flown_steps / ev.particle_steps)
+                    : ""));
       }
 
     // Statistics.

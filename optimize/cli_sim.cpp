@@ -231,8 +231,9 @@ int run_simulate(SimArgs& a) {
                fr.impacts.total());
     fmt::print("  energy ledger closing error {:.2e}\n", fr.energy_balance_error);
     if (m.free_flight)
-      fmt::print("  free flight {:.1f} % of the steps (the structure alone)\n",
-                 steps_run > 0 ? 100.0 * static_cast<double>(steps_flown) / static_cast<double>(steps_run) : 0.0);
+      fmt::print(
+          "  free flight {:.1f} % of the steps (the structure alone)\n",
+          steps_run > 0 ? 100.0 * static_cast<double>(steps_flown) / static_cast<double>(steps_run) : 0.0);
     fmt::print("  mass ratio {:.4f}, filling ratio {:.4f}, gap clearance {:.4g} mm\n", mass_ratio(d),
                filling_ratio(d), 1e3 * (d.container.length - d.particles.diameter));
     fmt::print("  reproduce: {}\n", repro);

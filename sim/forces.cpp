@@ -190,6 +190,7 @@ struct Kernel {
       const double ddelta = -dot(minus_x(vel[i], V), n);  // at mid-step, where the tail is due on average
       const double wgt = dashpot_tail(delta, ddelta * dt_weight);
       if (wgt != 0) {
+        ++contacts;  // a force beyond gravity all the same
         const double cd = wall_damping[i] * wgt;
         const P3 f = (cd * ddelta) * n;
         power.contact_damping += cd * ddelta * ddelta;
@@ -251,6 +252,7 @@ struct Kernel {
     const double ddelta = -sep / (dist * dt_weight);  // at mid-step, see no_wall
     const double wgt = dashpot_tail(rs - dist, ddelta * dt_weight);
     if (wgt == 0) return;
+    ++contacts;
     const double m_red = mass[i] * mass[j] / (mass[i] + mass[j]);
     const double cd = 2 * zeta_part * std::sqrt(m_red * k_part) * wgt;
     const P3 fi = -(cd * ddelta) * n;

@@ -79,7 +79,9 @@ struct ForceOut {
   Vec3* torque;
   double fx = 0, fbase = 0;
   Powers power;
-  int contacts = 0;  // particle-wall and particle-particle contacts in overlap
+  // Contacts in overlap, and contacts that ended during the step and still got their dashpot's
+  // tail: 0 means every particle feels gravity alone and the container no particle.
+  int contacts = 0;
 };
 // `phase`, when given, holds {sin(w t), cos(w t)} (the leapfrog loop carries them by rotation).
 void compute_forces(const Model& m, const Config& c, ForceOut& out, GridScratch& grid, Tracker* track,

@@ -24,8 +24,13 @@ double norm1(const Vec3& v) {
 }  // namespace
 
 bool FreeFlight::over(const Model& m, const State& s, std::int64_t done) const {
-  const double departure = s.x - x0 - v0 * (static_cast<double>(done) * m.dt);
-  return std::fabs(departure) + m.dt * std::fabs(s.v - v0) > slack;
+  // Where the next step will put the structure: the leapfrog's kick with the force just
+  // evaluated, then the drift (s.v is half a step behind). An estimate from s.v alone falls
+  // short by dt^2 |x''|, more than the margin when the container turns near a slow particle.
+  const double a = m.fixed ? 0.0 : (s.fbase + s.fx) / m.M;
+  const double x_next = s.x + m.dt * (s.v + m.dt * a);
+  const double departure = x_next - x0 - v0 * (static_cast<double>(done + 1) * m.dt);
+  return std::fabs(departure) > slack;
 }
 
 FreeFlight plan_free_flight(const Model& m, const State& s, const GridScratch& grid, std::int64_t max_steps) {
@@ -88,8 +93,9 @@ FreeFlight plan_free_flight(const Model& m, const State& s, const GridScratch& g
     slack = std::min({slack, lx - r - gap - travel, m.dx - r - lx - gap - travel});
   }
   if (!(slack > 0)) return ff;
-  ff.steps = steps;
   ff.slack = slack;
+  if (ff.over(m, s, 0)) return FreeFlight{};  // the first step would already use the slack up
+  ff.steps = steps;
   return ff;
 }
 

@@ -30,7 +30,8 @@ struct FreeFlight {
   double x0 = 0, v0 = 0;   // the structure's displacement and velocity where the flight starts
   double slack = 0;        // how far x may depart from x0 + v0 t before an x wall could be reached
 
-  // True when the structure, `done` steps into the flight, is within a step of the slack.
+  // True when the structure, `done` steps into the flight, would depart by more than the slack
+  // at the next step.
   bool over(const Model& m, const State& s, std::int64_t done) const;
 };
 

@@ -121,8 +121,10 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
       structure_step(m, s, last);
       if (++flown == flight.steps || flight.over(m, s, flown)) land();
     } else {
-      if (leapfrog) leapfrog_step(m, s, scratch, &track, last, k == 0);
-      else step(m, s, scratch, &track, last);
+      if (leapfrog)
+        leapfrog_step(m, s, scratch, &track, last, k == 0);
+      else
+        step(m, s, scratch, &track, last);
       if (m.pairs != PairSearch::none) {
         std::swap(s.partners_now, s.partners_before);
         std::swap(s.n_now, s.n_before);

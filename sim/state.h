@@ -35,7 +35,7 @@ struct State {
   std::vector<Vec3> force, torque;
   double fx = 0;     // x-force of all particles on the container
   double fbase = 0;  // k (u - x) + c (u' - x')
-  int contacts = 0;  // contacts in overlap at the latest evaluation
+  int contacts = 0;  // ForceOut::contacts of the latest evaluation
 
   EnergyFlows flows;
 

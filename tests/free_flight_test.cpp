@@ -122,6 +122,68 @@ TEST(FreeFlight, ParticlesThatMeetEachOtherEndTheFlightToo) {
   }
 }
 
+TEST(FreeFlight, AContainerTurningNearASlowParticleIsSeenOnTime) {
+  // The x walls move with the structure, so a flight keeps slack for its departure from uniform
+  // motion and lands before the next step would use it up. The hard case (found in review): the
+  // container at a turning point, x'' largest, and a particle at rest a fraction of a millimetre
+  // from the wall coming at it, where one step's travel margin is nothing and a prediction that
+  // leaves out the next kick falls short by dt^2 |x''|. Then the contact was first evaluated a
+  // step late (18 of 2000 gaps, contact damping off by 0.4-1.3 %). Every gap must now give the
+  // fixed step's contact damping to rounding.
+  auto design = [](bool free_flight) {
+    Design d = shaken(0, free_flight);
+    d.excitation.amplitude = 0;  // the structure rings freely from its displaced start
+    d.contact.wall_friction = d.contact.particle_friction = 0;
+    d.simulation.periods = 0.1;
+    d.simulation.transient_periods = 0;
+    return d;
+  };
+  const Model fixed = compile_model(design(false), 12.0), flown = compile_model(design(true), 12.0);
+  const double X = 0.02, r = fixed.radius[0];
+  std::int64_t flights = 0;
+  for (int t = 0; t < 400; ++t) {
+    const double gap = 2e-4 + 1e-4 * t / 400;
+    State s0 = initial_state(fixed, 1);
+    s0.x = X;
+    s0.v = fixed.dt * fixed.k / fixed.M * X;  // one step past the turning point
+    s0.p[0] = Vec3(X + fixed.dx - r - gap, 0.02, 0.05);
+    s0.vel[0] = Vec3::Zero();
+    const RunResult a = run_from(fixed, s0, 1), b = run_from(flown, s0, 1);
+    ASSERT_GT(a.energy.contact_damping, 0) << "gap " << gap;  // the wall does reach it
+    EXPECT_NEAR(b.energy.contact_damping, a.energy.contact_damping, 1e-9 * a.energy.contact_damping)
+        << "gap " << gap;
+    flights += b.flown_steps;
+  }
+  EXPECT_GT(flights, 0);
+}
+
+TEST(FreeFlight, UnwatchedRunsWithEarlyStopAndSeveralCavitiesKeepTheFixedStepsNumbers) {
+  // No watcher caps the flights here, the early stop ends the window between batch boundaries
+  // of its own choosing, and two cavities share one structure: the numbers of the run (window,
+  // sigma_x, impacts, energies) must be the fixed step's to rounding.
+  auto design = [](bool free_flight) {
+    Design d = shaken(0, free_flight);
+    d.container.units = 2;
+    d.simulation.periods = 6;
+    d.simulation.target_stderr = 0.5;  // met at the first check: after min_batches batches
+    d.simulation.batch_periods = 0.5;
+    return d;
+  };
+  const Model mf = compile_model(design(false), 12.0), mt = compile_model(design(true), 12.0);
+  const RunResult a = run_one(mf, 5), b = run_one(mt, 5);
+  EXPECT_LT(a.steps, mf.total_steps);  // the early stop did end it
+  EXPECT_EQ(b.steps, a.steps);
+  EXPECT_GT(b.flown_steps, a.steps / 2);
+  EXPECT_NEAR(b.sigma_x, a.sigma_x, 1e-9 * a.sigma_x);
+  EXPECT_EQ(b.impacts.useful, a.impacts.useful);
+  EXPECT_EQ(b.impacts.harmful, a.impacts.harmful);
+  EXPECT_NEAR(b.energy.base_work, a.energy.base_work, 1e-9 * std::fabs(a.energy.base_work));
+  EXPECT_NEAR(b.energy.structure_damping, a.energy.structure_damping, 1e-9 * a.energy.structure_damping);
+  EXPECT_NEAR(b.energy.contact_damping, a.energy.contact_damping, 1e-9 * a.energy.contact_damping);
+  EXPECT_NEAR(b.energy.friction, a.energy.friction, 1e-9 * std::fabs(a.energy.friction) + 1e-18);
+  EXPECT_NEAR(b.energy.stored_change, a.energy.stored_change, 1e-9 * std::fabs(a.energy.base_work));
+}
+
 TEST(FreeFlight, IsOffForRk4AndInCylinders) {
   Design d = shaken(0, true);
   EXPECT_TRUE(compile_model(d, 12.0).free_flight);
