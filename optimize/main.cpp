@@ -50,6 +50,12 @@ int run_command(int argc, char** argv, const pdamp::cli::RunnerFactory& runner_f
     fmt::print(stderr, "pdamp: {}\n", e.what());
     return 2;
   } catch (const pdamp::SimulationError& e) {
+    // A command without its own stop handling (bench, its reference and stress sweep) ends here
+    // when a signal stops its runs: that is a stop, not a failed simulation.
+    if (pdamp::cli::stop_flag().load()) {
+      fmt::print(stderr, "pdamp: stopped by a signal ({}); nothing written\n", e.what());
+      return pdamp::cli::exit_signal;
+    }
     fmt::print(stderr, "pdamp: simulation failed: {}\n", e.what());
     return 3;
   } catch (const std::exception& e) {

@@ -399,6 +399,20 @@ pid_t spawn(const std::vector<std::string>& args) {
   return pid;
 }
 
+TEST(Signals, ABenchStoppedBySigtermExitsWith130NotAsAFailedSimulation) {
+  // The bench has no checkpoint: a signal stops its runs, which throw, and that must read as a
+  // stop (130), not as a simulation that failed (3), which it did until session 6.
+  const pid_t pid = spawn({"bench", "--scene", "single-nograv", "--solver", "paper", "--seeds", "100",
+                           "--threads", "1", "--max-seconds", "1e6"});
+  ASSERT_GT(pid, 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  kill(pid, SIGTERM);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 130);
+}
+
 TEST(SweepResume, SigintKeepsACheckpointAndResumeEndsWithTheSameCsv) {
   const std::string ref = csv_in_scratch("ref.csv");
   const Result full = pdamp(resumable(ref, "1"));
