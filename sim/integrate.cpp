@@ -39,6 +39,18 @@ void advance_phase(const Model& m, State& s) {
   }
 }
 
+// The leapfrog's structure part: the kick `k` with the force of the latest evaluation, the drift,
+// the clock and the phase. Returns that acceleration (the dashpot's predicted velocity needs it).
+double advance_structure(const Model& m, State& s, double k) {
+  const double a_struct = m.fixed ? 0.0 : (s.fbase + s.fx) / m.M;
+  s.v += k * a_struct;
+  if (!m.fixed) s.x += m.dt * s.v;
+  s.t += m.dt;
+  ++s.step;
+  advance_phase(m, s);
+  return a_struct;
+}
+
 // Kick-drift-kick. When the forces at t + dt are evaluated, the state's velocity is the
 // half-step one, v(t + dt/2). A dashpot fed with it (LAMMPS's nve/sphere does so) lags by
 // dt/2: c v(t + dt/2) = c v(t + dt) - c (dt/2) a, a spurious spring and a change of the
@@ -210,24 +222,14 @@ void leapfrog_step(const Model& m, State& s, Scratch& scratch, Tracker* track, P
     }
     spin_damp = sd;
   }
-  const double a_struct = m.fixed ? 0.0 : (s.fbase + s.fx) / m.M;
-  s.v += k * a_struct;
-  if (!m.fixed) s.x += dt * s.v;
-  s.t += dt;
-  ++s.step;
-  advance_phase(m, s);
+  const double a_struct = advance_structure(m, s, k);
   evaluate(m, s, scratch, track, power, vd, s.v + h * a_struct, spin_damp, s.phase);
   add_flows(s.flows, power, dt);
 }
 
 void structure_step(const Model& m, State& s, Powers& power) {
   const double h = 0.5 * m.dt, dt = m.dt;
-  const double a_struct = m.fixed ? 0.0 : (s.fbase + s.fx) / m.M;
-  s.v += dt * a_struct;
-  if (!m.fixed) s.x += dt * s.v;
-  s.t += dt;
-  ++s.step;
-  advance_phase(m, s);
+  const double a_struct = advance_structure(m, s, dt);
   ForceOut out{nullptr, nullptr, 0, 0, {}};
   structure_force(m, s.t, s.x, s.v + h * a_struct, s.phase, out);
   s.fx = 0;
