@@ -783,10 +783,11 @@ struct Sample {
   double window = 0, energy = 0, overlap = 0;
 };
 
-void account(Sample& s, const FrequencyResult& f, const Model& m) {
+// A guard run (sample = false) counts in the work, windows and runs, not as a sample.
+void account(Sample& s, const FrequencyResult& f, const Model& m, bool sample = true) {
   Evaluation::Point pt{f.frequency, f.sigma_x, f.sigma_x_stderr, 0, static_cast<int>(f.replicates.size())};
   for (const RunResult& r : f.replicates) pt.window_periods += window_periods_of(r, m) / f.replicates.size();
-  s.points.push_back(pt);
+  if (sample) s.points.push_back(pt);
   for (const RunResult& r : f.replicates) {
     s.work += static_cast<double>(r.steps) * m.n;
     s.flown += static_cast<double>(r.flown_steps) * m.n;
@@ -795,7 +796,7 @@ void account(Sample& s, const FrequencyResult& f, const Model& m) {
     s.overlap = std::max(s.overlap, r.max_overlap);
     ++s.runs;
   }
-  ++s.frequencies;
+  if (sample) ++s.frequencies;
 }
 
 // R of a configured design, the solver's way.
@@ -828,6 +829,8 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     const opt::Evaluation& e = obj.evaluate(p);
     const Design de = obj.design_at(obj.rounded(p));
     for (const FrequencyResult& f : e.samples) account(out, f, compile_model(de, f.frequency));
+    const Design dg = opt::guard_design(de);
+    for (const FrequencyResult& f : e.guards) account(out, f, compile_model(dg, f.frequency), false);
     // Runs the Objective made that its samples do not keep (guard runs) count at the mean
     // work of those it keeps.
     if (e.runs > out.runs && out.runs > 0) {

@@ -114,13 +114,22 @@ const Evaluation* Objective::find(const DesignPoint& p) const {
   return it == cache_.end() ? nullptr : it->second.get();
 }
 
+Design guard_design(const Design& d) {
+  Design g = d;
+  g.simulation.target_stderr = kGuardStderr;
+  g.simulation.min_batches = kGuardBatches;
+  return g;
+}
+
 void Objective::simulate(const DesignPoint& p, const Design& d, const std::vector<Job>& jobs) {
   std::vector<RunTask> tasks;
   std::vector<int> job_of;
+  const Design dg = guard_design(d);
   for (size_t j = 0; j < jobs.size(); ++j) {
-    compile_model(d, jobs[j].frequency);  // a design error before any work
+    const Design& dj = jobs[j].guard ? dg : d;
+    compile_model(dj, jobs[j].frequency);  // a design error before any work
     for (int r = jobs[j].first; r < jobs[j].first + jobs[j].count; ++r) {
-      tasks.push_back({&d, jobs[j].frequency, r});
+      tasks.push_back({&dj, jobs[j].frequency, r});
       job_of.push_back(static_cast<int>(j));
     }
   }
@@ -133,8 +142,8 @@ void Objective::simulate(const DesignPoint& p, const Design& d, const std::vecto
     std::vector<RunResult> reps;
     for (; t < static_cast<size_t>(n) && job_of[t] == static_cast<int>(j); ++t) reps.push_back(std::move(results[t]));
     if (reps.empty()) continue;
-    const FrequencyResult more = frequency_result(d, jobs[j].frequency, std::move(reps));
-    FrequencyResult& into = freq_cache_[{p, jobs[j].frequency}];
+    const FrequencyResult more = frequency_result(jobs[j].guard ? dg : d, jobs[j].frequency, std::move(reps));
+    FrequencyResult& into = (jobs[j].guard ? guard_cache_ : freq_cache_)[{p, jobs[j].frequency}];
     if (into.replicates.empty()) into = more;
     else pool(into, more);
   }
@@ -144,7 +153,8 @@ void Objective::refresh(Evaluation& e) const {
   for (FrequencyResult& s : e.samples) s = freq_cache_.at({e.point, s.frequency});
 }
 
-void Objective::sample(Evaluation& e, const Design& d, std::vector<double> f) {
+void Objective::sample(Evaluation& e, const Design& d, std::vector<double> f,
+                       const std::vector<double>& guards) {
   const double lo = d.excitation.band_lo, hi = d.excitation.band_hi;
   const double eps = 1e-9 * hi;
   const int reps = d.simulation.replicates;
@@ -163,13 +173,30 @@ void Objective::sample(Evaluation& e, const Design& d, std::vector<double> f) {
     if (got < screen) jobs.push_back({x, got, screen - got});
     else ++hits_;
   }
-  if (fresh.empty()) return;
+  std::vector<double> fresh_guards;
+  for (double x : guards) {
+    x = std::clamp(x, lo, hi);
+    bool have = false;
+    for (const FrequencyResult& s : e.guards) have |= std::fabs(s.frequency - x) <= eps;
+    for (double y : fresh_guards) have |= std::fabs(y - x) <= eps;
+    if (have) continue;
+    fresh_guards.push_back(x);
+    if (guard_cache_.count({e.point, x}))
+      ++hits_;
+    else
+      jobs.push_back({x, 0, 1, true});
+  }
+  if (fresh.empty() && fresh_guards.empty()) return;
   const int before = runs_;
   simulate(e.point, d, jobs);
   e.runs += runs_ - before;
+  const auto ascending = [](const FrequencyResult& a, const FrequencyResult& b) {
+    return a.frequency < b.frequency;
+  };
   for (double x : fresh) e.samples.push_back(freq_cache_.at({e.point, x}));
-  std::sort(e.samples.begin(), e.samples.end(),
-            [](const FrequencyResult& a, const FrequencyResult& b) { return a.frequency < b.frequency; });
+  std::sort(e.samples.begin(), e.samples.end(), ascending);
+  for (double x : fresh_guards) e.guards.push_back(guard_cache_.at({e.point, x}));
+  std::sort(e.guards.begin(), e.guards.end(), ascending);
 }
 
 void Objective::settle(Evaluation& e, const Design& d) {
@@ -246,8 +273,13 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   const double fc = std::clamp(hint > 0 ? hint : bare.frequency, lo, hi);
   const int budget = std::max(1, ps.max_points);
 
-  // 1. Three frequencies around the hint.
-  if (budget >= 3) sample(e, d, {fc - h, fc, fc + h});
+  // 1. Three frequencies around the hint, and the guards around it in the same round (step 3
+  //    uses them when the bracket keeps the top at the hint, as it usually does).
+  const bool guarded = ps.guard > 0 && budget >= 3;
+  const double g = ps.guard * fn;
+  if (budget >= 3)
+    sample(e, d, {fc - h, fc, fc + h},
+           guarded && g > h ? std::vector<double>{fc - g, fc + g} : std::vector<double>{});
   else sample(e, d, {fc});
 
   // 2. Bracket: while the largest sample is at an end of the samples (and not at the band's
@@ -266,29 +298,51 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   }
 
   // 3. Guards beyond the bracket: a plateau flanked by humps looks single-peaked from inside.
+  //    A guard run that could be above the top (its error at least kGuardStderr) is measured
+  //    again as a sample, and the sample decides.
   bool guard_higher = false;
-  if (ps.guard > 0 && budget >= 3) {
+  std::vector<double> at, again;
+  std::vector<FrequencyResult> clear;  // guard runs clearly below the top
+  if (guarded) {
     const FrequencyResult top = e.samples[argmax(e.samples)];
-    std::vector<double> g;
-    for (double x : {top.frequency - ps.guard * fn, top.frequency + ps.guard * fn}) {
+    for (double x : {top.frequency - g, top.frequency + g}) {
       x = std::clamp(x, lo, hi);
-      if (x < e.samples.front().frequency - eps || x > e.samples.back().frequency + eps) g.push_back(x);
+      if (x < e.samples.front().frequency - eps || x > e.samples.back().frequency + eps) at.push_back(x);
     }
-    sample(e, d, g);
+    sample(e, d, {}, at);
+    for (const FrequencyResult& r : e.guards) {
+      bool wanted = false;
+      for (double x : at) wanted |= std::fabs(r.frequency - x) <= eps;
+      if (!wanted) continue;
+      const double se = std::hypot(std::max(r.sigma_x_stderr, kGuardStderr * r.sigma_x), top.sigma_x_stderr);
+      if (r.sigma_x + z * se >= top.sigma_x)
+        again.push_back(r.frequency);
+      else
+        clear.push_back(r);
+    }
+    sample(e, d, again);
     for (const FrequencyResult& r : e.samples)
       guard_higher |= r.sigma_x > top.sigma_x + z * std::hypot(r.sigma_x_stderr, top.sigma_x_stderr);
   }
+  std::vector<FrequencyResult> seen = e.samples;  // with the clear guards, for the peak test
+  seen.insert(seen.end(), clear.begin(), clear.end());
+  std::sort(seen.begin(), seen.end(),
+            [](const FrequencyResult& a, const FrequencyResult& b) { return a.frequency < b.frequency; });
 
-  // 4. Not single-peaked: a coarse grid over the band, then refine around its maximum.
-  int limit = std::max(budget, static_cast<int>(e.samples.size()) + (extended ? 2 : 0));
-  if (guard_higher || !single_peaked(e.samples, z)) {
+  // 4. Not single-peaked: a coarse grid over the band, then refine around its maximum. The
+  //    refinement's share counts the guards as samples, as when they were (before session 7),
+  //    and the guards do not take from it.
+  const int counted = static_cast<int>(e.samples.size() - again.size() + at.size());
+  int refinements = std::max(budget, counted + (extended ? 2 : 0)) - counted;
+  if (guard_higher || !single_peaked(seen, z)) {
     e.grid_fallback = true;
     std::vector<double> grid(ps.grid);
     for (int k = 0; k < ps.grid; ++k) grid[k] = lo + (hi - lo) * k / (ps.grid - 1);
     sample(e, d, grid);
-    limit = static_cast<int>(e.samples.size()) + std::max(2, budget / 2);
+    refinements = std::max(2, budget / 2);
   }
-  limit += ps.guard > 0 && budget >= 3 ? 2 : 0;  // the guards do not take from the refinement
+  if (guarded) refinements += 2;
+  const int limit = static_cast<int>(e.samples.size()) + refinements;
 
   // 5. Refine inside the bracket until it is narrow or the top is flat within the noise.
   const bool two_at_once = ps.refine >= 2;

@@ -2,15 +2,18 @@
 // with its standard error (model.md sections 4 and 5).
 //
 // A dense sweep of the band per design is what a search cannot afford, so the band maximum is
-// found by a peak search: three frequencies around a hint (by default the bare structure's peak), the bracket extended until the largest sample is inside it, then
-// refined (both midpoints, or the parabolic vertex: peak.refine) until the bracket is
-// narrower than the resolution or the top is flat within the noise. When the samples are not
-// single-peaked the search falls back to a coarse grid over the band and refines around its
-// maximum. Samples from inside a plateau flanked by chaotic humps look single-peaked, so two
-// guard runs (one seed each, a few percent of fn either side of the local peak) check beyond
-// the bracket, and one that comes out higher sends the search to the grid too. At small
-// clearances the peak can be a narrow spike just below fn: the refinement goes on while the
-// neighbours are significantly lower, so a spike inside the first bracket is followed; one
+// found by a peak search: three frequencies around a hint (by default the bare structure's peak), the bracket
+// extended until the largest sample is inside it, then refined (both midpoints, or the parabolic vertex:
+// peak.refine) until the bracket is narrower than the resolution or the top is flat within the noise. When
+// the samples are not single-peaked the search falls back to a coarse grid over the band and refines around
+// its maximum. Samples from inside a plateau flanked by chaotic humps look single-peaked, so two guard runs
+// (one seed each, a few percent of fn either side of the local peak) check beyond the bracket, and one that
+// comes out higher sends the search to the grid too. A guard only has to tell whether it could beat the top:
+// it runs the design's transient, then a window that stops at a coarse error (guard_design), and one that is
+// not clearly below the top is measured again as a sample. The guards run in the first round, beside the
+// three frequencies around the hint, so that round keeps the cores busy; a bracket that moves the top gets
+// new guards around it. At small clearances the peak can be a narrow spike just below fn: the refinement goes
+// on while the neighbours are significantly lower, so a spike inside the first bracket is followed; one
 // outside every sample is missed, as by any grid.
 //
 // Noise: every design runs on the same seeds (common random numbers): replicate r of every
@@ -62,6 +65,8 @@ struct Evaluation {
   double peak_frequency = 0;           // where the largest sample is [Hz]
   double sigma_x0_max = 0;             // bare band maximum at this amplitude [m]
   std::vector<FrequencyResult> samples;  // every frequency simulated for this point, ascending
+  std::vector<FrequencyResult> guards;   // the guard runs, ascending (not samples:
+                                         // coarser, and never pooled with a full run)
   bool grid_fallback = false;          // the response was not single-peaked: a grid was used
   bool peak_fitted = false;            // R is a parabola's maximum (peak.estimate = fit), not a sample's
   bool peak_at_band_edge = false;
@@ -120,12 +125,14 @@ class Objective {
  private:
   struct Job {
     double frequency;
-    int first, count;  // replicates [first, first + count)
+    int first, count;    // replicates [first, first + count)
+    bool guard = false;  // a guard run (guard_design), kept in guard_cache_
   };
   // Runs the jobs in parallel and pools the results into the cache. Throws SimulationError.
   void simulate(const DesignPoint& p, const Design& d, const std::vector<Job>& jobs);
-  // Screens new frequencies (clamped to the band) for e.
-  void sample(Evaluation& e, const Design& d, std::vector<double> f);
+  // Screens new frequencies f (clamped to the band) for e and, in the same round, runs the
+  // guards at the frequencies `guards` not yet run (into e.guards).
+  void sample(Evaluation& e, const Design& d, std::vector<double> f, const std::vector<double>& guards = {});
   // Brings the samples that could be the maximum up to the design's replicates.
   void settle(Evaluation& e, const Design& d);
   void refresh(Evaluation& e) const;  // samples from the cache
@@ -137,12 +144,20 @@ class Objective {
   Runner* runner_ = nullptr;
   std::map<DesignPoint, std::unique_ptr<Evaluation>> cache_;
   std::map<std::pair<DesignPoint, double>, FrequencyResult> freq_cache_;
+  std::map<std::pair<DesignPoint, double>, FrequencyResult> guard_cache_;
   int runs_ = 0, hits_ = 0, evals_ = 0;
   double eval_seconds_ = 0;
 };
 
 // The samples (ascending) with exactly `replicates` replicates (0: all), for fit_peak.
 std::vector<PeakPoint> peak_points(const std::vector<FrequencyResult>& samples, size_t replicates = 0);
+
+// The design a guard run uses: the design's transient, then a window that stops
+// once the batch-means error of sigma_x is kGuardStderr (relative), after kGuardBatches
+// batches at the soonest, whether or not the design stops its own windows early.
+inline constexpr double kGuardStderr = 0.05;
+inline constexpr int kGuardBatches = 4;
+Design guard_design(const Design& d);
 
 // Pools replicates of the same frequency: mean, and standard error as run_frequencies gives it
 // (spread over seeds, never below the batch-means error). `into` may be empty.

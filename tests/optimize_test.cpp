@@ -1,6 +1,7 @@
 // The design optimiser: search settings, the NLopt wrapper on noisy analytic stand-ins, the
 // objective's peak search and cache, COBYLA and Sbplx against a dense scan on a deterministic
 // single-particle design, constraints, reproducibility, reports and the CLI's JSON.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -10,7 +11,6 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <random>
@@ -18,14 +18,15 @@
 #include <thread>
 
 #include "optimize/objective.h"
-#include "tests/cli_run.h"
 #include "optimize/optimizer.h"
 #include "optimize/report.h"
 #include "optimize/search.h"
 #include "optimize/search_spec.h"
 #include "optimize/trade.h"
 #include "sim/design.h"
+#include "sim/response.h"
 #include "sim/run.h"
+#include "tests/cli_run.h"
 
 namespace pdamp::opt {
 namespace {
@@ -388,6 +389,61 @@ TEST(Objective, PeakSearchAgreesWithADenseSweep) {
   EXPECT_NEAR(e.ratio, dense, 0.02 * dense) << "peak search " << e.ratio << " at " << e.peak_frequency << " Hz";
   // A dozen frequencies at most, though the peak is 0.6 Hz below the bare one the search starts at.
   EXPECT_LE(e.samples.size(), 10u);
+}
+
+TEST(Objective, GuardRunsScreenApartFromTheSamples) {
+  // The guards run beside the three frequencies around the bare peak, 0.05 fn either side of
+  // it. They only decide whether the response there could beat the top: one seed, the
+  // transient, then a window that stops at kGuardStderr, shorter than the design's full one
+  // here (fixed, 30 periods). They are not samples, and a later request at a guard's
+  // frequency simulates a full run rather than reusing the guard's. At a = 1e-5 m the structure
+  // moves 0.1 mm and the ball, at rest in a 21 mm gap, never touches a wall: the top stays at
+  // the bare peak, where the search starts, so the first round's guards are the ones used.
+  const Design d = single({{"excitation.amplitude", 1e-5}});
+  Objective obj(d, one_thread());
+  const DesignPoint p = point_at(d, 0.040);
+  const Evaluation& e = obj.evaluate(p);
+  const double fn = d.structure.natural_frequency, g = PeakSpec{}.guard * fn;
+  const Design at = obj.design_at(obj.rounded(p));
+  const double fc = sigma_x0_band_max(at.excitation.band_lo, at.excitation.band_hi, fn,
+                                      d.structure.damping_ratio, d.excitation.amplitude)
+                        .frequency;
+  ASSERT_GE(e.guards.size(), 2u);
+  const double top = e.ratio * e.sigma_x0_max;
+  for (const FrequencyResult& r : e.guards) {
+    ASSERT_EQ(r.replicates.size(), 1u);
+    EXPECT_GE(r.replicates[0].window_periods, kGuardBatches * 5.0 - 1e-9);
+    EXPECT_LT(r.replicates[0].window_periods, 30.0);
+    EXPECT_LT(r.sigma_x, top);
+    for (const FrequencyResult& s : e.samples) EXPECT_GT(std::fabs(s.frequency - r.frequency), 1e-6);
+  }
+  // The first round's pair, around the hint.
+  EXPECT_NEAR(e.guards.front().frequency, fc - g, 1e-9);
+  EXPECT_NEAR(e.guards.back().frequency, fc + g, 1e-9);
+  const int runs = obj.simulations();
+  const std::vector<FrequencyResult> full = obj.at_frequencies(p, {e.guards.front().frequency});
+  EXPECT_EQ(obj.simulations(), runs + 1);
+  ASSERT_EQ(full[0].replicates.size(), 1u);
+  EXPECT_NEAR(full[0].replicates[0].window_periods, 30.0, 1e-9);
+}
+
+TEST(Objective, AGuardThatCouldBeatTheTopIsMeasuredAsASample) {
+  // zeta = 0.5: the bare response is flat over +-5 % of fn (|H| changes by under 1 %), so a
+  // guard's coarse run cannot tell that it is lower than the top and is measured again as a
+  // full sample, as every guard was before guard runs screened.
+  const Design d = single({{"structure.damping_ratio", 0.5}});
+  Objective obj(d, one_thread());
+  const Evaluation& e = obj.evaluate(point_at(d, 0.040));
+  ASSERT_FALSE(e.guards.empty());
+  for (const FrequencyResult& r : e.guards) {
+    bool sampled = false;
+    for (const FrequencyResult& s : e.samples)
+      if (std::fabs(s.frequency - r.frequency) <= 1e-6) {
+        sampled = true;
+        EXPECT_NEAR(s.replicates[0].window_periods, 30.0, 1e-9);
+      }
+    EXPECT_TRUE(sampled) << "guard at " << r.frequency << " Hz";
+  }
 }
 
 TEST(Objective, PoolingReplicates) {
