@@ -131,7 +131,8 @@ const std::vector<Solver>& solvers() {
   //   verlet-peak -> default, verlet-early -> default: the other of the two;
   //   default -> default-25: half the steps per contact; default -> default-fit: how R is read;
   //   default -> settled: a longer transient and more seeds at the top;
-  //   default -> free-flight: the largest step the contacts present allow.
+  //   default -> free-flight: the largest step the contacts present allow;
+  //   verlet-peak -> window: more seeds at the top, over the paper's whole window.
   static const std::vector<Solver> s = {
       {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
        Integrator::rk4, 0, 250, 50, 0, Method::sweep, 21},
@@ -157,6 +158,10 @@ const std::vector<Solver>& solvers() {
        "default with free flight: while no contact is in reach the particles jump along their parabolas "
        "and the structure steps alone (simulation.free_flight)",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, true},
+      {"window",
+       "verlet-peak with 4 seeds at the samples near the top: the paper's whole window (model.md) for a bed "
+       "that settles for longer than an early stop looks (session 7)",
+       Integrator::verlet, 0, 250, 50, 0, Method::peak, 0, false, 4},
   };
   return s;
 }
