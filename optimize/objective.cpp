@@ -153,34 +153,40 @@ void Objective::refresh(Evaluation& e) const {
   for (FrequencyResult& s : e.samples) s = freq_cache_.at({e.point, s.frequency});
 }
 
+namespace {
+
+// The frequencies of f, clamped to [lo, hi], that neither `have` nor an earlier one of f holds.
+std::vector<double> new_frequencies(const std::vector<double>& f, const std::vector<FrequencyResult>& have,
+                                    double lo, double hi) {
+  const double eps = 1e-9 * hi;
+  std::vector<double> out;
+  for (double x : f) {
+    x = std::clamp(x, lo, hi);
+    bool seen = false;
+    for (const FrequencyResult& s : have) seen |= std::fabs(s.frequency - x) <= eps;
+    for (double y : out) seen |= std::fabs(y - x) <= eps;
+    if (!seen) out.push_back(x);
+  }
+  return out;
+}
+
+}  // namespace
+
 void Objective::sample(Evaluation& e, const Design& d, std::vector<double> f,
                        const std::vector<double>& guards) {
   const double lo = d.excitation.band_lo, hi = d.excitation.band_hi;
-  const double eps = 1e-9 * hi;
   const int reps = d.simulation.replicates;
   const int screen = opt_.peak.screen > 0 ? std::min(opt_.peak.screen, reps) : reps;
   std::vector<Job> jobs;
-  std::vector<double> fresh;
-  for (double x : f) {
-    x = std::clamp(x, lo, hi);
-    bool have = false;
-    for (const FrequencyResult& s : e.samples) have |= std::fabs(s.frequency - x) <= eps;
-    for (double y : fresh) have |= std::fabs(y - x) <= eps;
-    if (have) continue;
-    fresh.push_back(x);
+  const std::vector<double> fresh = new_frequencies(f, e.samples, lo, hi);
+  for (double x : fresh) {
     auto it = freq_cache_.find({e.point, x});
     const int got = it == freq_cache_.end() ? 0 : static_cast<int>(it->second.replicates.size());
     if (got < screen) jobs.push_back({x, got, screen - got});
     else ++hits_;
   }
-  std::vector<double> fresh_guards;
-  for (double x : guards) {
-    x = std::clamp(x, lo, hi);
-    bool have = false;
-    for (const FrequencyResult& s : e.guards) have |= std::fabs(s.frequency - x) <= eps;
-    for (double y : fresh_guards) have |= std::fabs(y - x) <= eps;
-    if (have) continue;
-    fresh_guards.push_back(x);
+  const std::vector<double> fresh_guards = new_frequencies(guards, e.guards, lo, hi);
+  for (double x : fresh_guards) {
     if (guard_cache_.count({e.point, x}))
       ++hits_;
     else
