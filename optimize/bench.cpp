@@ -836,8 +836,8 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     for (const FrequencyResult& f : e.samples) account(out, f, compile_model(de, f.frequency));
     const Design dg = opt::guard_design(de);
     for (const FrequencyResult& f : e.guards) account(out, f, compile_model(dg, f.frequency), false);
-    // Runs the Objective made that its samples do not keep (guard runs) count at the mean
-    // work of those it keeps.
+    // Every run the Objective makes is a sample's or a guard's; should one ever be neither, it
+    // counts at the mean work of those kept rather than not at all.
     if (e.runs > out.runs && out.runs > 0) {
       out.work *= static_cast<double>(e.runs) / out.runs;
       out.window *= static_cast<double>(e.runs) / out.runs;

@@ -283,10 +283,17 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   //    uses them when the bracket keeps the top at the hint, as it usually does).
   const bool guarded = ps.guard > 0 && budget >= 3;
   const double g = ps.guard * fn;
-  if (budget >= 3)
-    sample(e, d, {fc - h, fc, fc + h},
-           guarded && g > h ? std::vector<double>{fc - g, fc + g} : std::vector<double>{});
-  else sample(e, d, {fc});
+  if (budget >= 3) {
+    std::vector<double> first_guards;  // those beyond the three (a hint near the band's edge clamps)
+    for (double x : {fc - g, fc + g}) {
+      x = std::clamp(x, lo, hi);
+      if (guarded && (x < std::clamp(fc - h, lo, hi) - eps || x > std::clamp(fc + h, lo, hi) + eps))
+        first_guards.push_back(x);
+    }
+    sample(e, d, {fc - h, fc, fc + h}, first_guards);
+  } else {
+    sample(e, d, {fc});
+  }
 
   // 2. Bracket: while the largest sample is at an end of the samples (and not at the band's
   //    edge), step outward, doubling the step. The bracket is not bounded by max_points (an
@@ -321,10 +328,12 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
       for (double x : at) wanted |= std::fabs(r.frequency - x) <= eps;
       if (!wanted) continue;
       const double se = std::hypot(std::max(r.sigma_x_stderr, kGuardStderr * r.sigma_x), top.sigma_x_stderr);
-      if (r.sigma_x + z * se >= top.sigma_x)
+      if (r.sigma_x + z * se >= top.sigma_x) {
         again.push_back(r.frequency);
-      else
-        clear.push_back(r);
+      } else {
+        clear.push_back(r);  // into the peak test with the error a guard run is good for
+        clear.back().sigma_x_stderr = std::max(r.sigma_x_stderr, kGuardStderr * r.sigma_x);
+      }
     }
     sample(e, d, again);
     for (const FrequencyResult& r : e.samples)

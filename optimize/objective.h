@@ -64,9 +64,9 @@ struct Evaluation {
   double ratio = 0, ratio_stderr = 0;  // R and its standard error
   double peak_frequency = 0;           // where the largest sample is [Hz]
   double sigma_x0_max = 0;             // bare band maximum at this amplitude [m]
-  std::vector<FrequencyResult> samples;  // every frequency simulated for this point, ascending
-  std::vector<FrequencyResult> guards;   // the guard runs, ascending (not samples:
-                                         // coarser, and never pooled with a full run)
+  std::vector<FrequencyResult> samples;  // every frequency measured for this point, ascending
+  std::vector<FrequencyResult> guards;   // the guard runs, ascending (not samples: one seed, a
+                                         // coarse window, never pooled with a full run)
   bool grid_fallback = false;          // the response was not single-peaked: a grid was used
   bool peak_fitted = false;            // R is a parabola's maximum (peak.estimate = fit), not a sample's
   bool peak_at_band_edge = false;

@@ -408,7 +408,7 @@ TEST(Objective, GuardRunsScreenApartFromTheSamples) {
   const double fc = sigma_x0_band_max(at.excitation.band_lo, at.excitation.band_hi, fn,
                                       d.structure.damping_ratio, d.excitation.amplitude)
                         .frequency;
-  ASSERT_GE(e.guards.size(), 2u);
+  ASSERT_EQ(e.guards.size(), 2u);
   const double top = e.ratio * e.sigma_x0_max;
   for (const FrequencyResult& r : e.guards) {
     ASSERT_EQ(r.replicates.size(), 1u);
@@ -420,7 +420,12 @@ TEST(Objective, GuardRunsScreenApartFromTheSamples) {
   // The first round's pair, around the hint.
   EXPECT_NEAR(e.guards.front().frequency, fc - g, 1e-9);
   EXPECT_NEAR(e.guards.back().frequency, fc + g, 1e-9);
+  // 3 around the hint and the 2 guards in the first round, then the refinement's 3 (the guards
+  // count as samples in its share, as when they were samples): nothing runs twice.
+  EXPECT_EQ(e.samples.size(), 6u);
+  EXPECT_EQ(e.runs, 8);
   const int runs = obj.simulations();
+  EXPECT_EQ(runs, 8);
   const std::vector<FrequencyResult> full = obj.at_frequencies(p, {e.guards.front().frequency});
   EXPECT_EQ(obj.simulations(), runs + 1);
   ASSERT_EQ(full[0].replicates.size(), 1u);
@@ -444,6 +449,20 @@ TEST(Objective, AGuardThatCouldBeatTheTopIsMeasuredAsASample) {
       }
     EXPECT_TRUE(sampled) << "guard at " << r.frequency << " Hz";
   }
+}
+
+TEST(Objective, AGuardClampedOntoASampleIsNotRun) {
+  // zeta = 0.7: the bare response falls across the whole band, so the search starts at its
+  // lower edge, where the lower guard clamps onto the first sample. Only the upper one runs
+  // (and, the response being flat, is measured again as a sample).
+  const Design d = single({{"structure.damping_ratio", 0.7}});
+  Objective obj(d, one_thread());
+  const Evaluation& e = obj.evaluate(point_at(d, 0.040));
+  const Design at = obj.design_at(obj.rounded(point_at(d, 0.040)));
+  ASSERT_EQ(e.guards.size(), 1u);
+  EXPECT_NEAR(e.guards[0].frequency, at.excitation.band_lo + PeakSpec{}.guard * d.structure.natural_frequency,
+              1e-9);
+  EXPECT_EQ(e.runs, static_cast<int>(e.samples.size() + e.guards.size()));
 }
 
 TEST(Objective, PoolingReplicates) {
