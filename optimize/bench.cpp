@@ -132,7 +132,8 @@ const std::vector<Solver>& solvers() {
   //   default -> default-25: half the steps per contact; default -> default-fit: how R is read;
   //   default -> settled: a longer transient and more seeds at the top;
   //   default -> free-flight: the largest step the contacts present allow;
-  //   verlet-peak -> window: more seeds at the top, over the paper's whole window.
+  //   verlet-peak -> window: more seeds at the top, over the paper's whole window;
+  //   default -> default-cold: warm starts after the first round.
   static const std::vector<Solver> s = {
       {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
        Integrator::rk4, 0, 250, 50, 0, Method::sweep, 21},
@@ -162,6 +163,11 @@ const std::vector<Solver>& solvers() {
        "verlet-peak with 4 seeds at the samples near the top: the paper's whole window (model.md) for a bed "
        "that settles for longer than an early stop looks (session 7)",
        Integrator::verlet, 0, 250, 50, 0, Method::peak, 0, false, 4},
+      {"default-cold",
+       "default with every run from rest: no warm starts on the equivalent linear orbit after the first "
+       "round "
+       "(peak.warm_transient 0; the default before session 8)",
+       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true},
   };
   return s;
 }
@@ -828,6 +834,7 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     oo.threads = threads;
     oo.stop = stop;
     if (s.fit) oo.peak.estimate = opt::PeakEstimate::fit;
+    if (s.cold) oo.peak.warm_transient = 0;
     opt::Objective obj(d, oo);
     opt::DesignPoint p{d.container.length, d.particles.count, d.particles.diameter, d.particles.density,
                        d.excitation.amplitude};

@@ -121,12 +121,38 @@ Design guard_design(const Design& d) {
   return g;
 }
 
+namespace {
+
+// The design a warm start at damping ratio z runs: on the equivalent orbit, with the shorter
+// transient and the same window.
+Design warm_design(const Design& d, double z, double warm_transient) {
+  Design w = d;
+  w.simulation.start = Start::orbit;
+  w.simulation.orbit_damping_ratio = z;
+  w.simulation.periods -= d.simulation.transient_periods - warm_transient;
+  w.simulation.transient_periods = warm_transient;
+  return w;
+}
+
+}  // namespace
+
 void Objective::simulate(const DesignPoint& p, const Design& d, const std::vector<Job>& jobs) {
   std::vector<RunTask> tasks;
   std::vector<int> job_of;
   const Design dg = guard_design(d);
+  std::vector<Design> warm;  // one per warm job, before any pointer into it is taken
+  std::vector<const Design*> design_of(jobs.size());
+  warm.reserve(jobs.size());
   for (size_t j = 0; j < jobs.size(); ++j) {
-    const Design& dj = jobs[j].guard ? dg : d;
+    design_of[j] = jobs[j].guard ? &dg : &d;
+    auto z = warm_zeta_.find({p, jobs[j].frequency});
+    if (!jobs[j].guard && z != warm_zeta_.end()) {
+      warm.push_back(warm_design(d, z->second, opt_.peak.warm_transient));
+      design_of[j] = &warm.back();
+    }
+  }
+  for (size_t j = 0; j < jobs.size(); ++j) {
+    const Design& dj = *design_of[j];
     compile_model(dj, jobs[j].frequency);  // a design error before any work
     for (int r = jobs[j].first; r < jobs[j].first + jobs[j].count; ++r) {
       tasks.push_back({&dj, jobs[j].frequency, r});
@@ -142,11 +168,37 @@ void Objective::simulate(const DesignPoint& p, const Design& d, const std::vecto
     std::vector<RunResult> reps;
     for (; t < static_cast<size_t>(n) && job_of[t] == static_cast<int>(j); ++t) reps.push_back(std::move(results[t]));
     if (reps.empty()) continue;
-    const FrequencyResult more = frequency_result(jobs[j].guard ? dg : d, jobs[j].frequency, std::move(reps));
+    const FrequencyResult more = frequency_result(*design_of[j], jobs[j].frequency, std::move(reps));
     FrequencyResult& into = (jobs[j].guard ? guard_cache_ : freq_cache_)[{p, jobs[j].frequency}];
     if (into.replicates.empty()) into = more;
     else pool(into, more);
   }
+}
+
+bool Objective::warm_zeta_possible(const Design& d) const {
+  const SimulationSpec& s = d.simulation;
+  return opt_.peak.warm_transient > 0 && s.start == Start::rest &&
+         opt_.peak.warm_transient < s.transient_periods && d.particles.count >= opt_.peak.warm_particles &&
+         !d.structure.fixed;
+}
+
+double Objective::warm_zeta(const Evaluation& e, const Design& d, double x) const {
+  if (!warm_zeta_possible(d)) return 0;
+  std::vector<std::pair<double, double>> z;  // (frequency, equivalent damping ratio), ascending
+  for (const auto* set : {&e.samples, &e.guards})
+    for (const FrequencyResult& r : *set) {
+      const double zr = equivalent_damping_ratio(r.frequency, d.structure.natural_frequency,
+                                                 d.excitation.amplitude, r.sigma_x);
+      if (zr > 0) z.emplace_back(r.frequency, zr);
+    }
+  if (z.empty()) return 0;
+  std::sort(z.begin(), z.end());
+  if (x <= z.front().first) return z.front().second;
+  if (x >= z.back().first) return z.back().second;
+  size_t i = 1;
+  while (z[i].first < x) ++i;
+  const double w = (x - z[i - 1].first) / (z[i].first - z[i - 1].first);
+  return (1 - w) * z[i - 1].second + w * z[i].second;
 }
 
 void Objective::refresh(Evaluation& e) const {
@@ -173,13 +225,15 @@ std::vector<double> new_frequencies(const std::vector<double>& f, const std::vec
 }  // namespace
 
 void Objective::sample(Evaluation& e, const Design& d, std::vector<double> f,
-                       const std::vector<double>& guards) {
+                       const std::vector<double>& guards, bool warm) {
   const double lo = d.excitation.band_lo, hi = d.excitation.band_hi;
   const int reps = d.simulation.replicates;
   const int screen = opt_.peak.screen > 0 ? std::min(opt_.peak.screen, reps) : reps;
   std::vector<Job> jobs;
   const std::vector<double> fresh = new_frequencies(f, e.samples, lo, hi);
   for (double x : fresh) {
+    if (warm && !warm_zeta_.count({e.point, x}) && !freq_cache_.count({e.point, x}))
+      if (const double z = warm_zeta(e, d, x); z > 0) warm_zeta_[{e.point, x}] = z;
     auto it = freq_cache_.find({e.point, x});
     const int got = it == freq_cache_.end() ? 0 : static_cast<int>(it->second.replicates.size());
     if (got < screen) jobs.push_back({x, got, screen - got});
@@ -290,7 +344,13 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
       if (guarded && (x < std::clamp(fc - h, lo, hi) - eps || x > std::clamp(fc + h, lo, hi) + eps))
         first_guards.push_back(x);
     }
-    sample(e, d, {fc - h, fc, fc + h}, first_guards);
+    if (warm_zeta_possible(d)) {
+      // The flanks start warm on the top's (and the guards') equivalent orbit, a round later.
+      sample(e, d, {fc}, first_guards);
+      sample(e, d, {fc - h, fc + h});
+    } else {
+      sample(e, d, {fc - h, fc, fc + h}, first_guards);
+    }
   } else {
     sample(e, d, {fc});
   }
@@ -353,7 +413,7 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     e.grid_fallback = true;
     std::vector<double> grid(ps.grid);
     for (int k = 0; k < ps.grid; ++k) grid[k] = lo + (hi - lo) * k / (ps.grid - 1);
-    sample(e, d, grid);
+    sample(e, d, grid, {}, false);
     refinements = std::max(2, budget / 2);
   }
   if (guarded) refinements += 2;

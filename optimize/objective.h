@@ -128,11 +128,18 @@ class Objective {
     int first, count;    // replicates [first, first + count)
     bool guard = false;  // a guard run (guard_design), kept in guard_cache_
   };
+  // The damping ratio of a warm start at frequency x for e (PeakSpec::warm_transient): the
+  // equivalent linear damper's, interpolated between the samples and guards around x (the
+  // nearest one's beyond them); 0: start as the design says.
+  double warm_zeta(const Evaluation& e, const Design& d, double x) const;
+  bool warm_zeta_possible(const Design& d) const;
   // Runs the jobs in parallel and pools the results into the cache. Throws SimulationError.
   void simulate(const DesignPoint& p, const Design& d, const std::vector<Job>& jobs);
   // Screens new frequencies f (clamped to the band) for e and, in the same round, runs the
   // guards at the frequencies `guards` not yet run (into e.guards).
-  void sample(Evaluation& e, const Design& d, std::vector<double> f, const std::vector<double>& guards = {});
+  // `warm`: new samples may start warm (not the grid over the band, whose points are far apart).
+  void sample(Evaluation& e, const Design& d, std::vector<double> f, const std::vector<double>& guards = {},
+              bool warm = true);
   // Brings the samples that could be the maximum up to the design's replicates.
   void settle(Evaluation& e, const Design& d);
   void refresh(Evaluation& e) const;  // samples from the cache
@@ -145,6 +152,8 @@ class Objective {
   std::map<DesignPoint, std::unique_ptr<Evaluation>> cache_;
   std::map<std::pair<DesignPoint, double>, FrequencyResult> freq_cache_;
   std::map<std::pair<DesignPoint, double>, FrequencyResult> guard_cache_;
+  // The warm start a sample's runs use (its first round's, so later replicates pool the same runs).
+  std::map<std::pair<DesignPoint, double>, double> warm_zeta_;
   int runs_ = 0, hits_ = 0, evals_ = 0;
   double eval_seconds_ = 0;
 };

@@ -248,6 +248,8 @@ SearchSpec read_search_spec(const Design& d) {
     s.peak.guard = p.number("guard", s.peak.guard, 0, 0.5);
     s.peak.screen = p.integer("screen", s.peak.screen, 0, 100000);
     s.peak.refine = p.integer("refine", s.peak.refine, 1, 2);
+    s.peak.warm_transient = p.number("warm_transient", s.peak.warm_transient, 0, 1e6);
+    s.peak.warm_particles = p.integer("warm_particles", s.peak.warm_particles, 1, 1000000000);
     const std::string est = p.text("estimate", s.peak.estimate == PeakEstimate::fit ? "fit" : "max");
     if (est != "max" && est != "fit") p.fail(p.at("estimate"), "must be \"max\" or \"fit\"", json(est));
     s.peak.estimate = est == "fit" ? PeakEstimate::fit : PeakEstimate::max;
@@ -318,6 +320,8 @@ nlohmann::json to_json(const SearchSpec& s) {
               {"guard", s.peak.guard},
               {"screen", s.peak.screen},
               {"refine", s.peak.refine},
+              {"warm_transient", s.peak.warm_transient},
+              {"warm_particles", s.peak.warm_particles},
               {"estimate", s.peak.estimate == PeakEstimate::fit ? "fit" : "max"}}},
             {"robustness",
              {{"tolerance", s.robustness.tolerance},

@@ -309,6 +309,8 @@ Design design_from_json(const json& j, const std::string& source) {
     if (start == "rest") d.simulation.start = Start::rest;
     else if (start == "orbit") d.simulation.start = Start::orbit;
     else s.fail(s.at("start"), "must be \"rest\" or \"orbit\"", json(start));
+    d.simulation.orbit_damping_ratio =
+        s.in_range("orbit_damping_ratio", false, 0, 0, 10, false, "must be in [0, 10]");
     d.simulation.time_step = s.non_negative("time_step", false, 0);
     // Fewer than pi steps per contact is omega dt > 1, which compile_model refuses anyway.
     d.simulation.steps_per_contact =
@@ -450,6 +452,7 @@ json design_to_json(const Design& d) {
   // Written only when not the default, so that the identities (task keys, study hashes) of
   // designs from before the option stay what they were.
   if (s.start == Start::orbit) j["simulation"]["start"] = "orbit";
+  if (s.orbit_damping_ratio != 0) j["simulation"]["orbit_damping_ratio"] = s.orbit_damping_ratio;
   if (s.free_flight) j["simulation"]["free_flight"] = true;
   return j;
 }

@@ -80,6 +80,9 @@ struct SimulationSpec {
   int replicates = 1;             // independent starts, run in parallel
   Integrator integrator = Integrator::verlet;
   Start start = Start::rest;
+  // With start = orbit: the orbit of the structure with this damping ratio instead of its own (0),
+  // the damped steady state of an equivalent linear structure (zeta / R puts it at the peak).
+  double orbit_damping_ratio = 0;
   double time_step = 0;           // [s]; 0: contact duration / steps_per_contact
   double steps_per_contact = 50;  // resolution of the stiffest contact when time_step is 0
   int batches = 10;               // batch means for the standard error of sigma_x

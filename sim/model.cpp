@@ -106,6 +106,8 @@ Model compile_model(const Design& d, double frequency_hz) {
   m.contact_duration = std::numbers::pi / w_max;
   m.integrator = d.simulation.integrator;
   m.start_on_orbit = d.simulation.start == Start::orbit;
+  m.c_orbit =
+      d.simulation.orbit_damping_ratio > 0 ? 2 * d.simulation.orbit_damping_ratio * m.M * m.omega_n : m.c;
   m.onset_correction = m.integrator == Integrator::verlet;
   m.free_flight = d.simulation.free_flight && m.integrator == Integrator::verlet &&
                   m.shape == ContainerShape::box && m.n > 0;

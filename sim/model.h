@@ -71,6 +71,7 @@ struct Model {
   // Time stepping.
   Integrator integrator = Integrator::verlet;
   bool start_on_orbit = false;  // SimulationSpec::start == orbit
+  double c_orbit = 0;  // damping of the start orbit [N s/m]: c, or SimulationSpec::orbit_damping_ratio's
   double dt = 0;
   double contact_duration = 0;  // pi / omega_max of the stiffest contact [s]
   std::int64_t steps_per_period = 0;

@@ -9,6 +9,11 @@ double transmissibility(double r, double zeta);
 // sigma_x0(f) = a |H(f / fn)| / sqrt(2).
 double sigma_x0(double f, double fn, double zeta, double a);
 
+// The damping ratio of the linear structure (same fn) whose steady response at f is sigma: an
+// equivalent linear damper, for a start near a damped steady state. 0 when none has it (sigma at
+// or below the rigid-body a / sqrt(2), or at or above the undamped response).
+double equivalent_damping_ratio(double f, double fn, double a, double sigma);
+
 // Maximum of sigma_x0 over [f_lo, f_hi], and where it is.
 struct BandPeak {
   double sigma = 0;

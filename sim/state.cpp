@@ -102,8 +102,8 @@ State initial_state(const Model& m, std::uint64_t seed) {
     // The bare structure's steady state under the base motion u = a sin(w t), at t = 0:
     // x = Im(X), v = w Re(X), X = a (k + i c w) / (k - M w^2 + i c w) (model.md section 1).
     const double w = m.omega;
-    const std::complex<double> X =
-        m.a * std::complex<double>(m.k, m.c * w) / std::complex<double>(m.k - m.M * w * w, m.c * w);
+    const std::complex<double> X = m.a * std::complex<double>(m.k, m.c_orbit * w) /
+                                   std::complex<double>(m.k - m.M * w * w, m.c_orbit * w);
     s.x = X.imag();
     s.v = w * X.real();
     for (int i = 0; i < m.n; ++i) {  // placed in the container, moving with it

@@ -96,6 +96,8 @@ TEST(SearchSpec, UnknownKeyNamesFilePathAndValue) {
   EXPECT_NE(e.find("single.json: search.bogus: unknown key (got 3)"), std::string::npos) << e;
   const std::string e2 = error_of(single({{"search.peak.stepp", 0.1}}));
   EXPECT_NE(e2.find("search.peak.stepp: unknown key"), std::string::npos) << e2;
+  const std::string e3 = error_of(single({{"search.peak.warm_transient", -1}}));
+  EXPECT_NE(e3.find("search.peak.warm_transient: must be in [0, 1000000] (got -1)"), std::string::npos) << e3;
 }
 
 TEST(SearchSpec, EmptyBoundsAreRejected) {
@@ -463,6 +465,52 @@ TEST(Objective, AGuardClampedOntoASampleIsNotRun) {
   EXPECT_NEAR(e.guards[0].frequency, at.excitation.band_lo + PeakSpec{}.guard * d.structure.natural_frequency,
               1e-9);
   EXPECT_EQ(e.runs, static_cast<int>(e.samples.size() + e.guards.size()));
+}
+
+// Warm starts (PeakSpec::warm_transient): after the first round a sample starts on the
+// equivalent linear orbit and discards warm_transient periods instead of the design's transient,
+// with the design's window; only for a cavity of at least warm_particles balls. The transient a
+// run used is its steps x dt x f less its window.
+TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
+  auto transient = [](const FrequencyResult& s) {
+    const RunResult& r = s.replicates[0];
+    return static_cast<double>(r.steps) * r.dt * s.frequency - r.window_periods;
+  };
+  const PeakSpec spec;
+  ASSERT_LT(spec.warm_transient, 30.0);
+  // A bed of warm_particles balls, no gravity: the hint's sample (the first round) from rest with
+  // the design's 30 periods, every later one warm with warm_transient.
+  const Design bed = single({{"particles.count", spec.warm_particles}, {"particles.diameter", 0.006}});
+  Objective obj(bed, one_thread());
+  const DesignPoint p = point_at(bed, 0.040);
+  const Evaluation& e = obj.evaluate(p);
+  const Design at = obj.design_at(obj.rounded(p));
+  const double fc =
+      sigma_x0_band_max(at.excitation.band_lo, at.excitation.band_hi, at.structure.natural_frequency,
+                        at.structure.damping_ratio, at.excitation.amplitude)
+          .frequency;
+  int warm = 0;
+  for (const FrequencyResult& s : e.samples) {
+    const bool first = std::fabs(s.frequency - fc) <= 1e-9 * fc;
+    EXPECT_NEAR(transient(s), first ? 30.0 : spec.warm_transient, 0.01) << s.frequency << " Hz";
+    EXPECT_LE(s.replicates[0].window_periods, 30.0 + 1e-9);
+    warm += first ? 0 : 1;
+  }
+  EXPECT_GE(warm, 2);
+  for (const FrequencyResult& g : e.guards) EXPECT_NEAR(transient(g), 30.0, 0.01) << "guard " << g.frequency;
+
+  // One ball fewer: every run as the design says, the same samples as with warm starts off.
+  const Design few = single({{"particles.count", spec.warm_particles - 1}, {"particles.diameter", 0.006}});
+  ObjectiveOptions cold = one_thread();
+  cold.peak.warm_transient = 0;
+  Objective a(few, one_thread()), b(few, cold);
+  const Evaluation &ea = a.evaluate(point_at(few, 0.040)), &eb = b.evaluate(point_at(few, 0.040));
+  ASSERT_EQ(ea.samples.size(), eb.samples.size());
+  for (size_t i = 0; i < ea.samples.size(); ++i) {
+    EXPECT_EQ(ea.samples[i].frequency, eb.samples[i].frequency);
+    EXPECT_EQ(ea.samples[i].sigma_x, eb.samples[i].sigma_x);
+    EXPECT_NEAR(transient(ea.samples[i]), 30.0, 0.01);
+  }
 }
 
 TEST(Objective, PoolingReplicates) {

@@ -6,11 +6,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <complex>
 #include <numbers>
 #include <vector>
 
 #include "sim/response.h"
 #include "sim/run.h"
+#include "sim/state.h"
 #include "tests/physics_scene.h"
 
 namespace pdamp {
@@ -106,6 +108,43 @@ TEST(Structure, OrbitStartHasNoTransient) {
       EXPECT_LT(run_one(compile_model(d, f), 1).sigma_x / exact, 0.5) << "from rest, still ringing up";
     }
   }
+}
+
+// A warm start (optimize/objective.h) puts the structure on the steady orbit of an equivalent
+// linear structure with another damping ratio: x(0) and x'(0) are then that structure's, whose
+// amplitude is sqrt(2) sigma_x0(f; zeta_orbit) and whose phase follows from x = Im(X e^{i w t}).
+// Exact to rounding, at and off resonance; and equivalent_damping_ratio inverts sigma_x0 (the
+// objective picks zeta_orbit from a measured sigma_x that way).
+TEST(Structure, OrbitStartAtAnEquivalentDampingRatio) {
+  const double zeta = 0.004, fn = 11.4;
+  for (double r : {0.9, 1.0, 1.1}) {
+    for (double zo : {0.008, 0.05}) {
+      Design d = bare(zeta, "verlet", 50);
+      d.simulation.start = Start::orbit;
+      d.simulation.orbit_damping_ratio = zo;
+      const double f = r * fn, w = 2 * std::numbers::pi * f, a = d.excitation.amplitude;
+      const State s = initial_state(compile_model(d, f), 1);
+      const double amplitude = std::hypot(s.x, s.v / w);
+      EXPECT_NEAR(amplitude / (std::sqrt(2.0) * sigma_x0(f, fn, zo, a)), 1.0, 1e-12) << r << " " << zo;
+      // X = a (1 + i q) / (1 - r^2 + i q), q = 2 zeta_orbit r: x(0) = Im X, x'(0) = w Re X.
+      const std::complex<double> X =
+          a * std::complex<double>(1, 2 * zo * r) / std::complex<double>(1 - r * r, 2 * zo * r);
+      EXPECT_NEAR(s.x, X.imag(), 1e-12 * a);
+      EXPECT_NEAR(s.v / w, X.real(), 1e-12 * a);
+      EXPECT_NEAR(equivalent_damping_ratio(f, fn, a, sigma_x0(f, fn, zo, a)), zo, 1e-9 * zo);
+    }
+  }
+  const double a = 1e-4;
+  // No linear structure responds with the rigid body's a / sqrt(2) or less at resonance, or
+  // with more than the undamped response off it.
+  EXPECT_EQ(equivalent_damping_ratio(fn, fn, a, a / std::sqrt(2.0)), 0.0);
+  EXPECT_EQ(equivalent_damping_ratio(0.9 * fn, fn, a, sigma_x0(0.9 * fn, fn, 0, a) * 1.01), 0.0);
+  // Without a damping ratio of its own, the orbit is the structure's (the bare start).
+  Design d = bare(zeta, "verlet", 50);
+  d.simulation.start = Start::orbit;
+  const State s = initial_state(compile_model(d, fn), 1);
+  EXPECT_NEAR(std::hypot(s.x, s.v / (2 * std::numbers::pi * fn)), std::sqrt(2.0) * sigma_x0(fn, fn, zeta, a),
+              1e-12 * a);
 }
 
 // sigma_x0_band_max against a dense scan of 200001 frequencies over the band: the closed-form
