@@ -47,6 +47,31 @@ bool single_peaked(const std::vector<FrequencyResult>& s, double z) {
   return true;
 }
 
+// The vertex of the parabola through three samples (ascending, the middle one the largest),
+// kept at least 20 % of its side away from either end.
+double parabolic_vertex(const FrequencyResult& L, const FrequencyResult& C, const FrequencyResult& R) {
+  const double wl = C.frequency - L.frequency, wr = R.frequency - C.frequency;
+  const double a = wl * (C.sigma_x - R.sigma_x), b = wr * (C.sigma_x - L.sigma_x);
+  double v = C.frequency - 0.5 * (wl * a - wr * b) / (a + b);
+  if (!std::isfinite(v) || v <= L.frequency || v >= R.frequency)
+    v = wl > wr ? C.frequency - 0.5 * wl : C.frequency + 0.5 * wr;
+  if (v < C.frequency) return std::clamp(v, L.frequency + 0.2 * wl, C.frequency - 0.2 * wl);
+  return std::clamp(v, C.frequency + 0.2 * wr, R.frequency - 0.2 * wr);
+}
+
+// The vertex of that parabola for a bed's last sample: anywhere from 20 % of a side inside the
+// ends, but at least 5 % of a side from the middle one, so that it is a frequency of its own
+// (fresh runs, not the middle one's) where the curvature costs under 0.1 % (baseline-16).
+double bed_vertex_at(const FrequencyResult& L, const FrequencyResult& C, const FrequencyResult& R) {
+  const double wl = C.frequency - L.frequency, wr = R.frequency - C.frequency;
+  const double a = wl * (C.sigma_x - R.sigma_x), b = wr * (C.sigma_x - L.sigma_x);
+  double v = C.frequency - 0.5 * (wl * a - wr * b) / (a + b);
+  if (!std::isfinite(v)) v = C.frequency;
+  v = std::clamp(v, L.frequency + 0.2 * wl, R.frequency - 0.2 * wr);
+  if (v < C.frequency) return std::min(v, C.frequency - 0.05 * wl);
+  return std::max(v, C.frequency + 0.05 * wr);
+}
+
 }  // namespace
 
 void pool(FrequencyResult& into, const FrequencyResult& more) {
@@ -178,7 +203,7 @@ void Objective::simulate(const DesignPoint& p, const Design& d, const std::vecto
 bool Objective::warm_zeta_possible(const Design& d) const {
   const SimulationSpec& s = d.simulation;
   return opt_.peak.warm_transient > 0 && s.start == Start::rest &&
-         opt_.peak.warm_transient < s.transient_periods && d.particles.count >= opt_.peak.warm_particles &&
+         opt_.peak.warm_transient < s.transient_periods && d.particles.count >= opt_.peak.bed_particles &&
          !d.structure.fixed;
 }
 
@@ -225,10 +250,12 @@ std::vector<double> new_frequencies(const std::vector<double>& f, const std::vec
 }  // namespace
 
 void Objective::sample(Evaluation& e, const Design& d, std::vector<double> f,
-                       const std::vector<double>& guards, bool warm) {
+                       const std::vector<double>& guards, bool warm, int replicates) {
   const double lo = d.excitation.band_lo, hi = d.excitation.band_hi;
   const int reps = d.simulation.replicates;
-  const int screen = opt_.peak.screen > 0 ? std::min(opt_.peak.screen, reps) : reps;
+  const int screen = replicates > 0         ? replicates
+                     : opt_.peak.screen > 0 ? std::min(opt_.peak.screen, reps)
+                                            : reps;
   std::vector<Job> jobs;
   const std::vector<double> fresh = new_frequencies(f, e.samples, lo, hi);
   for (double x : fresh) {
@@ -419,12 +446,19 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   if (guarded) refinements += 2;
   const int limit = static_cast<int>(e.samples.size()) + refinements;
 
-  // 5. Refine inside the bracket until it is narrow or the top is flat within the noise.
+  // 5. Refine inside the bracket until it is narrow or the top is flat within the noise. A bed
+  //    ends it at the vertex through the top three once they are within the first step's
+  //    spacing, measured with fresh seeds (PeakSpec::vertex_replicates).
   const bool two_at_once = ps.refine >= 2;
+  const bool bed_vertex = ps.vertex_replicates > 0 && d.particles.count >= ps.bed_particles;
   while (static_cast<int>(e.samples.size()) < limit) {
     const int i = argmax(e.samples), n = static_cast<int>(e.samples.size());
     if (i == 0 || i == n - 1) break;  // the maximum is at the band's edge
     const FrequencyResult &L = e.samples[i - 1], &C = e.samples[i], &R = e.samples[i + 1];
+    if (bed_vertex && R.frequency - L.frequency <= 2 * h * (1 + 1e-9)) {
+      sample(e, d, {bed_vertex_at(L, C, R)}, {}, true, ps.vertex_replicates);
+      break;
+    }
     if (R.frequency - L.frequency <= 2 * ps.resolution * fn) break;
     const double se = std::hypot(C.sigma_x_stderr, std::max(L.sigma_x_stderr, R.sigma_x_stderr));
     if (C.sigma_x - L.sigma_x <= ps.flat * se && C.sigma_x - R.sigma_x <= ps.flat * se) break;
@@ -434,13 +468,7 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
       if (wl > ps.resolution * fn) next.push_back(C.frequency - 0.5 * wl);
       if (wr > ps.resolution * fn) next.push_back(C.frequency + 0.5 * wr);
     } else {
-      // Parabolic vertex through the three, kept at least 20 % of its side away from either end.
-      const double a = wl * (C.sigma_x - R.sigma_x), b = wr * (C.sigma_x - L.sigma_x);
-      double v = C.frequency - 0.5 * (wl * a - wr * b) / (a + b);
-      if (!std::isfinite(v) || v <= L.frequency || v >= R.frequency) v = wl > wr ? C.frequency - 0.5 * wl : C.frequency + 0.5 * wr;
-      if (v < C.frequency) v = std::clamp(v, L.frequency + 0.2 * wl, C.frequency - 0.2 * wl);
-      else v = std::clamp(v, C.frequency + 0.2 * wr, R.frequency - 0.2 * wr);
-      next.push_back(v);
+      next.push_back(parabolic_vertex(L, C, R));
     }
     if (next.empty()) break;
     sample(e, d, next);

@@ -138,8 +138,9 @@ class Objective {
   // Screens new frequencies f (clamped to the band) for e and, in the same round, runs the
   // guards at the frequencies `guards` not yet run (into e.guards).
   // `warm`: new samples may start warm (not the grid over the band, whose points are far apart).
+  // `replicates`: seeds for each new sample (0: the screening count).
   void sample(Evaluation& e, const Design& d, std::vector<double> f, const std::vector<double>& guards = {},
-              bool warm = true);
+              bool warm = true, int replicates = 0);
   // Brings the samples that could be the maximum up to the design's replicates.
   void settle(Evaluation& e, const Design& d);
   void refresh(Evaluation& e) const;  // samples from the cache

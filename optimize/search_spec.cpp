@@ -249,7 +249,8 @@ SearchSpec read_search_spec(const Design& d) {
     s.peak.screen = p.integer("screen", s.peak.screen, 0, 100000);
     s.peak.refine = p.integer("refine", s.peak.refine, 1, 2);
     s.peak.warm_transient = p.number("warm_transient", s.peak.warm_transient, 0, 1e6);
-    s.peak.warm_particles = p.integer("warm_particles", s.peak.warm_particles, 1, 1000000000);
+    s.peak.bed_particles = p.integer("bed_particles", s.peak.bed_particles, 1, 1000000000);
+    s.peak.vertex_replicates = p.integer("vertex_replicates", s.peak.vertex_replicates, 0, 10000);
     const std::string est = p.text("estimate", s.peak.estimate == PeakEstimate::fit ? "fit" : "max");
     if (est != "max" && est != "fit") p.fail(p.at("estimate"), "must be \"max\" or \"fit\"", json(est));
     s.peak.estimate = est == "fit" ? PeakEstimate::fit : PeakEstimate::max;
@@ -321,7 +322,8 @@ nlohmann::json to_json(const SearchSpec& s) {
               {"screen", s.peak.screen},
               {"refine", s.peak.refine},
               {"warm_transient", s.peak.warm_transient},
-              {"warm_particles", s.peak.warm_particles},
+              {"bed_particles", s.peak.bed_particles},
+              {"vertex_replicates", s.peak.vertex_replicates},
               {"estimate", s.peak.estimate == PeakEstimate::fit ? "fit" : "max"}}},
             {"robustness",
              {{"tolerance", s.robustness.tolerance},

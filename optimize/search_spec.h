@@ -77,16 +77,21 @@ struct PeakSpec {
   // by the noise on a flat top); fit, the maximum of a parabola through the largest sample and
   // up to two neighbours each side within step x fn (optimize/peak_fit.h).
   PeakEstimate estimate = PeakEstimate::max;
-  // Warm starts: a sample run after the first round starts on the steady orbit of the linear
-  // structure that has the response the samples around it measured (damping ratio interpolated
-  // between theirs, sim/response.h), particles moving with the container, and discards
-  // warm_transient periods instead of the design's transient (its window is the design's). Only
-  // for cavities of at least warm_particles particles: a bed of many forgets its start within a
-  // few periods, but one or a few balls can have several steady states, and which one a run
-  // finds depends on the start (model.md section 3), so they keep the design's. warm_transient
-  // 0, or a design that does not start at rest with a longer transient: every run as the design.
+  // A bed: a cavity of at least bed_particles balls. Its response is noisy and smooth, and it
+  // forgets its start within a few periods; one or a few balls can have several steady states,
+  // which one a run finds depending on the start (model.md section 3), and sharp peaks. For a bed:
+  // - warm starts: a sample run after the first round starts on the steady orbit of the linear
+  //   structure that has the response the samples around it measured (damping ratio
+  //   interpolated between theirs, sim/response.h), particles moving with the container, and
+  //   discards warm_transient periods instead of the design's transient (its window is the
+  //   design's). 0, or a design that does not start at rest with a longer transient: off.
+  // - the refinement ends at the vertex of the parabola through the top three samples,
+  //   measured with vertex_replicates fresh seeds, and R is read there: the largest of noisy
+  //   samples is biased upwards by the noise (peak_fit.h), a mean at a point chosen by its
+  //   neighbours is not. 0: the refinement as for a few balls.
+  int bed_particles = 8;
   double warm_transient = 20;
-  int warm_particles = 8;
+  int vertex_replicates = 2;
 };
 
 struct RobustnessSpec {

@@ -469,7 +469,7 @@ TEST(Objective, AGuardClampedOntoASampleIsNotRun) {
 
 // Warm starts (PeakSpec::warm_transient): after the first round a sample starts on the
 // equivalent linear orbit and discards warm_transient periods instead of the design's transient,
-// with the design's window; only for a cavity of at least warm_particles balls. The transient a
+// with the design's window; only for a cavity of at least bed_particles balls. The transient a
 // run used is its steps x dt x f less its window.
 TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
   auto transient = [](const FrequencyResult& s) {
@@ -478,9 +478,9 @@ TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
   };
   const PeakSpec spec;
   ASSERT_LT(spec.warm_transient, 30.0);
-  // A bed of warm_particles balls, no gravity: the hint's sample (the first round) from rest with
+  // A bed of bed_particles balls, no gravity: the hint's sample (the first round) from rest with
   // the design's 30 periods, every later one warm with warm_transient.
-  const Design bed = single({{"particles.count", spec.warm_particles}, {"particles.diameter", 0.006}});
+  const Design bed = single({{"particles.count", spec.bed_particles}, {"particles.diameter", 0.006}});
   Objective obj(bed, one_thread());
   const DesignPoint p = point_at(bed, 0.040);
   const Evaluation& e = obj.evaluate(p);
@@ -500,7 +500,7 @@ TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
   for (const FrequencyResult& g : e.guards) EXPECT_NEAR(transient(g), 30.0, 0.01) << "guard " << g.frequency;
 
   // One ball fewer: every run as the design says, the same samples as with warm starts off.
-  const Design few = single({{"particles.count", spec.warm_particles - 1}, {"particles.diameter", 0.006}});
+  const Design few = single({{"particles.count", spec.bed_particles - 1}, {"particles.diameter", 0.006}});
   ObjectiveOptions cold = one_thread();
   cold.peak.warm_transient = 0;
   Objective a(few, one_thread()), b(few, cold);
@@ -511,6 +511,35 @@ TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
     EXPECT_EQ(ea.samples[i].sigma_x, eb.samples[i].sigma_x);
     EXPECT_NEAR(transient(ea.samples[i]), 30.0, 0.01);
   }
+}
+
+// A bed's refinement ends at the vertex of the parabola through the top three samples, run with
+// PeakSpec::vertex_replicates fresh seeds, and R is read there rather than off the largest
+// sample. At a = 1e-5 m the balls never reach a wall and the response is the bare structure's
+// (zeta 0.05, so it is settled long before the window): the vertex lies within 0.05 of the first
+// step's spacing, 5e-4 fn, of the bare peak, where |H| is below its maximum by (5e-4 / zeta)^2 / 2
+// = 5e-5; Verlet's phase error at 100 steps a period shifts it by about 2e-4. So R = 1 to 1e-3.
+TEST(Objective, ABedIsReadAtTheVertexWithFreshSeeds) {
+  const PeakSpec spec;
+  const Design bed = single({{"particles.count", spec.bed_particles},
+                             {"particles.diameter", 0.006},
+                             {"excitation.amplitude", 1e-5}});
+  Objective obj(bed, one_thread());
+  const Evaluation& e = obj.evaluate(point_at(bed, 0.040));
+  EXPECT_EQ(e.replicates, spec.vertex_replicates);
+  EXPECT_NEAR(e.ratio, 1.0, 1e-3);
+  const FrequencyResult* at = nullptr;
+  for (const FrequencyResult& s : e.samples)
+    if (std::fabs(s.frequency - e.peak_frequency) <= 1e-12) at = &s;
+  ASSERT_NE(at, nullptr);
+  EXPECT_EQ(static_cast<int>(at->replicates.size()), spec.vertex_replicates);
+  EXPECT_GT(e.peak_frequency, e.samples.front().frequency);
+  EXPECT_LT(e.peak_frequency, e.samples.back().frequency);
+  // Without it, the largest of single runs, as for a few balls.
+  ObjectiveOptions off = one_thread();
+  off.peak.vertex_replicates = 0;
+  Objective plain(bed, off);
+  EXPECT_EQ(plain.evaluate(point_at(bed, 0.040)).replicates, 1);
 }
 
 TEST(Objective, PoolingReplicates) {
