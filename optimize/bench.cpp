@@ -133,7 +133,9 @@ const std::vector<Solver>& solvers() {
   //   default -> settled: a longer transient and more seeds at the top;
   //   default -> free-flight: the largest step the contacts present allow;
   //   verlet-peak -> window: more seeds at the top, over the paper's whole window;
-  //   default -> default-cold: warm starts after the first round.
+  //   default -> default-cold: warm starts after the first round (a bed's);
+  //   default -> default-max: R at the vertex with fresh seeds or the largest sample (a bed's);
+  //   default-s7: both off, the default before session 8.
   static const std::vector<Solver> s = {
       {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
        Integrator::rk4, 0, 250, 50, 0, Method::sweep, 21},
@@ -166,8 +168,14 @@ const std::vector<Solver>& solvers() {
       {"default-cold",
        "default with every run from rest: no warm starts on the equivalent linear orbit after the first "
        "round "
-       "(peak.warm_transient 0; the default before session 8)",
+       "(peak.warm_transient 0)",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true},
+      {"default-max",
+       "default with R the largest sample: no last sample at the vertex with fresh seeds "
+       "(peak.vertex_replicates 0)",
+       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, true},
+      {"default-s7", "default-cold and default-max at once: the default before session 8", Integrator::verlet,
+       0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true, true},
   };
   return s;
 }
@@ -835,6 +843,7 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     oo.stop = stop;
     if (s.fit) oo.peak.estimate = opt::PeakEstimate::fit;
     if (s.cold) oo.peak.warm_transient = 0;
+    if (s.largest) oo.peak.vertex_replicates = 0;
     opt::Objective obj(d, oo);
     opt::DesignPoint p{d.container.length, d.particles.count, d.particles.diameter, d.particles.density,
                        d.excitation.amplitude};

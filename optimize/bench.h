@@ -52,6 +52,7 @@ struct Solver {
       1;  // peak only: seeds at the samples near the top (screened with one, objective.h's settle)
   bool free_flight = false;  // simulation.free_flight: the structure alone while no contact is in reach
   bool cold = false;         // peak only: every run from rest (peak.warm_transient 0), as before session 8
+  bool largest = false;  // peak only: R the largest sample (peak.vertex_replicates 0), as before session 8
 };
 
 // The built-in configurations: "paper", "default" and the ablations between them.
