@@ -47,25 +47,30 @@ bool single_peaked(const std::vector<FrequencyResult>& s, double z) {
   return true;
 }
 
-// The vertex of the parabola through three samples (ascending, the middle one the largest),
-// kept at least 20 % of its side away from either end.
-double parabolic_vertex(const FrequencyResult& L, const FrequencyResult& C, const FrequencyResult& R) {
+// Where the parabola through three samples (ascending, the middle one the largest) peaks; not
+// finite when they are collinear.
+double vertex_of(const FrequencyResult& L, const FrequencyResult& C, const FrequencyResult& R) {
   const double wl = C.frequency - L.frequency, wr = R.frequency - C.frequency;
   const double a = wl * (C.sigma_x - R.sigma_x), b = wr * (C.sigma_x - L.sigma_x);
-  double v = C.frequency - 0.5 * (wl * a - wr * b) / (a + b);
+  return C.frequency - 0.5 * (wl * a - wr * b) / (a + b);
+}
+
+// That vertex for a refinement step, kept at least 20 % of its side away from either end.
+double parabolic_vertex(const FrequencyResult& L, const FrequencyResult& C, const FrequencyResult& R) {
+  const double wl = C.frequency - L.frequency, wr = R.frequency - C.frequency;
+  double v = vertex_of(L, C, R);
   if (!std::isfinite(v) || v <= L.frequency || v >= R.frequency)
     v = wl > wr ? C.frequency - 0.5 * wl : C.frequency + 0.5 * wr;
   if (v < C.frequency) return std::clamp(v, L.frequency + 0.2 * wl, C.frequency - 0.2 * wl);
   return std::clamp(v, C.frequency + 0.2 * wr, R.frequency - 0.2 * wr);
 }
 
-// The vertex of that parabola for a bed's last sample: anywhere from 20 % of a side inside the
-// ends, but at least 5 % of a side from the middle one, so that it is a frequency of its own
-// (fresh runs, not the middle one's) where the curvature costs under 0.1 % (baseline-16).
+// The vertex for a bed's last sample: anywhere from 20 % of a side inside the ends, but at least
+// 5 % of a side from the middle one, so that it is a frequency of its own (fresh runs, not the
+// middle one's) where the curvature costs under 0.1 % (baseline-16).
 double bed_vertex_at(const FrequencyResult& L, const FrequencyResult& C, const FrequencyResult& R) {
   const double wl = C.frequency - L.frequency, wr = R.frequency - C.frequency;
-  const double a = wl * (C.sigma_x - R.sigma_x), b = wr * (C.sigma_x - L.sigma_x);
-  double v = C.frequency - 0.5 * (wl * a - wr * b) / (a + b);
+  double v = vertex_of(L, C, R);
   if (!std::isfinite(v)) v = C.frequency;
   v = std::clamp(v, L.frequency + 0.2 * wl, R.frequency - 0.2 * wr);
   if (v < C.frequency) return std::min(v, C.frequency - 0.05 * wl);
