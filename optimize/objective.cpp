@@ -27,6 +27,13 @@ int argmax(const std::vector<FrequencyResult>& s) {
   return best;
 }
 
+// The sample at a bed's vertex (the largest one should it be missing).
+int vertex_index(const Evaluation& e) {
+  for (int k = 0; k < static_cast<int>(e.samples.size()); ++k)
+    if (e.samples[k].frequency == e.vertex) return k;
+  return argmax(e.samples);
+}
+
 // Whether the samples (ascending in frequency) show one peak: no other local maximum stands
 // above the valley between it and the global maximum by more than z combined standard errors.
 bool single_peaked(const std::vector<FrequencyResult>& s, double z) {
@@ -46,6 +53,10 @@ bool single_peaked(const std::vector<FrequencyResult>& s, double z) {
   }
   return true;
 }
+
+// simulation.orbit_damping_ratio's largest (sim/design.cpp): a response barely above the rigid
+// body's far from resonance has an equivalent damping ratio without bound.
+constexpr double kMaxOrbitDamping = 10;
 
 // Where the parabola through three samples (ascending, the middle one the largest) peaks; not
 // finite when they are collinear.
@@ -223,12 +234,12 @@ double Objective::warm_zeta(const Evaluation& e, const Design& d, double x) cons
     }
   if (z.empty()) return 0;
   std::sort(z.begin(), z.end());
-  if (x <= z.front().first) return z.front().second;
-  if (x >= z.back().first) return z.back().second;
+  if (x <= z.front().first) return std::min(kMaxOrbitDamping, z.front().second);
+  if (x >= z.back().first) return std::min(kMaxOrbitDamping, z.back().second);
   size_t i = 1;
   while (z[i].first < x) ++i;
   const double w = (x - z[i - 1].first) / (z[i].first - z[i - 1].first);
-  return (1 - w) * z[i - 1].second + w * z[i].second;
+  return std::min(kMaxOrbitDamping, (1 - w) * z[i - 1].second + w * z[i].second);
 }
 
 void Objective::refresh(Evaluation& e) const {
@@ -294,6 +305,17 @@ void Objective::sample(Evaluation& e, const Design& d, std::vector<double> f,
 void Objective::settle(Evaluation& e, const Design& d) {
   const int reps = d.simulation.replicates;
   const double z = 2 * std::max(1.0, opt_.peak.flat);
+  if (e.vertex > 0) {  // R is read at the vertex: it alone gets the design's replicates
+    const FrequencyResult& s = e.samples[vertex_index(e)];
+    const int got = static_cast<int>(s.replicates.size());
+    if (got < reps) {
+      const int before = runs_;
+      simulate(e.point, d, {{s.frequency, got, reps - got}});
+      e.runs += runs_ - before;
+      refresh(e);
+    }
+    return;
+  }
   for (;;) {
     // The best fully replicated sample; every screened one that could beat it within the noise
     // gets the rest of the replicates.
@@ -321,10 +343,11 @@ void Objective::settle(Evaluation& e, const Design& d) {
 void Objective::finish(Evaluation& e) const {
   // R: the largest sample among those with the most replicates the point has (after settle(),
   // every sample that could be the maximum has them).
+  // A bed's: the vertex sample (not the fit either: it would take the vertex alone).
   size_t most = 0;
   for (const FrequencyResult& s : e.samples) most = std::max(most, s.replicates.size());
-  int i = -1;
-  for (int k = 0; k < static_cast<int>(e.samples.size()); ++k)
+  int i = e.vertex > 0 ? vertex_index(e) : -1;
+  for (int k = 0; k < static_cast<int>(e.samples.size()) && e.vertex <= 0; ++k)
     if (e.samples[k].replicates.size() == most && (i < 0 || e.samples[k].sigma_x > e.samples[i].sigma_x)) i = k;
   const FrequencyResult& s = e.samples[i];
   e.ratio = s.sigma_x / e.sigma_x0_max;
@@ -332,7 +355,7 @@ void Objective::finish(Evaluation& e) const {
   e.peak_frequency = s.frequency;
   e.replicates = static_cast<int>(s.replicates.size());
   e.peak_fitted = false;
-  if (opt_.peak.estimate == PeakEstimate::fit) {
+  if (opt_.peak.estimate == PeakEstimate::fit && e.vertex <= 0) {
     const PeakFit fit = fit_peak(peak_points(e.samples, most), opt_.peak.step * base_.structure.natural_frequency);
     if (fit.used) {
       e.ratio = fit.value / e.sigma_x0_max;
@@ -456,12 +479,17 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   //    spacing, measured with fresh seeds (PeakSpec::vertex_replicates).
   const bool two_at_once = ps.refine >= 2;
   const bool bed_vertex = ps.vertex_replicates > 0 && d.particles.count >= ps.bed_particles;
+  const auto read_at_vertex = [&](int i) {
+    const double v = bed_vertex_at(e.samples[i - 1], e.samples[i], e.samples[i + 1]);
+    sample(e, d, {v}, {}, true, ps.vertex_replicates);
+    e.vertex = v;
+  };
   while (static_cast<int>(e.samples.size()) < limit) {
     const int i = argmax(e.samples), n = static_cast<int>(e.samples.size());
     if (i == 0 || i == n - 1) break;  // the maximum is at the band's edge
     const FrequencyResult &L = e.samples[i - 1], &C = e.samples[i], &R = e.samples[i + 1];
     if (bed_vertex && R.frequency - L.frequency <= 2 * h * (1 + 1e-9)) {
-      sample(e, d, {bed_vertex_at(L, C, R)}, {}, true, ps.vertex_replicates);
+      read_at_vertex(i);
       break;
     }
     if (R.frequency - L.frequency <= 2 * ps.resolution * fn) break;
@@ -477,6 +505,13 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     }
     if (next.empty()) break;
     sample(e, d, next);
+  }
+  // A bed whose bracket took the refinement's share still ends at the vertex: it is where R is
+  // read, not one more refinement.
+  if (bed_vertex && e.vertex <= 0) {
+    const int i = argmax(e.samples), n = static_cast<int>(e.samples.size());
+    if (i > 0 && i < n - 1 && e.samples[i + 1].frequency - e.samples[i - 1].frequency <= 2 * h * (1 + 1e-9))
+      read_at_vertex(i);
   }
 
   // 6. The samples that could be the maximum get every replicate; R is measured on them.
@@ -526,7 +561,8 @@ int Objective::top_up(const DesignPoint& p0, int extra) {
   const double z = std::max(1.0, opt_.peak.flat);
   std::vector<Job> jobs;
   for (const FrequencyResult& s : e.samples)
-    if (top.sigma_x - s.sigma_x <= z * std::hypot(top.sigma_x_stderr, s.sigma_x_stderr))
+    if (e.vertex > 0 ? s.frequency == e.vertex
+                     : top.sigma_x - s.sigma_x <= z * std::hypot(top.sigma_x_stderr, s.sigma_x_stderr))
       jobs.push_back({s.frequency, static_cast<int>(s.replicates.size()), extra});
   const int before = runs_;
   simulate(p, design_at(p), jobs);

@@ -68,6 +68,7 @@ struct Evaluation {
   std::vector<FrequencyResult> guards;   // the guard runs, ascending (not samples: one seed, a
                                          // coarse window, never pooled with a full run)
   bool grid_fallback = false;          // the response was not single-peaked: a grid was used
+  double vertex = 0;  // a bed's last sample, where R is read (PeakSpec::vertex_replicates) [Hz]; 0: none
   bool peak_fitted = false;            // R is a parabola's maximum (peak.estimate = fit), not a sample's
   bool peak_at_band_edge = false;
   int replicates = 0;                  // at the peak frequency (more after top_up)

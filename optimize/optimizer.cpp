@@ -100,7 +100,7 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
   oo.runner = o.runner;
   oo.resolution = kRes;
   Objective obj(d, oo);
-  res.seeds = obj.seeds(d.simulation.replicates + s.confirm_replicates);
+  res.seeds = obj.seeds(std::max(d.simulation.replicates, s.peak.vertex_replicates) + s.confirm_replicates);
 
   const double mu = s.mass_ratio;
   const double len_tol = s.length_tolerance > 0 ? s.length_tolerance : 0.05 * sigma0;

@@ -71,9 +71,17 @@ std::uint64_t fnv1a(const std::string& s) {
 }
 
 json peak_json(const PeakSpec& p) {
-  return {{"step", p.step},           {"resolution", p.resolution}, {"max_points", p.max_points},
-          {"grid", p.grid},           {"flat", p.flat},             {"guard", p.guard},
-          {"screen", p.screen},       {"refine", p.refine}};
+  return {{"step", p.step},
+          {"resolution", p.resolution},
+          {"max_points", p.max_points},
+          {"grid", p.grid},
+          {"flat", p.flat},
+          {"guard", p.guard},
+          {"screen", p.screen},
+          {"refine", p.refine},
+          {"bed_particles", p.bed_particles},
+          {"warm_transient", p.warm_transient},
+          {"vertex_replicates", p.vertex_replicates}};
 }
 
 // The result columns, in CSV order. Each reads and writes one PointResult member.

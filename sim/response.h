@@ -10,8 +10,9 @@ double transmissibility(double r, double zeta);
 double sigma_x0(double f, double fn, double zeta, double a);
 
 // The damping ratio of the linear structure (same fn) whose steady response at f is sigma: an
-// equivalent linear damper, for a start near a damped steady state. 0 when none has it (sigma at
-// or below the rigid-body a / sqrt(2), or at or above the undamped response).
+// equivalent linear damper, for a start near a damped steady state. 0 when none has it (for
+// f / fn below sqrt(2), where damping lowers the response: sigma at or below the rigid body's
+// a / sqrt(2), or at or above the undamped response; above sqrt(2) fn this inverse is not used).
 double equivalent_damping_ratio(double f, double fn, double a, double sigma);
 
 // Maximum of sigma_x0 over [f_lo, f_hi], and where it is.

@@ -499,10 +499,12 @@ TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
   EXPECT_GE(warm, 2);
   for (const FrequencyResult& g : e.guards) EXPECT_NEAR(transient(g), 30.0, 0.01) << "guard " << g.frequency;
 
-  // One ball fewer: every run as the design says, the same samples as with warm starts off.
+  // One ball fewer: every run as the design says, the same samples as with both of a bed's
+  // switches off (the search before them).
   const Design few = single({{"particles.count", spec.bed_particles - 1}, {"particles.diameter", 0.006}});
   ObjectiveOptions cold = one_thread();
   cold.peak.warm_transient = 0;
+  cold.peak.vertex_replicates = 0;
   Objective a(few, one_thread()), b(few, cold);
   const Evaluation &ea = a.evaluate(point_at(few, 0.040)), &eb = b.evaluate(point_at(few, 0.040));
   ASSERT_EQ(ea.samples.size(), eb.samples.size());
@@ -535,6 +537,20 @@ TEST(Objective, ABedIsReadAtTheVertexWithFreshSeeds) {
   EXPECT_EQ(static_cast<int>(at->replicates.size()), spec.vertex_replicates);
   EXPECT_GT(e.peak_frequency, e.samples.front().frequency);
   EXPECT_LT(e.peak_frequency, e.samples.back().frequency);
+  // The optimiser's confirmation tops up the vertex alone, and R stays read there.
+  const DesignPoint p = point_at(bed, 0.040);
+  const double at_f = e.peak_frequency;
+  const size_t n = e.samples.size();
+  EXPECT_EQ(obj.top_up(p, 2), 2);
+  const Evaluation& after = *obj.find(p);
+  EXPECT_EQ(after.peak_frequency, at_f);
+  EXPECT_EQ(after.replicates, spec.vertex_replicates + 2);
+  ASSERT_EQ(after.samples.size(), n);
+  for (const FrequencyResult& s : after.samples) {
+    if (s.frequency != at_f) {
+      EXPECT_EQ(s.replicates.size(), 1u) << s.frequency;
+    }
+  }
   // Without it, the largest of single runs, as for a few balls.
   ObjectiveOptions off = one_thread();
   off.peak.vertex_replicates = 0;
