@@ -185,10 +185,11 @@ void Objective::simulate(const DesignPoint& p, const Design& d, const std::vecto
   std::vector<const Design*> design_of(jobs.size());
   warm.reserve(jobs.size());
   for (size_t j = 0; j < jobs.size(); ++j) {
-    design_of[j] = jobs[j].guard ? &dg : &d;
+    const bool coarse = jobs[j].guard || coarse_.count({p, jobs[j].frequency});
+    design_of[j] = coarse ? &dg : &d;
     auto z = warm_zeta_.find({p, jobs[j].frequency});
     if (!jobs[j].guard && z != warm_zeta_.end()) {
-      warm.push_back(warm_design(d, z->second, opt_.peak.warm_transient));
+      warm.push_back(warm_design(coarse ? dg : d, z->second, opt_.peak.warm_transient));
       design_of[j] = &warm.back();
     }
   }
@@ -401,6 +402,10 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     }
     if (warm_zeta_possible(d)) {
       // The flanks start warm on the top's (and the guards') equivalent orbit, a round later.
+      // With the vertex on, where R is read, they only place it: a guard's precision will do
+      // (a 2.5 % error on a flank moves baseline-16's vertex by about 0.003 Hz, 0.07 % in R).
+      if (ps.vertex_replicates > 0 && d.particles.count >= ps.bed_particles)
+        for (double x : {fc - h, fc + h}) coarse_.insert({p, std::clamp(x, lo, hi)});
       sample(e, d, {fc}, first_guards);
       sample(e, d, {fc - h, fc + h});
     } else {

@@ -36,6 +36,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <set>
 #include <tuple>
 #include <vector>
 
@@ -156,6 +157,8 @@ class Objective {
   std::map<std::pair<DesignPoint, double>, FrequencyResult> guard_cache_;
   // The warm start a sample's runs use (its first round's, so later replicates pool the same runs).
   std::map<std::pair<DesignPoint, double>, double> warm_zeta_;
+  // Samples run to a guard's precision (guard_design): a bed's flanks, which only place its vertex.
+  std::set<std::pair<DesignPoint, double>> coarse_;
   int runs_ = 0, hits_ = 0, evals_ = 0;
   double eval_seconds_ = 0;
 };

@@ -489,13 +489,21 @@ TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
       sigma_x0_band_max(at.excitation.band_lo, at.excitation.band_hi, at.structure.natural_frequency,
                         at.structure.damping_ratio, at.excitation.amplitude)
           .frequency;
-  int warm = 0;
+  int warm = 0, flanks = 0;
+  const double h = spec.step * at.structure.natural_frequency;
   for (const FrequencyResult& s : e.samples) {
     const bool first = std::fabs(s.frequency - fc) <= 1e-9 * fc;
     EXPECT_NEAR(transient(s), first ? 30.0 : spec.warm_transient, 0.01) << s.frequency << " Hz";
     EXPECT_LE(s.replicates[0].window_periods, 30.0 + 1e-9);
     warm += first ? 0 : 1;
+    // The flanks only place the vertex: a guard's window, shorter than the design's 30 periods.
+    if (std::fabs(std::fabs(s.frequency - fc) - h) <= 1e-9 * fc) {
+      ++flanks;
+      EXPECT_GE(s.replicates[0].window_periods, kGuardBatches * 5.0 - 1e-9);
+      EXPECT_LT(s.replicates[0].window_periods, 30.0) << "flank " << s.frequency;
+    }
   }
+  EXPECT_EQ(flanks, 2);
   EXPECT_GE(warm, 2);
   for (const FrequencyResult& g : e.guards) EXPECT_NEAR(transient(g), 30.0, 0.01) << "guard " << g.frequency;
 
