@@ -27,6 +27,11 @@ int argmax(const std::vector<FrequencyResult>& s) {
   return best;
 }
 
+// A bed (PeakSpec::bed_particles): warm starts, flanks at a guard's precision, the vertex.
+bool is_bed(const Design& d, const PeakSpec& ps) {
+  return d.particles.count >= ps.bed_particles;
+}
+
 // The sample at a bed's vertex (the largest one should it be missing).
 int vertex_index(const Evaluation& e) {
   for (int k = 0; k < static_cast<int>(e.samples.size()); ++k)
@@ -220,8 +225,7 @@ void Objective::simulate(const DesignPoint& p, const Design& d, const std::vecto
 bool Objective::warm_zeta_possible(const Design& d) const {
   const SimulationSpec& s = d.simulation;
   return opt_.peak.warm_transient > 0 && s.start == Start::rest &&
-         opt_.peak.warm_transient < s.transient_periods && d.particles.count >= opt_.peak.bed_particles &&
-         !d.structure.fixed;
+         opt_.peak.warm_transient < s.transient_periods && is_bed(d, opt_.peak) && !d.structure.fixed;
 }
 
 double Objective::warm_zeta(const Evaluation& e, const Design& d, double x) const {
@@ -388,6 +392,7 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   const double z = 2 * std::max(1.0, ps.flat);
   const double fc = std::clamp(hint > 0 ? hint : bare.frequency, lo, hi);
   const int budget = std::max(1, ps.max_points);
+  const bool bed_vertex = ps.vertex_replicates > 0 && is_bed(d, ps);
 
   // 1. Three frequencies around the hint, and the guards around it in the same round (step 3
   //    uses them when the bracket keeps the top at the hint, as it usually does).
@@ -404,7 +409,7 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
       // The flanks start warm on the top's (and the guards') equivalent orbit, a round later.
       // With the vertex on, where R is read, they only place it: a guard's precision will do
       // (a 2.5 % error on a flank moves baseline-16's vertex by about 0.003 Hz, 0.07 % in R).
-      if (ps.vertex_replicates > 0 && d.particles.count >= ps.bed_particles)
+      if (bed_vertex)
         for (double x : {fc - h, fc + h}) coarse_.insert({p, std::clamp(x, lo, hi)});
       sample(e, d, {fc}, first_guards);
       sample(e, d, {fc - h, fc + h});
@@ -483,7 +488,6 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   //    ends it at the vertex through the top three once they are within the first step's
   //    spacing, measured with fresh seeds (PeakSpec::vertex_replicates).
   const bool two_at_once = ps.refine >= 2;
-  const bool bed_vertex = ps.vertex_replicates > 0 && d.particles.count >= ps.bed_particles;
   const auto read_at_vertex = [&](int i) {
     const double v = bed_vertex_at(e.samples[i - 1], e.samples[i], e.samples[i + 1]);
     sample(e, d, {v}, {}, true, ps.vertex_replicates);
