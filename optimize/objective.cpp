@@ -192,8 +192,8 @@ void Objective::simulate(const DesignPoint& p, const Design& d, const std::vecto
   for (size_t j = 0; j < jobs.size(); ++j) {
     const bool coarse = jobs[j].guard || coarse_.count({p, jobs[j].frequency});
     design_of[j] = coarse ? &dg : &d;
-    auto z = warm_zeta_.find({p, jobs[j].frequency});
-    if (!jobs[j].guard && z != warm_zeta_.end()) {
+    const auto& zetas = jobs[j].guard ? guard_zeta_ : warm_zeta_;
+    if (auto z = zetas.find({p, jobs[j].frequency}); z != zetas.end()) {
       warm.push_back(warm_design(coarse ? dg : d, z->second, opt_.peak.warm_transient));
       design_of[j] = &warm.back();
     }
@@ -289,10 +289,13 @@ void Objective::sample(Evaluation& e, const Design& d, std::vector<double> f,
   }
   const std::vector<double> fresh_guards = new_frequencies(guards, e.guards, lo, hi);
   for (double x : fresh_guards) {
-    if (guard_cache_.count({e.point, x}))
+    if (guard_cache_.count({e.point, x})) {
       ++hits_;
-    else
-      jobs.push_back({x, 0, 1, true});
+      continue;
+    }
+    if (warm && !guard_zeta_.count({e.point, x}))
+      if (const double z = warm_zeta(e, d, x); z > 0) guard_zeta_[{e.point, x}] = z;
+    jobs.push_back({x, 0, 1, true});
   }
   if (fresh.empty() && fresh_guards.empty()) return;
   const int before = runs_;
@@ -406,13 +409,14 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
         first_guards.push_back(x);
     }
     if (warm_zeta_possible(d)) {
-      // The flanks start warm on the top's (and the guards') equivalent orbit, a round later.
-      // With the vertex on, where R is read, they only place it: a guard's precision will do
+      // The hint alone from rest; the flanks and the guards a round later, warm on its
+      // equivalent orbit (from rest beside it, the two guards were most of a bed's wall). With
+      // the vertex on, where R is read, they only place it: a guard's precision will do
       // (a 2.5 % error on a flank moves baseline-16's vertex by about 0.003 Hz, 0.07 % in R).
       if (bed_vertex)
         for (double x : {fc - h, fc + h}) coarse_.insert({p, std::clamp(x, lo, hi)});
-      sample(e, d, {fc}, first_guards);
-      sample(e, d, {fc - h, fc + h});
+      sample(e, d, {fc});
+      sample(e, d, {fc - h, fc + h}, first_guards);
     } else {
       sample(e, d, {fc - h, fc, fc + h}, first_guards);
     }

@@ -157,6 +157,7 @@ class Objective {
   std::map<std::pair<DesignPoint, double>, FrequencyResult> guard_cache_;
   // The warm start a sample's runs use (its first round's, so later replicates pool the same runs).
   std::map<std::pair<DesignPoint, double>, double> warm_zeta_;
+  std::map<std::pair<DesignPoint, double>, double> guard_zeta_;  // the same for guard runs
   // Samples run to a guard's precision (guard_design): a bed's flanks, which only place its vertex.
   std::set<std::pair<DesignPoint, double>> coarse_;
   int runs_ = 0, hits_ = 0, evals_ = 0;

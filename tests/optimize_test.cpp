@@ -478,8 +478,8 @@ TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
   };
   const PeakSpec spec;
   ASSERT_LT(spec.warm_transient, 30.0);
-  // A bed of bed_particles balls, no gravity: the hint's sample (the first round) from rest with
-  // the design's 30 periods, every later one warm with warm_transient.
+  // A bed of bed_particles balls, no gravity: the hint's sample (the first round, alone) from rest
+  // with the design's 30 periods, every later run warm with warm_transient.
   const Design bed = single({{"particles.count", spec.bed_particles}, {"particles.diameter", 0.006}});
   Objective obj(bed, one_thread());
   const DesignPoint p = point_at(bed, 0.040);
@@ -505,7 +505,12 @@ TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
   }
   EXPECT_EQ(flanks, 2);
   EXPECT_GE(warm, 2);
-  for (const FrequencyResult& g : e.guards) EXPECT_NEAR(transient(g), 30.0, 0.01) << "guard " << g.frequency;
+  // The guards run a round after the hint, warm too, and to a guard's precision.
+  ASSERT_FALSE(e.guards.empty());
+  for (const FrequencyResult& g : e.guards) {
+    EXPECT_NEAR(transient(g), spec.warm_transient, 0.01) << "guard " << g.frequency;
+    EXPECT_LT(g.replicates[0].window_periods, 30.0) << "guard " << g.frequency;
+  }
 
   // One ball fewer: every run as the design says, the same samples as with both of a bed's
   // switches off (the search before them).
@@ -521,6 +526,7 @@ TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
     EXPECT_EQ(ea.samples[i].sigma_x, eb.samples[i].sigma_x);
     EXPECT_NEAR(transient(ea.samples[i]), 30.0, 0.01);
   }
+  for (const FrequencyResult& g : ea.guards) EXPECT_NEAR(transient(g), 30.0, 0.01) << "guard " << g.frequency;
 }
 
 // A bed's refinement ends at the vertex of the parabola through the top three samples, run with
