@@ -797,6 +797,7 @@ struct Sample {
   std::vector<Evaluation::Point> points;
   double ratio = nan, ratio_stderr = nan, peak_frequency = nan;
   double ratio_fit = nan, ratio_fit_stderr = nan;
+  double vertex = 0;  // > 0: R read at a bed's vertex, at this frequency (no parabola fitted)
   double work = 0, flown = 0;
   int runs = 0, frequencies = 0;
   double window = 0, energy = 0, overlap = 0;
@@ -862,6 +863,7 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     out.ratio = e.ratio;
     out.ratio_stderr = e.ratio_stderr;
     out.peak_frequency = e.peak_frequency;
+    out.vertex = e.vertex;
     const opt::PeakFit fit = opt::fit_peak(opt::peak_points(e.samples, static_cast<size_t>(e.replicates)),
                                            oo.peak.step * d.structure.natural_frequency);
     if (fit.used) {
@@ -1021,13 +1023,14 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
         ev.sigma_res_stderr = fr.sigma_x_stderr;
         row.evals.push_back(ev);
         say(opt.log,
-            fmt::format(
-                "{} / {} seed {}: R = {:.4f} (parabola through the top: {:.4f}), {:.1f} s, {} runs at {} "
-                "frequencies{}",
-                sc.name, s.name, ev.seed, ev.ratio, ev.ratio_fit, ev.wall_seconds, ev.runs, ev.frequencies,
-                ev.flown_steps > 0
-                    ? fmt::format(", {:.1f} % of the steps flown", 100 * ev.flown_steps / ev.particle_steps)
-                    : ""));
+            fmt::format("{} / {} seed {}: R = {:.4f} ({}), {:.1f} s, {} runs at {} frequencies{}", sc.name,
+                        s.name, ev.seed, ev.ratio,
+                        smp.vertex > 0 ? fmt::format("read at the vertex, {:.4f} Hz", smp.vertex)
+                                       : fmt::format("parabola through the top: {:.4f}", ev.ratio_fit),
+                        ev.wall_seconds, ev.runs, ev.frequencies,
+                        ev.flown_steps > 0 ? fmt::format(", {:.1f} % of the steps flown",
+                                                         100 * ev.flown_steps / ev.particle_steps)
+                                           : ""));
       }
 
     // Statistics.

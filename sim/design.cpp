@@ -311,6 +311,10 @@ Design design_from_json(const json& j, const std::string& source) {
     else s.fail(s.at("start"), "must be \"rest\" or \"orbit\"", json(start));
     d.simulation.orbit_damping_ratio =
         s.in_range("orbit_damping_ratio", false, 0, 0, 10, false, "must be in [0, 10]");
+    // It picks the orbit a run starts on; from rest there is none, and it would be ignored.
+    if (d.simulation.orbit_damping_ratio > 0 && d.simulation.start != Start::orbit)
+      s.fail(s.at("orbit_damping_ratio"), "needs simulation.start = \"orbit\" (a run from rest has no orbit)",
+             s.written("orbit_damping_ratio", json(d.simulation.orbit_damping_ratio)));
     d.simulation.time_step = s.non_negative("time_step", false, 0);
     // Fewer than pi steps per contact is omega dt > 1, which compile_model refuses anyway.
     d.simulation.steps_per_contact =

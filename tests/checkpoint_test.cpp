@@ -88,9 +88,10 @@ TEST(TaskKey, FollowsThePhysicsTheFrequencyAndTheSeedOnly) {
   const Design orbit = ball({{"simulation.start", "orbit"}});
   EXPECT_EQ(design_from_json(design_to_json(orbit), "back").simulation.start, Start::orbit);
   // A warm start's orbit is another run: its own key, and the default (0) not written.
-  EXPECT_NE(k, key_with("simulation.orbit_damping_ratio", 0.01));
-  EXPECT_EQ(k, key_with("simulation.orbit_damping_ratio", 0));
   const Design warm = ball({{"simulation.start", "orbit"}, {"simulation.orbit_damping_ratio", 0.01}});
+  const Design own = ball({{"simulation.start", "orbit"}, {"simulation.orbit_damping_ratio", 0}});
+  EXPECT_NE(task_key({&orbit, 11.0, 0}), task_key({&warm, 11.0, 0}));
+  EXPECT_EQ(task_key({&orbit, 11.0, 0}), task_key({&own, 11.0, 0}));
   EXPECT_EQ(design_from_json(design_to_json(warm), "back").simulation.orbit_damping_ratio, 0.01);
   // What one run does not depend on.
   EXPECT_EQ(k, key_with("name", "another"));

@@ -139,6 +139,8 @@ const BadCase kBadCases[] = {
     {"start_unknown", "simulation.start", R"("moving")", "simulation.start", R"("moving")", "\"rest\" or \"orbit\""},
     {"orbit_damping_negative", "simulation.orbit_damping_ratio", "-0.1", "simulation.orbit_damping_ratio", "-0.1",
      "must be in [0, 10]"},
+    {"orbit_damping_from_rest", "simulation.orbit_damping_ratio", "0.01", "simulation.orbit_damping_ratio", "0.01",
+     "needs simulation.start = \"orbit\""},
     // NaN-like values: JSON has no NaN, so they arrive as text.
     {"mass_nan_text", "structure.mass", R"("NaN")", "structure.mass", R"("NaN")", "must be a number"},
     {"amplitude_inf_text", "excitation.amplitude", R"("inf")", "excitation.amplitude", R"("inf")", "must be a number"},
