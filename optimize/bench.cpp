@@ -135,7 +135,8 @@ const std::vector<Solver>& solvers() {
   //   verlet-peak -> window: more seeds at the top, over the paper's whole window;
   //   default -> default-cold: warm starts after the first round (a bed's);
   //   default -> default-max: R at the vertex with fresh seeds or the largest sample (a bed's);
-  //   default-s7: both off, the default before session 8.
+  //   default -> default-fine: a bed's screening runs at the scene's step, not 25 per contact;
+  //   default-s7: all three off, the default before session 8.
   static const std::vector<Solver> s = {
       {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
        Integrator::rk4, 0, 250, 50, 0, Method::sweep, 21},
@@ -174,8 +175,12 @@ const std::vector<Solver>& solvers() {
        "default with R the largest sample: no last sample at the vertex with fresh seeds "
        "(peak.vertex_replicates 0)",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, true},
-      {"default-s7", "default-cold and default-max at once: the default before session 8", Integrator::verlet,
-       0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true, true},
+      {"default-fine",
+       "default with a bed's screening runs (guards, flanks) at the scene's step, not 25 steps per contact "
+       "(peak.screen_steps_per_contact 0)",
+       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, true},
+      {"default-s7", "default-cold, default-max and default-fine at once: the default before session 8",
+       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true, true, true},
   };
   return s;
 }
@@ -845,6 +850,7 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     if (s.fit) oo.peak.estimate = opt::PeakEstimate::fit;
     if (s.cold) oo.peak.warm_transient = 0;
     if (s.largest) oo.peak.vertex_replicates = 0;
+    if (s.fine) oo.peak.screen_steps_per_contact = 0;
     opt::Objective obj(d, oo);
     opt::DesignPoint p{d.container.length, d.particles.count, d.particles.diameter, d.particles.density,
                        d.excitation.amplitude};

@@ -167,6 +167,13 @@ Design guard_design(const Design& d) {
   return g;
 }
 
+Design screen_design(const Design& d, const PeakSpec& ps) {
+  Design g = guard_design(d);
+  if (ps.screen_steps_per_contact > 0 && d.simulation.time_step == 0)
+    g.simulation.steps_per_contact = std::min(d.simulation.steps_per_contact, ps.screen_steps_per_contact);
+  return g;
+}
+
 namespace {
 
 // The design a warm start at damping ratio z runs: on the equivalent orbit, with the shorter
@@ -185,7 +192,7 @@ Design warm_design(const Design& d, double z, double warm_transient) {
 void Objective::simulate(const DesignPoint& p, const Design& d, const std::vector<Job>& jobs) {
   std::vector<RunTask> tasks;
   std::vector<int> job_of;
-  const Design dg = guard_design(d);
+  const Design dg = is_bed(d, opt_.peak) ? screen_design(d, opt_.peak) : guard_design(d);
   std::vector<Design> warm;  // one per warm job, before any pointer into it is taken
   std::vector<const Design*> design_of(jobs.size());
   warm.reserve(jobs.size());

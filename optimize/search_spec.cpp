@@ -251,6 +251,11 @@ SearchSpec read_search_spec(const Design& d) {
     s.peak.warm_transient = p.number("warm_transient", s.peak.warm_transient, 0, 1e6);
     s.peak.bed_particles = p.integer("bed_particles", s.peak.bed_particles, 1, 1000000000);
     s.peak.vertex_replicates = p.integer("vertex_replicates", s.peak.vertex_replicates, 0, 10000);
+    s.peak.screen_steps_per_contact =
+        p.number("screen_steps_per_contact", s.peak.screen_steps_per_contact, 0, 1e6);
+    if (s.peak.screen_steps_per_contact > 0 && s.peak.screen_steps_per_contact < std::numbers::pi)
+      p.fail(p.at("screen_steps_per_contact"), "must be 0 or at least pi (omega dt <= 1)",
+             json(s.peak.screen_steps_per_contact));
     const std::string est = p.text("estimate", s.peak.estimate == PeakEstimate::fit ? "fit" : "max");
     if (est != "max" && est != "fit") p.fail(p.at("estimate"), "must be \"max\" or \"fit\"", json(est));
     s.peak.estimate = est == "fit" ? PeakEstimate::fit : PeakEstimate::max;
@@ -324,6 +329,7 @@ nlohmann::json to_json(const SearchSpec& s) {
               {"warm_transient", s.peak.warm_transient},
               {"bed_particles", s.peak.bed_particles},
               {"vertex_replicates", s.peak.vertex_replicates},
+              {"screen_steps_per_contact", s.peak.screen_steps_per_contact},
               {"estimate", s.peak.estimate == PeakEstimate::fit ? "fit" : "max"}}},
             {"robustness",
              {{"tolerance", s.robustness.tolerance},

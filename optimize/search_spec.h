@@ -89,9 +89,15 @@ struct PeakSpec {
   //   measured with vertex_replicates fresh seeds, and R is read there: the largest of noisy
   //   samples is biased upwards by the noise (peak_fit.h), a mean at a point chosen by its
   //   neighbours is not. 0: the refinement as for a few balls.
+  // - its screening runs (the guards; with the vertex on, the flanks, which only place it) at
+  //   screen_steps_per_contact steps per contact, or the design's if fewer, unless the design
+  //   fixes simulation.time_step: they need 5 % (kGuardStderr), and 25 steps per contact moves
+  //   sigma_x by well under 1 % on the baseline (docs/benchmarks.md, session 9) and closes the
+  //   ledger to 1.5 % in the sweep's worst case (e = 0.05). 0: the design's step.
   int bed_particles = 8;
   double warm_transient = 20;
   int vertex_replicates = 2;
+  double screen_steps_per_contact = 25;
 };
 
 struct RobustnessSpec {

@@ -81,7 +81,8 @@ json peak_json(const PeakSpec& p) {
           {"refine", p.refine},
           {"bed_particles", p.bed_particles},
           {"warm_transient", p.warm_transient},
-          {"vertex_replicates", p.vertex_replicates}};
+          {"vertex_replicates", p.vertex_replicates},
+          {"screen_steps_per_contact", p.screen_steps_per_contact}};
 }
 
 // The result columns, in CSV order. Each reads and writes one PointResult member.

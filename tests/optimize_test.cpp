@@ -98,6 +98,9 @@ TEST(SearchSpec, UnknownKeyNamesFilePathAndValue) {
   EXPECT_NE(e2.find("search.peak.stepp: unknown key"), std::string::npos) << e2;
   const std::string e3 = error_of(single({{"search.peak.warm_transient", -1}}));
   EXPECT_NE(e3.find("search.peak.warm_transient: must be in [0, 1000000] (got -1)"), std::string::npos) << e3;
+  const std::string e4 = error_of(single({{"search.peak.screen_steps_per_contact", 2}}));
+  EXPECT_NE(e4.find("search.peak.screen_steps_per_contact: must be 0 or at least pi"), std::string::npos)
+      << e4;
 }
 
 TEST(SearchSpec, EmptyBoundsAreRejected) {
@@ -491,6 +494,14 @@ TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
           .frequency;
   int warm = 0, flanks = 0;
   const double h = spec.step * at.structure.natural_frequency;
+  // The screening runs (flanks, guards) at screen_steps_per_contact = 25: twice the design's step
+  // (each run's dt is fitted to a whole number of steps a period, hence the 1e-3).
+  ASSERT_EQ(spec.screen_steps_per_contact, 25.0);
+  ASSERT_EQ(at.simulation.steps_per_contact, 50.0);
+  double dt_full = 0;
+  for (const FrequencyResult& s : e.samples)
+    if (std::fabs(s.frequency - fc) <= 1e-9 * fc) dt_full = s.replicates[0].dt;
+  ASSERT_GT(dt_full, 0);
   for (const FrequencyResult& s : e.samples) {
     const bool first = std::fabs(s.frequency - fc) <= 1e-9 * fc;
     EXPECT_NEAR(transient(s), first ? 30.0 : spec.warm_transient, 0.01) << s.frequency << " Hz";
@@ -501,6 +512,9 @@ TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
       ++flanks;
       EXPECT_GE(s.replicates[0].window_periods, kGuardBatches * 5.0 - 1e-9);
       EXPECT_LT(s.replicates[0].window_periods, 30.0) << "flank " << s.frequency;
+      EXPECT_NEAR(s.replicates[0].dt, 2 * dt_full, 1e-3 * dt_full) << "flank " << s.frequency;
+    } else {
+      EXPECT_NEAR(s.replicates[0].dt, dt_full, 1e-3 * dt_full) << s.frequency << " Hz";
     }
   }
   EXPECT_EQ(flanks, 2);
@@ -510,14 +524,16 @@ TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
   for (const FrequencyResult& g : e.guards) {
     EXPECT_NEAR(transient(g), spec.warm_transient, 0.01) << "guard " << g.frequency;
     EXPECT_LT(g.replicates[0].window_periods, 30.0) << "guard " << g.frequency;
+    EXPECT_NEAR(g.replicates[0].dt, 2 * dt_full, 1e-3 * dt_full) << "guard " << g.frequency;
   }
 
-  // One ball fewer: every run as the design says, the same samples as with both of a bed's
+  // One ball fewer: every run as the design says, the same samples as with all of a bed's
   // switches off (the search before them).
   const Design few = single({{"particles.count", spec.bed_particles - 1}, {"particles.diameter", 0.006}});
   ObjectiveOptions cold = one_thread();
   cold.peak.warm_transient = 0;
   cold.peak.vertex_replicates = 0;
+  cold.peak.screen_steps_per_contact = 0;
   Objective a(few, one_thread()), b(few, cold);
   const Evaluation &ea = a.evaluate(point_at(few, 0.040)), &eb = b.evaluate(point_at(few, 0.040));
   ASSERT_EQ(ea.samples.size(), eb.samples.size());
@@ -526,7 +542,11 @@ TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
     EXPECT_EQ(ea.samples[i].sigma_x, eb.samples[i].sigma_x);
     EXPECT_NEAR(transient(ea.samples[i]), 30.0, 0.01);
   }
-  for (const FrequencyResult& g : ea.guards) EXPECT_NEAR(transient(g), 30.0, 0.01) << "guard " << g.frequency;
+  for (const FrequencyResult& g : ea.guards) {
+    EXPECT_NEAR(transient(g), 30.0, 0.01) << "guard " << g.frequency;
+    EXPECT_NEAR(g.replicates[0].dt, ea.samples[0].replicates[0].dt, 1e-3 * g.replicates[0].dt)
+        << "guard " << g.frequency;
+  }
 }
 
 // A bed's refinement ends at the vertex of the parabola through the top three samples, run with
