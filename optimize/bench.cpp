@@ -857,7 +857,7 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     const opt::Evaluation& e = obj.evaluate(p);
     const Design de = obj.design_at(obj.rounded(p));
     for (const FrequencyResult& f : e.samples) account(out, f, compile_model(de, f.frequency));
-    const Design dg = opt::guard_design(de);
+    const Design dg = opt::screen_design(de, oo.peak);
     for (const FrequencyResult& f : e.guards) account(out, f, compile_model(dg, f.frequency), false);
     // Every run the Objective makes is a sample's or a guard's; should one ever be neither, it
     // counts at the mean work of those kept rather than not at all.

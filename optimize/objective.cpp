@@ -169,7 +169,7 @@ Design guard_design(const Design& d) {
 
 Design screen_design(const Design& d, const PeakSpec& ps) {
   Design g = guard_design(d);
-  if (ps.screen_steps_per_contact > 0 && d.simulation.time_step == 0)
+  if (is_bed(d, ps) && ps.screen_steps_per_contact > 0 && d.simulation.time_step == 0)
     g.simulation.steps_per_contact = std::min(d.simulation.steps_per_contact, ps.screen_steps_per_contact);
   return g;
 }
@@ -192,7 +192,7 @@ Design warm_design(const Design& d, double z, double warm_transient) {
 void Objective::simulate(const DesignPoint& p, const Design& d, const std::vector<Job>& jobs) {
   std::vector<RunTask> tasks;
   std::vector<int> job_of;
-  const Design dg = is_bed(d, opt_.peak) ? screen_design(d, opt_.peak) : guard_design(d);
+  const Design dg = screen_design(d, opt_.peak);
   std::vector<Design> warm;  // one per warm job, before any pointer into it is taken
   std::vector<const Design*> design_of(jobs.size());
   warm.reserve(jobs.size());
@@ -420,8 +420,13 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
       // equivalent orbit (from rest beside it, the two guards were most of a bed's wall). With
       // the vertex on, where R is read, they only place it: a guard's precision will do
       // (a 2.5 % error on a flank moves baseline-16's vertex by about 0.003 Hz, 0.07 % in R).
+      // A flank clamped onto the hint (a hint at the band's edge) is the hint, run in full; a
+      // frequency already run in full stays so (its top-ups must pool with the same runs).
       if (bed_vertex)
-        for (double x : {fc - h, fc + h}) coarse_.insert({p, std::clamp(x, lo, hi)});
+        for (double x : {fc - h, fc + h}) {
+          x = std::clamp(x, lo, hi);
+          if (std::fabs(x - fc) > eps && !freq_cache_.count({p, x})) coarse_.insert({p, x});
+        }
       sample(e, d, {fc});
       sample(e, d, {fc - h, fc + h}, first_guards);
     } else {

@@ -173,7 +173,8 @@ std::vector<PeakPoint> peak_points(const std::vector<FrequencyResult>& samples, 
 inline constexpr double kGuardStderr = 0.05;
 inline constexpr int kGuardBatches = 4;
 Design guard_design(const Design& d);
-// The design a bed's screening runs use: guard_design's, at PeakSpec::screen_steps_per_contact.
+// The design screening runs (guards; a bed's flanks) use: guard_design's, and for a bed at
+// PeakSpec::screen_steps_per_contact.
 Design screen_design(const Design& d, const PeakSpec& ps);
 
 // Pools replicates of the same frequency: mean, and standard error as run_frequencies gives it

@@ -412,17 +412,29 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
                    r.spec.peak.screen > 0 ? std::min(r.spec.peak.screen, r.design.simulation.replicates)
                                           : r.design.simulation.replicates,
                    r.design.simulation.replicates, r.spec.confirm_replicates, r.design.simulation.seed);
-  if (r.spec.peak.warm_transient > 0 || r.spec.peak.vertex_replicates > 0 ||
-      r.spec.peak.screen_steps_per_contact > 0)
-    m += fmt::format(
-        "A bed (at least {} particles per cavity) differs: after the first round its samples start warm, "
-        "on the equivalent linear orbit, and discard {} periods instead; its last sample is at the "
-        "vertex of the parabola through the top three, run with {} replicate(s) (the design's if more), "
-        "and R is read there; its screening runs (guards and the flanks that place the vertex) use {}.\n\n",
-        r.spec.peak.bed_particles, r.spec.peak.warm_transient, r.spec.peak.vertex_replicates,
-        r.spec.peak.screen_steps_per_contact > 0
-            ? fmt::format("at most {} steps per contact", r.spec.peak.screen_steps_per_contact)
-            : std::string("the design's step"));
+  {
+    // A bed's settings, those that are on.
+    const PeakSpec& pk = r.spec.peak;
+    std::vector<std::string> bed;
+    if (pk.warm_transient > 0)
+      bed.push_back(
+          fmt::format("after the first round its samples start warm, on the equivalent linear orbit, and "
+                      "discard {} periods instead",
+                      pk.warm_transient));
+    if (pk.vertex_replicates > 0)
+      bed.push_back(
+          fmt::format("its last sample is at the vertex of the parabola through the top three, run with {} "
+                      "replicate(s) (the design's if more), and R is read there",
+                      pk.vertex_replicates));
+    if (pk.screen_steps_per_contact > 0 && r.design.simulation.time_step == 0)
+      bed.push_back(
+          fmt::format("its screening runs (guards, and the flanks that place the vertex) use at most {} "
+                      "steps per contact",
+                      pk.screen_steps_per_contact));
+    if (!bed.empty())
+      m += fmt::format("A bed (at least {} particles per cavity) differs: {}.\n\n", pk.bed_particles,
+                       fmt::join(bed, "; "));
+  }
   std::string seeds;
   for (std::uint64_t x : r.seeds) seeds += fmt::format("{} ", x);
   m += fmt::format("    {}\n\n", seeds);

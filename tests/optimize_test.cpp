@@ -470,6 +470,23 @@ TEST(Objective, AGuardClampedOntoASampleIsNotRun) {
   EXPECT_EQ(e.runs, static_cast<int>(e.samples.size() + e.guards.size()));
 }
 
+// The same for a bed: its lower flank clamps onto the hint at the band's edge, and the hint
+// (where R is read, a peak at the band's edge having no vertex) runs in full, at the design's
+// step, not as a screening run at 25 steps per contact.
+TEST(Objective, ABedsHintAtTheBandsEdgeIsNotAScreeningRun) {
+  const Design d = single({{"structure.damping_ratio", 0.7},
+                           {"particles.count", PeakSpec{}.bed_particles},
+                           {"particles.diameter", 0.006}});
+  Objective obj(d, one_thread());
+  const Evaluation& e = obj.evaluate(point_at(d, 0.040));
+  const Design at = obj.design_at(obj.rounded(point_at(d, 0.040)));
+  const double lo = at.excitation.band_lo;
+  ASSERT_FALSE(e.samples.empty());
+  ASSERT_NEAR(e.samples.front().frequency, lo, 1e-9 * lo);
+  const double dt = compile_model(at, lo).dt;
+  for (const RunResult& r : e.samples.front().replicates) EXPECT_NEAR(r.dt, dt, 1e-9 * dt);
+}
+
 // Warm starts (PeakSpec::warm_transient): after the first round a sample starts on the
 // equivalent linear orbit and discards warm_transient periods instead of the design's transient,
 // with the design's window; only for a cavity of at least bed_particles balls. The transient a
@@ -542,6 +559,9 @@ TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
     EXPECT_EQ(ea.samples[i].sigma_x, eb.samples[i].sigma_x);
     EXPECT_NEAR(transient(ea.samples[i]), 30.0, 0.01);
   }
+  ASSERT_FALSE(ea.guards.empty());
+  ASSERT_EQ(ea.guards.size(), eb.guards.size());
+  for (size_t i = 0; i < ea.guards.size(); ++i) EXPECT_EQ(ea.guards[i].sigma_x, eb.guards[i].sigma_x);
   for (const FrequencyResult& g : ea.guards) {
     EXPECT_NEAR(transient(g), 30.0, 0.01) << "guard " << g.frequency;
     EXPECT_NEAR(g.replicates[0].dt, ea.samples[0].replicates[0].dt, 1e-3 * g.replicates[0].dt)
