@@ -53,8 +53,8 @@ struct Solver {
   bool free_flight = false;  // simulation.free_flight: the structure alone while no contact is in reach
   bool cold = false;         // peak only: every run from rest (peak.warm_transient 0), as before session 8
   bool largest = false;  // peak only: R the largest sample (peak.vertex_replicates 0), as before session 8
-  bool fine =
-      false;  // peak only: a bed's screening runs at the scene's step (peak.screen_steps_per_contact 0)
+  // peak only: a bed's screening runs at the scene's step (peak.screen_steps_per_contact 0)
+  bool fine = false;
 };
 
 // The built-in configurations: "paper", "default" and the ablations between them.

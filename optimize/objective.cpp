@@ -246,12 +246,18 @@ double Objective::warm_zeta(const Evaluation& e, const Design& d, double x) cons
     }
   if (z.empty()) return 0;
   std::sort(z.begin(), z.end());
-  if (x <= z.front().first) return std::min(kMaxOrbitDamping, z.front().second);
-  if (x >= z.back().first) return std::min(kMaxOrbitDamping, z.back().second);
-  size_t i = 1;
-  while (z[i].first < x) ++i;
-  const double w = (x - z[i - 1].first) / (z[i].first - z[i - 1].first);
-  return std::min(kMaxOrbitDamping, (1 - w) * z[i - 1].second + w * z[i].second);
+  double zeta;
+  if (x <= z.front().first) {
+    zeta = z.front().second;
+  } else if (x >= z.back().first) {
+    zeta = z.back().second;
+  } else {
+    size_t i = 1;
+    while (z[i].first < x) ++i;
+    const double w = (x - z[i - 1].first) / (z[i].first - z[i - 1].first);
+    zeta = (1 - w) * z[i - 1].second + w * z[i].second;
+  }
+  return std::min(kMaxOrbitDamping, zeta);
 }
 
 void Objective::refresh(Evaluation& e) const {
@@ -361,9 +367,13 @@ void Objective::finish(Evaluation& e) const {
   // A bed's: the vertex sample (not the fit either: it would take the vertex alone).
   size_t most = 0;
   for (const FrequencyResult& s : e.samples) most = std::max(most, s.replicates.size());
-  int i = e.vertex > 0 ? vertex_index(e) : -1;
-  for (int k = 0; k < static_cast<int>(e.samples.size()) && e.vertex <= 0; ++k)
-    if (e.samples[k].replicates.size() == most && (i < 0 || e.samples[k].sigma_x > e.samples[i].sigma_x)) i = k;
+  int i = -1;
+  if (e.vertex > 0)
+    i = vertex_index(e);
+  else
+    for (int k = 0; k < static_cast<int>(e.samples.size()); ++k)
+      if (e.samples[k].replicates.size() == most && (i < 0 || e.samples[k].sigma_x > e.samples[i].sigma_x))
+        i = k;
   const FrequencyResult& s = e.samples[i];
   e.ratio = s.sigma_x / e.sigma_x0_max;
   e.ratio_stderr = s.sigma_x_stderr / e.sigma_x0_max;
@@ -504,6 +514,10 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   //    ends it at the vertex through the top three once they are within the first step's
   //    spacing, measured with fresh seeds (PeakSpec::vertex_replicates).
   const bool two_at_once = ps.refine >= 2;
+  // Whether the top three around sample i are within the first step's spacing.
+  const auto top_three_close = [&](int i) {
+    return e.samples[i + 1].frequency - e.samples[i - 1].frequency <= 2 * h * (1 + 1e-9);
+  };
   const auto read_at_vertex = [&](int i) {
     const double v = bed_vertex_at(e.samples[i - 1], e.samples[i], e.samples[i + 1]);
     sample(e, d, {v}, {}, true, ps.vertex_replicates);
@@ -513,7 +527,7 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     const int i = argmax(e.samples), n = static_cast<int>(e.samples.size());
     if (i == 0 || i == n - 1) break;  // the maximum is at the band's edge
     const FrequencyResult &L = e.samples[i - 1], &C = e.samples[i], &R = e.samples[i + 1];
-    if (bed_vertex && R.frequency - L.frequency <= 2 * h * (1 + 1e-9)) {
+    if (bed_vertex && top_three_close(i)) {
       read_at_vertex(i);
       break;
     }
@@ -535,8 +549,7 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   // read, not one more refinement.
   if (bed_vertex && e.vertex <= 0) {
     const int i = argmax(e.samples), n = static_cast<int>(e.samples.size());
-    if (i > 0 && i < n - 1 && e.samples[i + 1].frequency - e.samples[i - 1].frequency <= 2 * h * (1 + 1e-9))
-      read_at_vertex(i);
+    if (i > 0 && i < n - 1 && top_three_close(i)) read_at_vertex(i);
   }
 
   // 6. The samples that could be the maximum get every replicate; R is measured on them.
