@@ -207,7 +207,9 @@ struct Kernel {
     if (ep.kind == -1) track->tally->j_harmful += std::fabs(ep.impulse_x);
   }
 
-  void walls(int i) {
+  // The planes of a particle's cavity; a box tests only those whose bit (Wall index) is set in
+  // `planes`, which the caller has found within reach or in an open episode.
+  void walls(int i, unsigned planes) {
     const Vec3& q = p[i];
     const double r = radius[i];
     const double lx = q.x() - X;
@@ -222,13 +224,14 @@ struct Kernel {
       if (delta > 0) wall(i, n_w, delta, slot, x_wall);
       else if (delta >= -travel || (open & (1u << slot))) no_wall(i, n_w, delta, slot);
     };
-    plane(r - q.z(), kUp, wall_floor, false);
-    plane(q.z() + r - dz, kDown, wall_roof, false);
+    auto on = [planes](int wall) { return (planes >> wall) & 1u; };
+    if (on(wall_floor)) plane(r - q.z(), kUp, wall_floor, false);
+    if (on(wall_roof)) plane(q.z() + r - dz, kDown, wall_roof, false);
     if (box) {
-      plane(r - lx, kPlusX, wall_x_lo, true);
-      plane(lx + r - dx, kMinusX, wall_x_hi, true);
-      plane(r - q.y(), kPlusY, wall_y_lo, false);
-      plane(q.y() + r - dy, kMinusY, wall_y_hi, false);
+      if (on(wall_x_lo)) plane(r - lx, kPlusX, wall_x_lo, true);
+      if (on(wall_x_hi)) plane(lx + r - dx, kMinusX, wall_x_hi, true);
+      if (on(wall_y_lo)) plane(r - q.y(), kPlusY, wall_y_lo, false);
+      if (on(wall_y_hi)) plane(q.y() + r - dy, kMinusY, wall_y_hi, false);
     } else {
       const double R = 0.5 * dx;
       const double ex = lx - R, ey = q.y() - R;
@@ -323,13 +326,42 @@ void pairs_brute(Kernel& k, const Model& m) {
 }
 
 // Builds the neighbour list: every pair of one cavity closer than r_i + r_j + skin, found
-// through a cell grid with a half stencil. Pairs come out in cell order, then index order,
-// so the list (and the force summation order) depends only on the positions.
+// through a cell grid with a half stencil. The list is grouped by particle (LAMMPS's half
+// list): each particle a in cell order, then its partners b in its own cell after it and in the
+// 13 cells of the stencil, so the pair pass loads a once per group. Every entry is (min, max);
+// the order depends only on the positions, and so does the force summation.
 void build_list(const Model& m, const Config& c, GridScratch& g) {
-  g.list.clear();
-  auto consider = [&](int i, int j) {
-    const double reach = m.radius[i] + m.radius[j] + m.skin;
-    if ((c.p[j] - c.p[i]).squaredNorm() < reach * reach) g.list.emplace_back(std::min(i, j), std::max(i, j));
+  // A bed of 1000 at 2.6 g rebuilds every 30 steps or so and tests 9000 candidates for 1900
+  // pairs each time. So the test appends without a branch (a taken fifth mispredicts): every
+  // candidate is written at the list's end, and the end moves on only for a pair in reach. The
+  // list's storage is kept `room` entries ahead of it, and cut to the pairs found at the end.
+  const Vec3* __restrict p = c.p;
+  const double* __restrict rad = m.radius.data();
+  const double skin = m.skin;
+  size_t count = 0;
+  std::pair<int, int>* out = g.list.data();
+  auto room = [&](size_t need) {
+    if (g.list.size() < count + need) g.list.resize(std::max(2 * g.list.size(), count + need));
+    out = g.list.data();
+  };
+  g.group_owner.clear();
+  g.group_end.clear();
+  // Partners of a among items[b0, b1).
+  auto partners = [&](int a, const int* items, int b0, int b1) {
+    const P3 pa = p3(p[a]);
+    const double ra = rad[a] + skin;
+    for (int b = b0; b < b1; ++b) {
+      const int j = items[b];
+      const double reach = ra + rad[j];
+      const P3 d = p3(p[j]) - pa;
+      out[count] = {std::min(a, j), std::max(a, j)};
+      count += dot(d, d) < reach * reach;
+    }
+  };
+  auto close_group = [&](int a, size_t begin) {
+    if (count == begin) return;
+    g.group_owner.push_back(a);
+    g.group_end.push_back(static_cast<int>(count));
   };
   g.p_built.assign(c.p, c.p + m.n);
   g.built = true;
@@ -337,9 +369,17 @@ void build_list(const Model& m, const Config& c, GridScratch& g) {
   // Few particles per cavity: all pairs is cheaper than walking a grid of mostly empty cells.
   const int per = m.n / m.units;
   if (per <= 64) {
-    for (int u = 0; u < m.units; ++u)
-      for (int i = u * per; i < (u + 1) * per; ++i)
-        for (int j = i + 1; j < (u + 1) * per; ++j) consider(i, j);
+    g.items.resize(m.n);
+    for (int i = 0; i < m.n; ++i) g.items[i] = i;
+    for (int u = 0; u < m.units; ++u) {
+      room(static_cast<size_t>(per) * per / 2);
+      for (int i = u * per; i < (u + 1) * per; ++i) {
+        const size_t begin = count;
+        partners(i, g.items.data(), i + 1, (u + 1) * per);
+        close_group(i, begin);
+      }
+    }
+    g.list.resize(count);
     return;
   }
   const int nx = m.ncell[0], ny = m.ncell[1], nz = m.ncell[2];
@@ -367,6 +407,7 @@ void build_list(const Model& m, const Config& c, GridScratch& g) {
   static constexpr int off[13][3] = {{1, 0, 0},   {-1, 1, 0}, {0, 1, 0},  {1, 1, 0},  {-1, -1, 1},
                                      {0, -1, 1},  {1, -1, 1}, {-1, 0, 1}, {0, 0, 1},  {1, 0, 1},
                                      {-1, 1, 1},  {0, 1, 1},  {1, 1, 1}};
+  const int* items = g.items.data();
   for (int u = 0; u < m.units; ++u)
     for (int iz = 0; iz < nz; ++iz)
       for (int iy = 0; iy < ny; ++iy)
@@ -374,16 +415,27 @@ void build_list(const Model& m, const Config& c, GridScratch& g) {
           const int id = u * per_unit_cells + (iz * ny + iy) * nx + ix;
           const int b0 = g.start[id], b1 = g.start[id + 1];
           if (b0 == b1) continue;
-          for (int a = b0; a < b1; ++a)
-            for (int b = a + 1; b < b1; ++b) consider(g.items[a], g.items[b]);
+          // The stencil's occupied cells, as ranges of items.
+          int lo[13], hi[13], cells = 0, others = 0;
           for (const auto& o : off) {
             const int jx = ix + o[0], jy = iy + o[1], jz = iz + o[2];
             if (jx < 0 || jx >= nx || jy < 0 || jy >= ny || jz >= nz) continue;
             const int jd = u * per_unit_cells + (jz * ny + jy) * nx + jx;
-            for (int a = b0; a < b1; ++a)
-              for (int b = g.start[jd]; b < g.start[jd + 1]; ++b) consider(g.items[a], g.items[b]);
+            if (g.start[jd] == g.start[jd + 1]) continue;
+            lo[cells] = g.start[jd];
+            hi[cells] = g.start[jd + 1];
+            others += hi[cells] - lo[cells];
+            ++cells;
+          }
+          room(static_cast<size_t>(b1 - b0) * (b1 - b0 + others));
+          for (int a = b0; a < b1; ++a) {
+            const size_t begin = count;
+            partners(items[a], items, a + 1, b1);
+            for (int k = 0; k < cells; ++k) partners(items[a], items, lo[k], hi[k]);
+            close_group(items[a], begin);
           }
         }
+  g.list.resize(count);
 }
 
 // True when some particle has moved more than skin / 2 since the list was built: only then can
@@ -396,9 +448,44 @@ bool list_stale(const Model& m, const Config& c, const GridScratch& g) {
   return false;
 }
 
+// Most candidates of a list neither touch nor owe a dashpot tail (a bed of 1000 at 2.6 g: 2000
+// candidates, 60 contacts): a first pass picks, without branches, the pairs for which
+// Kernel::pair would do anything, by the same tests in the same arithmetic, and only those go
+// through it, in list order, so the forces are summed as before to the bit. A branch per
+// candidate mispredicted about as often as a pair touched.
 void pairs_list(Kernel& k, const Model& m, const Config& c, GridScratch& g) {
   if (list_stale(m, c, g)) build_list(m, c, g);
-  for (const auto& [i, j] : g.list) k.pair(i, j);
+  g.due.resize(g.list.size());
+  const std::pair<int, int>* __restrict list = g.list.data();
+  const Vec3* __restrict p = c.p;
+  const Vec3* __restrict vel = c.vel;
+  const double* __restrict rad = m.radius.data();
+  const double dt_weight = k.dt_weight;
+  int* __restrict due = g.due.data();
+  size_t hits = 0;
+  int e = 0;
+  for (size_t gi = 0; gi < g.group_owner.size(); ++gi) {
+    // From a's side: d and the relative velocity change sign together, so every quantity
+    // below is the same to the bit as from min's side in Kernel::pair.
+    const int a = g.group_owner[gi];
+    const P3 pa = p3(p[a]), va = p3(vel[a]);
+    const double ra = rad[a];
+    for (const int end = g.group_end[gi]; e < end; ++e) {
+      const int b = list[e].first + list[e].second - a;
+      const P3 d = p3(p[b]) - pa;
+      const double rs = ra + rad[b];
+      const double dist2 = dot(d, d);
+      const double sep = -dot(va - p3(vel[b]), d) * dt_weight;  // as in pair_tail
+      const bool touch = dist2 < rs * rs;
+      const bool tail = (sep > 0) & (sep > 0.5 * (dist2 - rs * rs));
+      due[hits] = e;
+      hits += touch | tail;
+    }
+  }
+  for (size_t h = 0; h < hits; ++h) {
+    const auto [i, j] = list[due[h]];
+    k.pair(i, j);
+  }
 }
 
 }  // namespace
@@ -414,7 +501,10 @@ void compute_forces(const Model& m, const Config& c, ForceOut& out, GridScratch&
   if (m.shape == ContainerShape::box) {
     // Most particles touch no wall, touched none a step ago (no dashpot tail is due) and have
     // no episode to close: a branch-free test on local copies (the kernel's members would be
-    // reloaded after every store to the force arrays). `reach` adds the step's travel.
+    // reloaded after every store to the force arrays). `reach` adds the step's travel. A plane
+    // out of reach with no episode open is not visited: a particle of a bed's bottom layer pays
+    // for the floor alone (bench/bed-1000). The tests are written as negations so that a
+    // non-finite position visits every plane.
     const double X = c.x, V = c.v, dx = m.dx, dy = m.dy, dz = m.dz, dt = m.dt;
     const double* __restrict rad = m.radius.data();
     const Vec3* __restrict p = c.p;
@@ -423,12 +513,17 @@ void compute_forces(const Model& m, const Config& c, ForceOut& out, GridScratch&
     for (int i = 0; i < m.n; ++i) {
       const double reach = rad[i] + (std::fabs(v[i].x() - V) + std::fabs(v[i].y()) + std::fabs(v[i].z())) * dt;
       const double lx = p[i].x() - X, y = p[i].y(), z = p[i].z();
-      const bool clear =
-          (z > reach) & (z < dz - reach) & (lx > reach) & (lx < dx - reach) & (y > reach) & (y < dy - reach);
-      if (!clear || (active && active[i])) k.walls(i);
+      const unsigned near = static_cast<unsigned>(!(z > reach)) << wall_floor |
+                            static_cast<unsigned>(!(z < dz - reach)) << wall_roof |
+                            static_cast<unsigned>(!(lx > reach)) << wall_x_lo |
+                            static_cast<unsigned>(!(lx < dx - reach)) << wall_x_hi |
+                            static_cast<unsigned>(!(y > reach)) << wall_y_lo |
+                            static_cast<unsigned>(!(y < dy - reach)) << wall_y_hi;
+      const unsigned planes = near | (active ? active[i] : 0u);
+      if (planes) k.walls(i, planes);
     }
   } else {
-    for (int i = 0; i < m.n; ++i) k.walls(i);
+    for (int i = 0; i < m.n; ++i) k.walls(i, ~0u);
   }
   switch (m.pairs) {
     case PairSearch::none: break;

@@ -51,6 +51,10 @@ struct GridScratch {
   std::vector<int> cell_of, start, items, cursor;
   std::vector<std::pair<int, int>> list;  // candidate pairs, i < j, in a deterministic order
   std::vector<Vec3> p_built;              // positions at the last build
+  // The list in groups by particle: group g is particle group_owner[g] with its partners in
+  // list[group_end[g - 1], group_end[g]).
+  std::vector<int> group_owner, group_end;
+  std::vector<int> due;  // per step: the list entries in or near contact
   bool built = false;
   std::int64_t rebuilds = 0;
 };
