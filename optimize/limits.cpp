@@ -17,15 +17,17 @@ namespace {
 
 // Bytes per particle, from the vectors the simulator sizes per particle (sim/model.h,
 // sim/state.h, sim/integrate.h, sim/forces.h). Vec3 is three doubles (24 bytes).
-constexpr double model_bytes = 5 * 8 + 4;  // radius, mass, inv_mass, inv_inertia, wall_damping; unit
+// radius, mass, inv_mass, inv_inertia, wall_damping; the last two per component; unit
+constexpr double model_bytes = 5 * 8 + 6 * 8 + 4;
 // p, vel, spin, force, torque; wall_active; partners before/now (16 ints each); n_before/now.
 constexpr double state_bytes = 5 * 24 + 1 + 2 * 16 * 4 + 2;
 constexpr double wall_episode_bytes = 16;  // per wall slot (6 for a box, 3 for a cylinder)
 constexpr double verlet_bytes = 2 * 24;    // predicted velocities and spins
 constexpr double rk4_bytes = 8 * 24;       // RK4 stages
-// Neighbour list: positions at the last build, cell of each particle, sorted items, and about
-// nine candidate pairs per particle in a dense bed (8 bytes each), doubled for vector growth.
-constexpr double list_bytes = 24 + 4 + 4 + 2 * 9 * 8;
+// Neighbour list: positions at the last build, cell of each particle, sorted items, a group
+// per particle (owner and end), and about nine candidate pairs per particle in a dense bed
+// (8 bytes each, and 4 for the step's due list), doubled for vector growth.
+constexpr double list_bytes = 24 + 4 + 4 + 2 * 4 + 2 * 9 * (8 + 4);
 constexpr double cell_bytes = 2 * 4;          // start and cursor, per grid cell
 constexpr double run_overhead_bytes = 256e3;  // results, batches, the thread's own allocations
 constexpr double model_overhead_bytes = 1e3;

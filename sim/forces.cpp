@@ -500,11 +500,12 @@ void compute_forces(const Model& m, const Config& c, ForceOut& out, GridScratch&
   Kernel k(m, c, out, track);
   if (m.shape == ContainerShape::box) {
     // Most particles touch no wall, touched none a step ago (no dashpot tail is due) and have
-    // no episode to close: a branch-free test on local copies (the kernel's members would be
-    // reloaded after every store to the force arrays). `reach` adds the step's travel. A plane
-    // out of reach with no episode open is not visited: a particle of a bed's bottom layer pays
-    // for the floor alone (bench/bed-1000). The tests are written as negations so that a
-    // non-finite position visits every plane.
+    // no episode to close: a test on local copies (the kernel's members would be reloaded
+    // after every store to the force arrays). `reach` adds the step's travel. The six plane
+    // tests are folded into one min and one max, which decide the same (the sign of a rounded
+    // difference is that of the exact one), and a particle out of reach pays for no more. A
+    // plane out of reach with no episode open is not visited: a particle of a bed's bottom
+    // layer pays for the floor alone (bench/bed-1000).
     const double X = c.x, V = c.v, dx = m.dx, dy = m.dy, dz = m.dz, dt = m.dt;
     const double* __restrict rad = m.radius.data();
     const Vec3* __restrict p = c.p;
@@ -513,14 +514,17 @@ void compute_forces(const Model& m, const Config& c, ForceOut& out, GridScratch&
     for (int i = 0; i < m.n; ++i) {
       const double reach = rad[i] + (std::fabs(v[i].x() - V) + std::fabs(v[i].y()) + std::fabs(v[i].z())) * dt;
       const double lx = p[i].x() - X, y = p[i].y(), z = p[i].z();
+      const double lo = std::min(std::min(z, lx), y);
+      const double hi = std::max(std::max(z - (dz - reach), lx - (dx - reach)), y - (dy - reach));
+      const unsigned open = active ? active[i] : 0u;
+      if ((lo > reach) & (hi < 0) & (open == 0)) continue;
       const unsigned near = static_cast<unsigned>(!(z > reach)) << wall_floor |
                             static_cast<unsigned>(!(z < dz - reach)) << wall_roof |
                             static_cast<unsigned>(!(lx > reach)) << wall_x_lo |
                             static_cast<unsigned>(!(lx < dx - reach)) << wall_x_hi |
                             static_cast<unsigned>(!(y > reach)) << wall_y_lo |
                             static_cast<unsigned>(!(y < dy - reach)) << wall_y_hi;
-      const unsigned planes = near | (active ? active[i] : 0u);
-      if (planes) k.walls(i, planes);
+      if (near | open) k.walls(i, near | open);
     }
   } else {
     for (int i = 0; i < m.n; ++i) k.walls(i, ~0u);

@@ -194,36 +194,41 @@ void leapfrog_step(const Model& m, State& s, Scratch& scratch, Tracker* track, P
   // The previous step's closing half kick and this step's opening half kick as one kick, in
   // the same pass as the drift and the dashpots' predicted velocity v(t) + dt a(t) (see
   // step_verlet): one pass over the particles.
+  //
+  // The loops run over the 3 n coordinates as flat arrays (a Vec3 is three doubles, no padding),
+  // with the same arithmetic per coordinate as on Vec3: the compiler then moves two coordinates
+  // per instruction, where per particle it stored each one alone (9 stores a particle).
+  static_assert(sizeof(Vec3) == 3 * sizeof(double));
   const double k = first ? 0.5 * m.dt : m.dt, h = 0.5 * m.dt, dt = m.dt;
-  const int n = m.n;
+  const int n = m.n, n3 = 3 * m.n;
   scratch.vel_damp.resize(n);
-  Vec3* __restrict vel = s.vel.data();
-  Vec3* __restrict pos = s.p.data();
-  Vec3* __restrict vd = scratch.vel_damp.data();
-  const Vec3* __restrict f = s.force.data();
-  const double* __restrict im = m.inv_mass.data();
-  for (int i = 0; i < n; ++i) {
-    const Vec3 a = im[i] * f[i];
-    vel[i] += k * a;
-    pos[i] += dt * vel[i];
-    vd[i] = vel[i] + h * a;
+  double* __restrict vel = s.vel.data()->data();
+  double* __restrict pos = s.p.data()->data();
+  double* __restrict vd = scratch.vel_damp.data()->data();
+  const double* __restrict f = s.force.data()->data();
+  const double* __restrict im = m.inv_mass3.data();
+  for (int c = 0; c < n3; ++c) {
+    const double a = im[c] * f[c];
+    vel[c] += k * a;
+    pos[c] += dt * vel[c];
+    vd[c] = vel[c] + h * a;
   }
   const Vec3* spin_damp = s.spin.data();  // no friction: no spin, nothing to predict
   if (m.friction) {
     scratch.spin_damp.resize(n);
-    Vec3* __restrict spin = s.spin.data();
-    Vec3* __restrict sd = scratch.spin_damp.data();
-    const Vec3* __restrict tq = s.torque.data();
-    const double* __restrict ii = m.inv_inertia.data();
-    for (int i = 0; i < n; ++i) {
-      const Vec3 alpha = ii[i] * tq[i];
-      spin[i] += k * alpha;
-      sd[i] = spin[i] + h * alpha;
+    double* __restrict spin = s.spin.data()->data();
+    double* __restrict sd = scratch.spin_damp.data()->data();
+    const double* __restrict tq = s.torque.data()->data();
+    const double* __restrict ii = m.inv_inertia3.data();
+    for (int c = 0; c < n3; ++c) {
+      const double alpha = ii[c] * tq[c];
+      spin[c] += k * alpha;
+      sd[c] = spin[c] + h * alpha;
     }
-    spin_damp = sd;
+    spin_damp = scratch.spin_damp.data();
   }
   const double a_struct = advance_structure(m, s, k);
-  evaluate(m, s, scratch, track, power, vd, s.v + h * a_struct, spin_damp, s.phase);
+  evaluate(m, s, scratch, track, power, scratch.vel_damp.data(), s.v + h * a_struct, spin_damp, s.phase);
   add_flows(s.flows, power, dt);
 }
 

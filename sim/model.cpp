@@ -53,6 +53,8 @@ Model compile_model(const Design& d, double frequency_hz) {
   m.mass.assign(m.n, mp);
   m.inv_mass.assign(m.n, 1 / mp);
   m.inv_inertia.assign(m.n, 1 / (0.4 * mp * r * r));
+  m.inv_mass3.assign(3 * static_cast<size_t>(m.n), 1 / mp);
+  m.inv_inertia3.assign(3 * static_cast<size_t>(m.n), 1 / (0.4 * mp * r * r));
   // Paper Eq. 4: the particle-wall dashpot uses the particle's mass, not the reduced mass with
   // the (movable) container, so a wall impact returns slightly less than e (0.747 for 0.75 at
   // mu = 0.027).

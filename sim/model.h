@@ -44,6 +44,9 @@ struct Model {
   // Particles, flat arrays (index i). unit[i] is the cavity particle i lives in.
   int n = 0;
   std::vector<double> radius, mass, inv_mass, inv_inertia, wall_damping;
+  // inv_mass and inv_inertia once per component (3 n): the leapfrog's loops run over the
+  // coordinates as one flat array.
+  std::vector<double> inv_mass3, inv_inertia3;
   std::vector<int> unit;
   double r_max = 0;
 
