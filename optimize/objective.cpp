@@ -337,6 +337,21 @@ void Objective::settle(Evaluation& e, const Design& d) {
     }
     return;
   }
+  // No vertex was read (the top at the band's edge, or the grid): R is the largest sample, so a
+  // flank that was run only to place the vertex (a screening run, coarse_) is run again in full
+  // under its own key before it can be picked.
+  std::vector<Job> redo;
+  for (const FrequencyResult& s : e.samples)
+    if (coarse_.erase({e.point, s.frequency})) {
+      redo.push_back({s.frequency, 0, static_cast<int>(s.replicates.size())});
+      freq_cache_.erase({e.point, s.frequency});
+    }
+  if (!redo.empty()) {
+    const int before = runs_;
+    simulate(e.point, d, redo);
+    e.runs += runs_ - before;
+    refresh(e);
+  }
   for (;;) {
     // The best fully replicated sample; every screened one that could beat it within the noise
     // gets the rest of the replicates.

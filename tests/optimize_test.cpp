@@ -487,6 +487,28 @@ TEST(Objective, ABedsHintAtTheBandsEdgeIsNotAScreeningRun) {
   for (const RunResult& r : e.samples.front().replicates) EXPECT_NEAR(r.dt, dt, 1e-9 * dt);
 }
 
+// The same scene reads no vertex (the top is at the band's edge), so R is the largest sample:
+// the flank above the hint, first run to place a vertex at a guard's step and precision, is run
+// again in full, and every sample R could be read off has the design's step and window.
+TEST(Objective, ABedWithoutAVertexReadsNoScreeningRun) {
+  const Design d = single({{"structure.damping_ratio", 0.7},
+                           {"particles.count", PeakSpec{}.bed_particles},
+                           {"particles.diameter", 0.006}});
+  Objective obj(d, one_thread());
+  const Evaluation& e = obj.evaluate(point_at(d, 0.040));
+  const Design at = obj.design_at(obj.rounded(point_at(d, 0.040)));
+  ASSERT_LE(e.vertex, 0);
+  ASSERT_GE(e.samples.size(), 2u);
+  const double window = at.simulation.periods - at.simulation.transient_periods;
+  for (const FrequencyResult& s : e.samples) {
+    const double dt = compile_model(at, s.frequency).dt;
+    for (const RunResult& r : s.replicates) {
+      EXPECT_NEAR(r.dt, dt, 1e-9 * dt) << s.frequency << " Hz";
+      EXPECT_NEAR(r.window_periods, window, 1e-6) << s.frequency << " Hz";
+    }
+  }
+}
+
 // Warm starts (PeakSpec::warm_transient): after the first round a sample starts on the
 // equivalent linear orbit and discards warm_transient periods instead of the design's transient,
 // with the design's window; only for a cavity of at least bed_particles balls. The transient a
