@@ -438,14 +438,22 @@ void build_list(const Model& m, const Config& c, GridScratch& g) {
   g.list.resize(count);
 }
 
-// True when some particle has moved more than skin / 2 since the list was built: only then can
-// a pair outside the list have closed the gap.
+// True when two particles may have closed the skin between them since the list was built: a
+// pair can close its gap by at most the sum of the two displacements, so the two largest
+// decide (half as many rebuilds as a single skin / 2 per particle would take when one fast
+// particle sets the pace; 23 % fewer in the bed of 1000 at 2.6 g). Free flight's bound keeps
+// every particle within skin / 2, which this allows.
 bool list_stale(const Model& m, const Config& c, const GridScratch& g) {
   if (!g.built || g.p_built.size() != static_cast<size_t>(m.n)) return true;
-  const double limit2 = 0.25 * m.skin * m.skin;
-  for (int i = 0; i < m.n; ++i)
-    if ((c.p[i] - g.p_built[i]).squaredNorm() > limit2) return true;
-  return false;
+  double first = 0, second = 0;  // the two largest squared displacements
+  for (int i = 0; i < m.n; ++i) {
+    const double d2 = (c.p[i] - g.p_built[i]).squaredNorm();
+    if (d2 > second) {
+      second = std::min(first, d2);
+      first = std::max(first, d2);
+    }
+  }
+  return !(std::sqrt(first) + std::sqrt(second) <= m.skin);
 }
 
 // Most candidates of a list neither touch nor owe a dashpot tail (a bed of 1000 at 2.6 g: 2000

@@ -45,8 +45,8 @@ struct Tracker {
 };
 
 // Scratch for the pair search: a cell grid that builds a Verlet neighbour list (pairs closer
-// than r_i + r_j + skin), rebuilt only when some particle has moved more than skin / 2 since
-// the last build, so that no pair can come into contact unseen. Sized once, reused.
+// than r_i + r_j + skin), rebuilt only when the two largest displacements since the last build
+// add up to more than the skin, so that no pair can come into contact unseen. Sized once, reused.
 struct GridScratch {
   std::vector<int> cell_of, start, items, cursor;
   std::vector<std::pair<int, int>> list;  // candidate pairs, i < j, in a deterministic order
