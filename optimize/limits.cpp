@@ -17,7 +17,7 @@ namespace {
 
 // Bytes per particle, from the vectors the simulator sizes per particle (sim/model.h,
 // sim/state.h, sim/integrate.h, sim/forces.h). Vec3 is three doubles (24 bytes).
-// radius, mass, inv_mass, inv_inertia, wall_damping; the last two per component; unit
+// radius, mass, inv_mass, inv_inertia, wall_damping; inv_mass and inv_inertia per component; unit
 constexpr double model_bytes = 5 * 8 + 6 * 8 + 4;
 // p, vel, spin, force, torque; wall_active; partners before/now (16 ints each); n_before/now.
 constexpr double state_bytes = 5 * 24 + 1 + 2 * 16 * 4 + 2;

@@ -484,8 +484,10 @@ void pairs_list(Kernel& k, const Model& m, const Config& c, GridScratch& g) {
       const double rs = ra + rad[b];
       const double dist2 = dot(d, d);
       const double sep = -dot(va - p3(vel[b]), d) * dt_weight;  // as in pair_tail
-      const bool touch = dist2 < rs * rs;
-      const bool tail = (sep > 0) & (sep > 0.5 * (dist2 - rs * rs));
+      // Written as the complements of pair()'s and pair_tail()'s early returns, so that a
+      // non-finite pair goes through pair() as it did before (and spreads its NaN).
+      const bool touch = !(dist2 >= rs * rs);
+      const bool tail = !((sep <= 0) | (sep <= 0.5 * (dist2 - rs * rs)));
       due[hits] = e;
       hits += touch | tail;
     }

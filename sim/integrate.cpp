@@ -39,6 +39,13 @@ void advance_phase(const Model& m, State& s) {
   }
 }
 
+// The coordinates of a Vec3 array as one flat array of 3 n doubles (a Vec3 is three doubles,
+// no padding). Not v.data()->data(): for an empty array that calls a member through null.
+static_assert(sizeof(Vec3) == 3 * sizeof(double));
+double* coords(std::vector<Vec3>& v) {
+  return reinterpret_cast<double*>(v.data());
+}
+
 // The leapfrog's structure part: the kick `k` with the force of the latest evaluation, the drift,
 // the clock and the phase. Returns that acceleration (the dashpot's predicted velocity needs it).
 double advance_structure(const Model& m, State& s, double k) {
@@ -198,14 +205,13 @@ void leapfrog_step(const Model& m, State& s, Scratch& scratch, Tracker* track, P
   // The loops run over the 3 n coordinates as flat arrays (a Vec3 is three doubles, no padding),
   // with the same arithmetic per coordinate as on Vec3: the compiler then moves two coordinates
   // per instruction, where per particle it stored each one alone (9 stores a particle).
-  static_assert(sizeof(Vec3) == 3 * sizeof(double));
   const double k = first ? 0.5 * m.dt : m.dt, h = 0.5 * m.dt, dt = m.dt;
   const int n = m.n, n3 = 3 * m.n;
   scratch.vel_damp.resize(n);
-  double* __restrict vel = s.vel.data()->data();
-  double* __restrict pos = s.p.data()->data();
-  double* __restrict vd = scratch.vel_damp.data()->data();
-  const double* __restrict f = s.force.data()->data();
+  double* __restrict vel = coords(s.vel);
+  double* __restrict pos = coords(s.p);
+  double* __restrict vd = coords(scratch.vel_damp);
+  const double* __restrict f = coords(s.force);
   const double* __restrict im = m.inv_mass3.data();
   for (int c = 0; c < n3; ++c) {
     const double a = im[c] * f[c];
@@ -216,9 +222,9 @@ void leapfrog_step(const Model& m, State& s, Scratch& scratch, Tracker* track, P
   const Vec3* spin_damp = s.spin.data();  // no friction: no spin, nothing to predict
   if (m.friction) {
     scratch.spin_damp.resize(n);
-    double* __restrict spin = s.spin.data()->data();
-    double* __restrict sd = scratch.spin_damp.data()->data();
-    const double* __restrict tq = s.torque.data()->data();
+    double* __restrict spin = coords(s.spin);
+    double* __restrict sd = coords(scratch.spin_damp);
+    const double* __restrict tq = coords(s.torque);
     const double* __restrict ii = m.inv_inertia3.data();
     for (int c = 0; c < n3; ++c) {
       const double alpha = ii[c] * tq[c];

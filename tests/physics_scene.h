@@ -59,6 +59,7 @@ inline void make_immobile(Model& m, int i) {
   m.mass[i] = 1e12 * m.mass[i];
   m.inv_mass[i] = 0;
   m.inv_inertia[i] = 0;
+  for (int c = 0; c < 3; ++c) m.inv_mass3[3 * i + c] = m.inv_inertia3[3 * i + c] = 0;
 }
 
 // Gives particle i radius r and density rho (the design file has one size per damper).
@@ -68,6 +69,10 @@ inline void set_particle(Model& m, int i, double r, double rho) {
   m.mass[i] = mass;
   m.inv_mass[i] = 1 / mass;
   m.inv_inertia[i] = 1 / (0.4 * mass * r * r);
+  for (int c = 0; c < 3; ++c) {
+    m.inv_mass3[3 * i + c] = m.inv_mass[i];
+    m.inv_inertia3[3 * i + c] = m.inv_inertia[i];
+  }
   m.wall_damping[i] = 2 * m.zeta_wall * std::sqrt(mass * m.k_wall);
   m.r_max = std::max(m.r_max, r);
 }
