@@ -470,13 +470,18 @@ TEST(Objective, AGuardClampedOntoASampleIsNotRun) {
   EXPECT_EQ(e.runs, static_cast<int>(e.samples.size() + e.guards.size()));
 }
 
+// A bed whose peak lies at the band's lower edge (a heavily damped structure).
+Design bed_peaking_at_the_bands_edge() {
+  return single({{"structure.damping_ratio", 0.7},
+                 {"particles.count", PeakSpec{}.bed_particles},
+                 {"particles.diameter", 0.006}});
+}
+
 // The same for a bed: its lower flank clamps onto the hint at the band's edge, and the hint
 // (where R is read, a peak at the band's edge having no vertex) runs in full, at the design's
 // step, not as a screening run at 25 steps per contact.
 TEST(Objective, ABedsHintAtTheBandsEdgeIsNotAScreeningRun) {
-  const Design d = single({{"structure.damping_ratio", 0.7},
-                           {"particles.count", PeakSpec{}.bed_particles},
-                           {"particles.diameter", 0.006}});
+  const Design d = bed_peaking_at_the_bands_edge();
   Objective obj(d, one_thread());
   const Evaluation& e = obj.evaluate(point_at(d, 0.040));
   const Design at = obj.design_at(obj.rounded(point_at(d, 0.040)));
@@ -491,9 +496,7 @@ TEST(Objective, ABedsHintAtTheBandsEdgeIsNotAScreeningRun) {
 // the flank above the hint, first run to place a vertex at a guard's step and precision, is run
 // again in full, and every sample R could be read off has the design's step and window.
 TEST(Objective, ABedWithoutAVertexReadsNoScreeningRun) {
-  const Design d = single({{"structure.damping_ratio", 0.7},
-                           {"particles.count", PeakSpec{}.bed_particles},
-                           {"particles.diameter", 0.006}});
+  const Design d = bed_peaking_at_the_bands_edge();
   Objective obj(d, one_thread());
   const Evaluation& e = obj.evaluate(point_at(d, 0.040));
   const Design at = obj.design_at(obj.rounded(point_at(d, 0.040)));
