@@ -324,14 +324,25 @@ json scene_fingerprint(const Design& d) {
 namespace {
 
 json point_json(const ReferencePoint& p) {
-  return {{"frequency_hz", p.frequency},
-          {"sigma_x", p.sigma_x},
-          {"sigma_x_stderr", p.sigma_x_stderr},
-          {"seeds", p.seeds}};
+  json j = {{"frequency_hz", p.frequency},
+            {"sigma_x", p.sigma_x},
+            {"sigma_x_stderr", p.sigma_x_stderr},
+            {"seeds", p.seeds}};
+  if (!p.values.empty()) j["sigma_x_of_the_last_seeds"] = p.values;
+  return j;
 }
 ReferencePoint point_from(const json& j) {
-  return {j.at("frequency_hz").get<double>(), j.at("sigma_x").get<double>(),
-          j.at("sigma_x_stderr").get<double>(), j.at("seeds").get<int>()};
+  ReferencePoint p{j.at("frequency_hz").get<double>(),
+                   j.at("sigma_x").get<double>(),
+                   j.at("sigma_x_stderr").get<double>(),
+                   j.at("seeds").get<int>(),
+                   {}};
+  if (j.contains("sigma_x_of_the_last_seeds"))
+    p.values = j["sigma_x_of_the_last_seeds"].get<std::vector<double>>();
+  if (p.values.size() > static_cast<size_t>(std::max(0, p.seeds)))
+    throw std::runtime_error(
+        fmt::format("point at {} Hz: {} values for {} seeds", p.frequency, p.values.size(), p.seeds));
+  return p;
 }
 
 // Mean over replicates and the standard error over seeds (the batch error for one seed).
@@ -344,6 +355,7 @@ ReferencePoint point_of(const FrequencyResult& f) {
   p.sigma_x = st.mean;
   p.sigma_x_stderr = st.n > 1 ? st.stderr_ : f.sigma_x_stderr;
   p.seeds = st.n;
+  p.values = std::move(s);
   return p;
 }
 
@@ -388,6 +400,12 @@ json to_json(const Reference& r) {
   json loc = json::array(), pts = json::array();
   for (const ReferencePoint& p : r.locate) loc.push_back(point_json(p));
   for (const ReferencePoint& p : r.points) pts.push_back(point_json(p));
+  json ext = json::array();
+  for (const Reference::Extension& e : r.extensions)
+    ext.push_back({{"created", e.created},
+                   {"seeds_per_point", e.seeds},
+                   {"cpu_seconds", e.cpu_seconds},
+                   {"command", e.command}});
   return {{"scene", r.scene},
           {"scene_physics", r.scene_json},
           {"convergence",
@@ -421,7 +439,8 @@ json to_json(const Reference& r) {
             {"noise_floor", number_or_null(r.half_step_floor)}}},
           {"cpu_seconds", r.cpu_seconds},
           {"command", r.command},
-          {"created", r.created}};
+          {"created", r.created},
+          {"extensions", ext}};
 }
 
 Reference reference_from_json(const json& j) {
@@ -465,6 +484,10 @@ Reference reference_from_json(const json& j) {
   r.cpu_seconds = j.value("cpu_seconds", 0.0);
   r.command = j.value("command", "");
   r.created = j.value("created", "");
+  if (j.contains("extensions"))
+    for (const json& e : j["extensions"])
+      r.extensions.push_back({e.at("created").get<std::string>(), e.at("seeds_per_point").get<int>(),
+                              e.at("cpu_seconds").get<double>(), e.value("command", "")});
   return r;
 }
 
@@ -504,6 +527,7 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
   po.threads = threads;
   po.stop = log.stop;
   const std::uint64_t ref_seed = 7777;  // a seed family of its own: not the bench's seeds
+  static_assert(ref_seed + 2 == reference_measure_seed);
 
   // 1. Locate the band maximum roughly: a coarse sweep with the scene's Verlet (only where).
   //    Given frequencies (a top known from an earlier reference) skip it: the step check then
@@ -791,6 +815,65 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
   }
   ref.cpu_seconds = cpu_now() - cpu0;
   return ref;
+}
+
+ReferencePoint pooled(const ReferencePoint& p, const std::vector<double>& more) {
+  if (p.seeds < 2) throw std::invalid_argument("pooled: a point needs two seeds or more");
+  if (more.empty()) return p;
+  // Mean and sum of squared deviations of the seeds so far, recovered from the stored
+  // standard error (stat_of: se^2 = M2 / (n - 1) / n), then Chan's update with the new block.
+  const double na = p.seeds;
+  const double m2a = p.sigma_x_stderr * p.sigma_x_stderr * na * (na - 1);
+  const Stat b = stat_of(more);
+  double m2b = 0;
+  for (double x : more) m2b += (x - b.mean) * (x - b.mean);
+  const double nb = b.n, n = na + nb, delta = b.mean - p.sigma_x;
+  ReferencePoint q = p;
+  q.seeds = p.seeds + b.n;
+  q.sigma_x = p.sigma_x + delta * nb / n;
+  const double m2 = m2a + m2b + delta * delta * na * nb / n;
+  q.sigma_x_stderr = std::sqrt(m2 / (n - 1) / n);
+  q.values.insert(q.values.end(), more.begin(), more.end());  // still the last seeds' values
+  return q;
+}
+
+Design reference_measure_design(const Scene& scene, const Reference& ref) {
+  return with_sim(scene, ref.integrator, ref.steps_per_contact, ref.periods, ref.transient_periods, 1,
+                  reference_measure_seed);
+}
+
+std::vector<opt::RunTask> extension_tasks(const Reference& ref, const Design& design, int seeds) {
+  std::vector<opt::RunTask> tasks;
+  for (int k = 0; k < seeds; ++k)
+    for (const ReferencePoint& p : ref.points) tasks.push_back({&design, p.frequency, p.seeds + k});
+  return tasks;
+}
+
+Reference extended(const Reference& ref, const std::vector<opt::RunTask>& tasks,
+                   const std::vector<RunResult>& results, const std::string& command) {
+  if (tasks.size() != results.size() || ref.points.empty() || tasks.size() % ref.points.size() != 0)
+    throw std::invalid_argument("extended: results do not match the tasks");
+  Reference r = ref;
+  for (ReferencePoint& p : r.points) {
+    std::vector<double> more;
+    for (size_t i = 0; i < tasks.size(); ++i)
+      if (tasks[i].frequency == p.frequency) more.push_back(results[i].sigma_x);
+    p = pooled(p, more);
+  }
+  const auto top = std::max_element(r.points.begin(), r.points.end(),
+                                    [](auto& a, auto& b) { return a.sigma_x < b.sigma_x; });
+  r.ratio = top->sigma_x / r.sigma_x0_max;
+  r.ratio_stderr = top->sigma_x_stderr / r.sigma_x0_max;
+  r.resonance_frequency = top->frequency;
+  r.sigma_res = top->sigma_x;
+  r.sigma_res_stderr = top->sigma_x_stderr;
+  r.seeds = r.points.front().seeds;
+  for (const ReferencePoint& p : r.points) r.seeds = std::min(r.seeds, p.seeds);
+  double seconds = 0;  // of the runs themselves, also those a journal kept from an earlier try
+  for (const RunResult& x : results) seconds += x.wall_seconds;
+  r.cpu_seconds += seconds;
+  r.extensions.push_back({now_iso(), static_cast<int>(tasks.size() / ref.points.size()), seconds, command});
+  return r;
 }
 
 // ---------------------------------------------------------------------------------------------

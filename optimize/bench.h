@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "optimize/runner.h"
 #include "sim/design.h"
 
 namespace pdamp::bench {
@@ -101,7 +102,17 @@ struct ReferencePoint {
   double frequency = 0;
   double sigma_x = 0, sigma_x_stderr = 0;  // mean over seeds, standard error over seeds
   int seeds = 0;
+  // sigma_x of the last values.size() replicates (seeds - values.size() .. seeds - 1), where the
+  // file kept them; a reference made before they were kept has the first seeds only as a mean
+  // and a standard error, which pooled() takes exactly.
+  std::vector<double> values;
 };
+
+// The point with `more` seeds (the next replicates) pooled in: the mean and the sum of squared
+// deviations recovered from (seeds, sigma_x, sigma_x_stderr) and updated as Chan et al. do, so
+// the result is the mean and standard error over all seeds. Needs seeds >= 2 (a standard error
+// over seeds, not the batch error of one run).
+ReferencePoint pooled(const ReferencePoint& p, const std::vector<double>& more);
 
 struct Reference {
   std::string scene;
@@ -129,6 +140,15 @@ struct Reference {
   double half_step_sigma = nan, half_step_change = nan, half_step_floor = nan;
   double cpu_seconds = 0;
   std::string command, created;
+  // Seeds added later (extended()), oldest first: when, how many per point, the seconds the
+  // runs took (each on one thread), the command.
+  struct Extension {
+    std::string created;
+    int seeds = 0;
+    double cpu_seconds = 0;
+    std::string command;
+  };
+  std::vector<Extension> extensions;
 };
 
 nlohmann::json to_json(const Reference& r);
@@ -163,6 +183,24 @@ struct ProgressSink {
 };
 
 Reference make_reference(const Scene& scene, const ReferencePlan& plan, int threads, const ProgressSink& log);
+
+// The seed family of a reference's measurement: replicate k of every point runs from
+// replicate_seed(reference_measure_seed, k).
+inline constexpr std::uint64_t reference_measure_seed = 7779;
+
+// What extend_reference runs: `seeds` more replicates at every measured point of `ref`, with
+// the integrator, step and window the reference names (not the caller's), replicates
+// p.seeds .. p.seeds + seeds - 1, seed-major so that a run stopped part-way has spent its time
+// evenly over the points. The tasks point into `design`, which must outlive them.
+Design reference_measure_design(const Scene& scene, const Reference& ref);
+std::vector<opt::RunTask> extension_tasks(const Reference& ref, const Design& design, int seeds);
+
+// The reference with those runs' sigma_x pooled into its points (results in extension_tasks'
+// order); R_ref, the resonance and its sigma_x are read again from the pooled points, and the
+// extension is recorded with `command`. A noise floor too large to resolve a target falls as
+// 1 / sqrt(seeds), so a reference can be refined over several sessions without being made again.
+Reference extended(const Reference& ref, const std::vector<opt::RunTask>& tasks,
+                   const std::vector<RunResult>& results, const std::string& command);
 
 // ---------------------------------------------------------------------------------------------
 // Bench.

@@ -11,6 +11,7 @@
 #include "optimize/bench.h"
 #include "optimize/cli_common.h"
 #include "optimize/output.h"
+#include "optimize/runner.h"
 #include "optimize/stress.h"
 #include "sim/run.h"
 
@@ -29,6 +30,7 @@ struct BenchArgs {
   double max_seconds = 0;  // 0: 600, or 60 with --quick
   double target = 0.01;
   bool json = false, quick = false, list = false, make_reference = false, stress = false;
+  int extend_reference = 0;  // seeds to add at every point of each scene's reference
   // Reference plan.
   bench::ReferencePlan plan;
   // Peer.
@@ -39,6 +41,72 @@ struct BenchArgs {
 
 void progress(const std::string& s) {
   fmt::print(stderr, "bench: {}\n", s);
+}
+
+// --extend-reference N: N more seeds at every point of each scene's reference, through a
+// journal beside it (NAME.json.journal), so that a stopped run loses only the runs in progress
+// and the same command resumes; the reference is rewritten once every run has finished.
+int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scenes,
+                      const std::string& ref_dir) {
+  std::vector<bench::Reference> refs(scenes.size());
+  for (size_t i = 0; i < scenes.size(); ++i) {  // every reference readable before any work
+    std::string why;
+    if (!bench::load_reference(ref_dir, scenes[i], refs[i], why))
+      throw UsageError("--extend-reference: " + why);
+    for (const bench::ReferencePoint& p : refs[i].points)
+      if (p.seeds < 2)
+        throw UsageError(
+            fmt::format("--extend-reference: {}: the point at {} Hz has {} seed(s); 2 or more are "
+                        "needed to pool",
+                        (fs::path(ref_dir) / (scenes[i].name + ".json")).string(), p.frequency, p.seeds));
+    check_output("--reference-dir", (fs::path(ref_dir) / (scenes[i].name + ".json")).string());
+  }
+  for (size_t i = 0; i < scenes.size(); ++i) {
+    const bench::Scene& s = scenes[i];
+    const bench::Reference& ref = refs[i];
+    const fs::path p = fs::path(ref_dir) / (s.name + ".json");
+    const Design d = naming_design(s.design, [&] { return bench::reference_measure_design(s, ref); });
+    const std::vector<opt::RunTask> tasks = bench::extension_tasks(ref, d, a.extend_reference);
+    const std::string journal = p.string() + ".journal";
+    opt::JournalInfo info;
+    std::unique_ptr<opt::Runner> runner;
+    try {
+      runner =
+          opt::with_journal(opt::local_runner(a.threads), journal,
+                            fmt::format("extend-reference\n{}\n{} {} {} {}", d.raw.dump(), ref.integrator,
+                                        ref.steps_per_contact, ref.periods, ref.transient_periods),
+                            true, &info);
+    } catch (const std::runtime_error& e) {
+      throw UsageError(one_line(e.what()));
+    }
+    progress(
+        fmt::format("{}: {} more seed(s) at each of {} point(s): {} runs of {} periods ({} at {} steps per "
+                    "contact), journal {}",
+                    s.name, a.extend_reference, ref.points.size(), tasks.size(), ref.periods, ref.integrator,
+                    ref.steps_per_contact, journal));
+    size_t finished = 0;
+    const std::vector<RunResult> results =
+        runner->run(tasks, &stop_flag(), [&](size_t k, const RunResult& r) {
+          progress(fmt::format("{}: {:.4g} Hz, replicate {}: sigma_x = {:.4e} m, {:.0f} s ({} / {})", s.name,
+                               tasks[k].frequency, tasks[k].replicate, r.sigma_x, r.wall_seconds, ++finished,
+                               tasks.size()));
+        });
+    std::string cmd = fmt::format("pdamp bench --extend-reference {} --scene {}", a.extend_reference, s.name);
+    for (const std::string& o : a.sets) cmd += fmt::format(" --set '{}'", o);
+    const bench::Reference r = bench::extended(ref, tasks, results, cmd);
+    write_file_atomic(p.string(), bench::to_json(r).dump(2) + "\n");
+    runner.reset();  // closes the journal
+    std::error_code ec;
+    fs::remove(journal, ec);
+    fmt::print(
+        "{}: R_ref = {:.4f} +- {:.4f} ({:.2f} %) at {:.4g} Hz, was {:.4f} +- {:.4f} ({:.2f} %); {} to {} "
+        "seeds "
+        "per point; {} run(s) from the journal; {:.0f} s of runs -> {}\n",
+        s.name, r.ratio, r.ratio_stderr, 100 * r.ratio_stderr / r.ratio, r.resonance_frequency, ref.ratio,
+        ref.ratio_stderr, 100 * ref.ratio_stderr / ref.ratio, ref.seeds, r.seeds, info.reused,
+        r.extensions.back().cpu_seconds, p.string());
+  }
+  return 0;
 }
 
 int run_bench(BenchArgs& a) {
@@ -132,6 +200,8 @@ int run_bench(BenchArgs& a) {
     }
     return 0;
   }
+
+  if (a.extend_reference > 0) return extend_references(a, scenes, ref_dir);
 
   json out = json::object();
   bench::Options o;
@@ -241,6 +311,11 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
       "the suite's cases); exit 1 if a case is unsound");
   b->add_flag("--make-reference", a->make_reference,
               "Compute and write the converged reference of each scene");
+  b->add_option(
+       "--extend-reference", a->extend_reference,
+       "Add N seeds at every measured frequency of each scene's reference, with the integrator, step "
+       "and window it names, and pool them in (resumable: a journal beside the reference)")
+      ->check(CLI::Range(1, 100000));
   b->add_option("--ref-seeds", a->plan.seeds, "Reference: seeds per measured frequency")
       ->check(CLI::Range(2, 10000));
   b->add_option("--ref-periods", a->plan.periods, "Reference: periods per run")->check(CLI::Range(2.0, 1e6));
@@ -275,6 +350,15 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
       ->expected(1, 99);
   runners.push_back([b, a] {
     if (!b->parsed()) return -1;
+    if (a->extend_reference > 0 &&
+        (a->make_reference || a->stress || !a->peer.empty() || !a->solvers.empty()))
+      throw UsageError(
+          "--extend-reference: runs alone (no --make-reference, --stress, --peer or --solver; --scene picks "
+          "the "
+          "references)");
+    if (a->extend_reference > 0 && a->scenes.empty())
+      throw UsageError(
+          "--extend-reference: name the scene(s) with --scene (hours of runs are not a default)");
     if (a->plan.transient_periods >= a->plan.periods)
       throw UsageError("--ref-transient: must be less than --ref-periods");
     auto& f = a->plan.frequencies;

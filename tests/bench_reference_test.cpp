@@ -3,6 +3,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "optimize/bench.h"
 #include "tests/cli_run.h"
 
 namespace pdamp {
@@ -43,6 +44,79 @@ TEST(BenchReference, RefusesARepeatedOrOutOfBandFrequencyAndWritesNothing) {
   EXPECT_NE(outside.code, 0);
   EXPECT_NE(outside.err.find("outside"), std::string::npos) << outside.err;
   EXPECT_FALSE(std::filesystem::exists(dir.path() / "single-nograv.json"));
+}
+
+TEST(BenchReference, PoolingMoreSeedsGivesTheMeanAndStandardErrorOfAllOfThem) {
+  // Spread like fig9-200's seeds (about 4 % of sigma_x): the first three are known only by their
+  // mean and standard error, as in a reference made before per-seed values were kept.
+  const std::vector<double> all = {5.62e-3, 6.01e-3, 5.83e-3, 5.57e-3, 6.12e-3, 5.90e-3};
+  const bench::Stat first = bench::stat_of({all.begin(), all.begin() + 3});
+  bench::ReferencePoint p{9.75, first.mean, first.stderr_, 3, {}};
+  const bench::ReferencePoint q = bench::pooled(p, {all.begin() + 3, all.end()});
+  const bench::Stat whole = bench::stat_of(all);
+  EXPECT_EQ(q.seeds, 6);
+  EXPECT_NEAR(q.sigma_x, whole.mean, 1e-15 * whole.mean);
+  EXPECT_NEAR(q.sigma_x_stderr, whole.stderr_, 1e-12 * whole.stderr_);
+  EXPECT_EQ(q.values, std::vector<double>(all.begin() + 3, all.end()));
+  // And once more: the values kept so far are the last seeds', in order.
+  const bench::ReferencePoint r = bench::pooled(q, {5.75e-3});
+  EXPECT_EQ(r.values, std::vector<double>({5.57e-3, 6.12e-3, 5.90e-3, 5.75e-3}));
+  std::vector<double> seven = all;
+  seven.push_back(5.75e-3);
+  EXPECT_NEAR(r.sigma_x_stderr, bench::stat_of(seven).stderr_, 1e-12 * r.sigma_x_stderr);
+  // One seed has no spread over seeds to pool (its stderr is a batch error): refused.
+  EXPECT_THROW(bench::pooled({9.75, 5.8e-3, 1e-5, 1, {}}, {5.9e-3}), std::invalid_argument);
+}
+
+TEST(BenchReference, ExtendingByTwoSeedsIsMakingItWithTwoMore) {
+  // Replicate k runs from the same seed whichever command runs it, so a reference of 2 seeds
+  // extended by 2 is the reference of 4 seeds, to rounding.
+  testing::ScratchDir two("bench_reference_two"), four("bench_reference_four");
+  const std::string plan =
+      "--scene single-nograv --ref-frequencies 11.24 11.2 --ref-periods 60 --ref-transient 20 "
+      "--ref-no-half-step --threads 2";
+  ASSERT_EQ(testing::run_cli(fmt::format("bench --make-reference {} --ref-seeds 2 --reference-dir {}", plan,
+                                         two.path().string()))
+                .code,
+            0);
+  ASSERT_EQ(testing::run_cli(fmt::format("bench --make-reference {} --ref-seeds 4 --reference-dir {}", plan,
+                                         four.path().string()))
+                .code,
+            0);
+  const auto r = testing::run_cli(
+      fmt::format("bench --extend-reference 2 --scene single-nograv --reference-dir {} --threads 2",
+                  two.path().string()));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(two.path() / "single-nograv.json.journal"));
+  const json a = json::parse(testing::slurp_file(two.path() / "single-nograv.json"));
+  const json b = json::parse(testing::slurp_file(four.path() / "single-nograv.json"));
+  const json &pa = a.at("measure").at("points"), &pb = b.at("measure").at("points");
+  ASSERT_EQ(pa.size(), 2u);
+  for (size_t i = 0; i < 2; ++i) {
+    EXPECT_EQ(pa[i].at("seeds").get<int>(), 4);
+    EXPECT_EQ(pa[i].at("sigma_x_of_the_last_seeds"), pb[i].at("sigma_x_of_the_last_seeds"));
+    const double s = pb[i].at("sigma_x").get<double>(), se = pb[i].at("sigma_x_stderr").get<double>();
+    EXPECT_NEAR(pa[i].at("sigma_x").get<double>(), s, 1e-14 * s);
+    EXPECT_NEAR(pa[i].at("sigma_x_stderr").get<double>(), se, 1e-9 * se);
+  }
+  EXPECT_NEAR(a.at("ratio").get<double>(), b.at("ratio").get<double>(), 1e-14);
+  EXPECT_EQ(a.at("measure").at("seeds").get<int>(), 4);
+  ASSERT_EQ(a.at("extensions").size(), 1u);
+  EXPECT_EQ(a["extensions"][0].at("seeds_per_point").get<int>(), 2);
+  EXPECT_NE(a["extensions"][0].at("command").get<std::string>().find("--extend-reference 2"),
+            std::string::npos);
+}
+
+TEST(BenchReference, ExtendingAMissingReferenceIsRefusedAndWritesNothing) {
+  testing::ScratchDir dir("bench_reference_missing");
+  const auto r = testing::run_cli(fmt::format(
+      "bench --extend-reference 2 --scene single-nograv --reference-dir {}", dir.path().string()));
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("single-nograv.json"), std::string::npos) << r.err;
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+  const auto unnamed = testing::run_cli("bench --extend-reference 2");
+  EXPECT_EQ(unnamed.code, 2);
+  EXPECT_NE(unnamed.err.find("--scene"), std::string::npos) << unnamed.err;
 }
 
 }  // namespace
