@@ -404,7 +404,7 @@ json to_json(const Reference& r) {
   for (const Reference::Extension& e : r.extensions)
     ext.push_back({{"created", e.created},
                    {"seeds_per_point", e.seeds},
-                   {"cpu_seconds", e.cpu_seconds},
+                   {"run_seconds", e.run_seconds},
                    {"command", e.command}});
   return {{"scene", r.scene},
           {"scene_physics", r.scene_json},
@@ -487,7 +487,7 @@ Reference reference_from_json(const json& j) {
   if (j.contains("extensions"))
     for (const json& e : j["extensions"])
       r.extensions.push_back({e.at("created").get<std::string>(), e.at("seeds_per_point").get<int>(),
-                              e.at("cpu_seconds").get<double>(), e.value("command", "")});
+                              e.at("run_seconds").get<double>(), e.value("command", "")});
   return r;
 }
 
@@ -871,7 +871,6 @@ Reference extended(const Reference& ref, const std::vector<opt::RunTask>& tasks,
   for (const ReferencePoint& p : r.points) r.seeds = std::min(r.seeds, p.seeds);
   double seconds = 0;  // of the runs themselves, also those a journal kept from an earlier try
   for (const RunResult& x : results) seconds += x.wall_seconds;
-  r.cpu_seconds += seconds;
   r.extensions.push_back({now_iso(), static_cast<int>(tasks.size() / ref.points.size()), seconds, command});
   return r;
 }
@@ -977,6 +976,59 @@ double planned_work(const Design& d, const Solver& s, double f_hint) {
   }
   const Model m = compile_model(d, f_hint);
   return 6.0 * static_cast<double>(m.total_steps) * m.n;
+}
+
+}  // namespace
+
+namespace {
+
+// The reference's measured point at `frequency` (where an evaluation's sigma_x at the resonance
+// was run), or null.
+const ReferencePoint* reference_point_at(const Reference& ref, double frequency) {
+  for (const ReferencePoint& p : ref.points)
+    if (std::fabs(p.frequency - frequency) <= 1e-9 * std::fabs(frequency)) return &p;
+  return nullptr;
+}
+
+// A row's statistics over its evaluations, and its errors against the scene's reference. sigma_x
+// is compared at the frequency its runs used, when they all used one that the reference measured.
+void summarize(Row& row, const SceneResult& res, double target) {
+  if (row.status != "ok" || row.evals.empty()) return;
+  std::vector<double> r, rf, sg, work, wall, cpu, win;
+  double best = std::numeric_limits<double>::infinity();
+  row.energy_error = 0;
+  row.max_overlap = 0;
+  for (const Evaluation& e : row.evals) {
+    r.push_back(e.ratio);
+    if (std::isfinite(e.ratio_fit)) rf.push_back(e.ratio_fit);
+    sg.push_back(e.sigma_res);
+    work.push_back(e.particle_steps);
+    wall.push_back(e.wall_seconds);
+    cpu.push_back(e.cpu_seconds);
+    win.push_back(e.window_periods);
+    if (e.particle_steps > 0) best = std::min(best, e.wall_seconds / e.particle_steps);
+    row.energy_error = std::max(row.energy_error, e.energy_error);
+    row.max_overlap = std::max(row.max_overlap, e.max_overlap);
+  }
+  row.ratio = stat_of(r);
+  if (rf.size() == r.size()) row.ratio_fit = stat_of(rf);
+  row.sigma_res = stat_of(sg);
+  row.work = stat_of(work).mean;
+  row.seconds = row.work * best;
+  row.rate = 1 / best;
+  row.seconds_mean = stat_of(wall).mean;
+  row.cpu_seconds = stat_of(cpu).mean;
+  row.window_periods = stat_of(win).mean;
+  if (res.have_reference) {
+    row.ratio_error = error_of(row.ratio, res.reference.ratio, res.reference.ratio_stderr, target);
+    const double f = row.evals.front().sigma_res_frequency;
+    const bool one = std::all_of(row.evals.begin(), row.evals.end(),
+                                 [&](const Evaluation& e) { return e.sigma_res_frequency == f; });
+    if (const ReferencePoint* p = one ? reference_point_at(res.reference, f) : nullptr)
+      row.sigma_error = error_of(row.sigma_res, p->sigma_x, p->sigma_x_stderr, target);
+    if (row.ratio_fit.n > 0)
+      row.ratio_fit_error = error_of(row.ratio_fit, res.reference.ratio, res.reference.ratio_stderr, target);
+  }
 }
 
 }  // namespace
@@ -1110,6 +1162,7 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
         const FrequencyResult fr = run_frequencies(dk, {f_res}, po)[0];
         ev.sigma_res = fr.sigma_x;
         ev.sigma_res_stderr = fr.sigma_x_stderr;
+        ev.sigma_res_frequency = f_res;
         row.evals.push_back(ev);
         say(opt.log,
             fmt::format("{} / {} seed {}: R = {:.4f} ({}), {:.1f} s, {} runs at {} frequencies{}", sc.name,
@@ -1123,42 +1176,7 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
       }
 
     // Statistics.
-    for (Row& row : res.rows) {
-      if (row.status != "ok" || row.evals.empty()) continue;
-      std::vector<double> r, rf, sg, work, wall, cpu, win;
-      double best = std::numeric_limits<double>::infinity();
-      row.energy_error = 0;
-      row.max_overlap = 0;
-      for (const Evaluation& e : row.evals) {
-        r.push_back(e.ratio);
-        if (std::isfinite(e.ratio_fit)) rf.push_back(e.ratio_fit);
-        sg.push_back(e.sigma_res);
-        work.push_back(e.particle_steps);
-        wall.push_back(e.wall_seconds);
-        cpu.push_back(e.cpu_seconds);
-        win.push_back(e.window_periods);
-        if (e.particle_steps > 0) best = std::min(best, e.wall_seconds / e.particle_steps);
-        row.energy_error = std::max(row.energy_error, e.energy_error);
-        row.max_overlap = std::max(row.max_overlap, e.max_overlap);
-      }
-      row.ratio = stat_of(r);
-      if (rf.size() == r.size()) row.ratio_fit = stat_of(rf);
-      row.sigma_res = stat_of(sg);
-      row.work = stat_of(work).mean;
-      row.seconds = row.work * best;
-      row.rate = 1 / best;
-      row.seconds_mean = stat_of(wall).mean;
-      row.cpu_seconds = stat_of(cpu).mean;
-      row.window_periods = stat_of(win).mean;
-      if (res.have_reference) {
-        row.ratio_error = error_of(row.ratio, res.reference.ratio, res.reference.ratio_stderr, opt.target);
-        row.sigma_error =
-            error_of(row.sigma_res, res.reference.sigma_res, res.reference.sigma_res_stderr, opt.target);
-        if (row.ratio_fit.n > 0)
-          row.ratio_fit_error =
-              error_of(row.ratio_fit, res.reference.ratio, res.reference.ratio_stderr, opt.target);
-      }
-    }
+    for (Row& row : res.rows) summarize(row, res, opt.target);
     out.push_back(std::move(res));
   }
   return out;
@@ -1219,6 +1237,7 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
                       {"peak_frequency_hz", number_or_null(e.peak_frequency)},
                       {"sigma_res", number_or_null(e.sigma_res)},
                       {"sigma_res_stderr", number_or_null(e.sigma_res_stderr)},
+                      {"sigma_res_frequency_hz", e.sigma_res_frequency},
                       {"wall_seconds", e.wall_seconds},
                       {"cpu_seconds", e.cpu_seconds},
                       {"particle_steps", e.particle_steps},
@@ -1251,7 +1270,10 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
                       {"max_overlap_ratio", number_or_null(r.max_overlap)},
                       {"evaluations", ev}});
     }
-    json j = {{"scene", s.scene.name}, {"path", s.scene.path}, {"rows", rows}};
+    json j = {{"scene", s.scene.name},
+              {"path", s.scene.path},
+              {"scene_physics", scene_fingerprint(s.scene.design)},
+              {"rows", rows}};
     if (s.have_reference) {
       j["reference"] = {{"ratio", s.reference.ratio},
                         {"ratio_stderr", s.reference.ratio_stderr},
@@ -1278,6 +1300,125 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
            "seeds "
            "(min-of-k); seeds of all configurations interleaved"},
           {"scenes", scenes}};
+}
+
+namespace {
+
+Evaluation evaluation_from_json(const json& e, double sigma_frequency) {
+  Evaluation v;
+  v.seed = e.at("seed").get<std::uint64_t>();
+  v.ratio = number_or_nan(e, "ratio");
+  v.ratio_stderr = number_or_nan(e, "ratio_stderr");
+  v.ratio_fit = number_or_nan(e, "ratio_fit");
+  v.ratio_fit_stderr = number_or_nan(e, "ratio_fit_stderr");
+  v.peak_frequency = number_or_nan(e, "peak_frequency_hz");
+  v.sigma_res = number_or_nan(e, "sigma_res");
+  v.sigma_res_stderr = number_or_nan(e, "sigma_res_stderr");
+  v.sigma_res_frequency =
+      e.contains("sigma_res_frequency_hz") ? number_or_nan(e, "sigma_res_frequency_hz") : sigma_frequency;
+  v.wall_seconds = e.at("wall_seconds").get<double>();
+  v.cpu_seconds = e.at("cpu_seconds").get<double>();
+  v.particle_steps = e.at("particle_steps").get<double>();
+  v.flown_steps = e.value("flown_steps", 0.0);
+  v.runs = e.at("runs").get<int>();
+  v.frequencies = e.at("frequencies").get<int>();
+  v.window_periods = e.at("window_periods").get<double>();
+  v.energy_error = e.at("energy_closing_error").get<double>();
+  v.max_overlap = e.at("max_overlap_ratio").get<double>();
+  for (const json& p : e.at("samples"))
+    v.samples.push_back({p.at("frequency_hz").get<double>(), p.at("sigma_x").get<double>(),
+                         p.at("sigma_x_stderr").get<double>(), p.at("window_periods").get<double>(),
+                         p.at("replicates").get<int>()});
+  return v;
+}
+
+}  // namespace
+
+std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::string& scene_dir,
+                              const Options& opt) {
+  std::vector<SceneResult> out;
+  std::map<std::pair<std::string, std::string>, std::string> summary_of, first_file;
+  std::map<std::tuple<std::string, std::string, std::uint64_t>, std::string> seen;
+  for (const PooledFile& f : files) {
+    auto fail = [&](const std::string& why) { throw std::runtime_error(f.path + ": " + why); };
+    if (!f.json.is_object() || !f.json.contains("scenes")) fail("not the --json output of pdamp bench");
+    for (const json& js : f.json.at("scenes")) {
+      const std::string name = js.at("scene").get<std::string>();
+      auto it =
+          std::find_if(out.begin(), out.end(), [&](const SceneResult& r) { return r.scene.name == name; });
+      if (it == out.end()) {
+        SceneResult r;
+        r.scene = load_scene(name, scene_dir);
+        r.have_reference = load_reference(opt.reference_dir, r.scene, r.reference, r.reference_note);
+        out.push_back(std::move(r));
+        it = out.end() - 1;
+      }
+      // Files that recorded the physics must have run this scene's (older ones did not say).
+      if (js.contains("scene_physics") && js["scene_physics"] != scene_fingerprint(it->scene.design))
+        fail(fmt::format("scene {}: run on other physics than {} has now", name, it->scene.path));
+      const double f_sx = js.contains("reference") && js["reference"].is_object()
+                              ? number_or_nan(js["reference"], "resonance_frequency_hz")
+                              : nan;
+      for (const json& jr : js.at("rows")) {
+        const std::string solver = jr.at("solver").get<std::string>(), summary = jr.value("summary", "");
+        const auto key = std::make_pair(name, solver);
+        if (!summary_of.count(key)) {
+          summary_of[key] = summary;
+          first_file[key] = f.path;
+        } else if (summary_of[key] != summary) {
+          fail(fmt::format("{} / {} is another configuration than in {} ({} against {})", name, solver,
+                           first_file[key], summary, summary_of[key]));
+        }
+        auto row =
+            std::find_if(it->rows.begin(), it->rows.end(), [&](const Row& r) { return r.solver == solver; });
+        if (row == it->rows.end()) {
+          Row r;
+          r.scene = name;
+          r.solver = solver;
+          r.particles = jr.at("particles").get<int>();
+          it->rows.push_back(std::move(r));
+          row = it->rows.end() - 1;
+        }
+        const std::string status = jr.at("status").get<std::string>();
+        if (status != "ok") {  // scaled or skipped: nothing to pool
+          if (row->evals.empty()) {
+            row->status = status;
+            row->note = jr.value("note", "");
+          }
+          continue;
+        }
+        for (const json& e : jr.at("evaluations")) {
+          Evaluation v = evaluation_from_json(e, f_sx);
+          const auto id = std::make_tuple(name, solver, v.seed);
+          if (seen.count(id))
+            fail(
+                fmt::format("{} / {} seed {} is also in {}: the same evaluation twice would understate the "
+                            "standard error",
+                            name, solver, v.seed, seen[id]));
+          seen[id] = f.path;
+          row->status = "ok";
+          row->note.clear();
+          row->evals.push_back(std::move(v));
+        }
+      }
+    }
+  }
+  for (SceneResult& r : out)
+    for (Row& row : r.rows) {
+      std::sort(row.evals.begin(), row.evals.end(), [](auto& a, auto& b) { return a.seed < b.seed; });
+      summarize(row, r, opt.target);
+      if (row.status == "ok") {
+        std::vector<std::string> from;
+        for (const PooledFile& f : files)
+          if (std::any_of(seen.begin(), seen.end(), [&](auto& s) {
+                return std::get<0>(s.first) == r.scene.name && std::get<1>(s.first) == row.solver &&
+                       s.second == f.path;
+              }))
+            from.push_back(fs::path(f.path).filename().string());
+        row.note = fmt::format("{} seeds pooled from {}", row.evals.size(), fmt::join(from, ", "));
+      }
+    }
+  return out;
 }
 
 std::string to_csv(const std::vector<SceneResult>& results) {

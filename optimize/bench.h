@@ -140,12 +140,13 @@ struct Reference {
   double half_step_sigma = nan, half_step_change = nan, half_step_floor = nan;
   double cpu_seconds = 0;
   std::string command, created;
-  // Seeds added later (extended()), oldest first: when, how many per point, the seconds the
-  // runs took (each on one thread), the command.
+  // Seeds added later (extended()), oldest first: when, how many per point, the wall seconds
+  // of its runs added up (each on one thread; more than their CPU where the machine was
+  // shared), the command. cpu_seconds above stays the making's.
   struct Extension {
     std::string created;
     int seeds = 0;
-    double cpu_seconds = 0;
+    double run_seconds = 0;
     std::string command;
   };
   std::vector<Extension> extensions;
@@ -228,6 +229,7 @@ struct Evaluation {  // one seed of one configuration
   // configuration itself used: the largest sample's upward bias shows as ratio - ratio_fit.
   double ratio_fit = nan, ratio_fit_stderr = nan;
   double sigma_res = nan, sigma_res_stderr = nan;  // an extra run at the resonance, not timed
+  double sigma_res_frequency = nan;                // where: the reference's resonance then [Hz]
   double wall_seconds = 0, cpu_seconds = 0;
   double particle_steps = 0;  // of the R computation
   double flown_steps = 0;     // of particle_steps, those in free flight (the structure alone)
@@ -283,6 +285,21 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes,
 
 // Reads dir/NAME.json; false (and why, in `note`) when it is missing or for another scene.
 bool load_reference(const std::string& dir, const Scene& scene, Reference& out, std::string& note);
+
+// The seeds of several bench runs (their --json output) pooled per scene and configuration,
+// against the references in opt.reference_dir as they are now: a noise floor that one session
+// cannot bring down is brought down by runs on other seeds, in other sessions. Refused
+// (std::runtime_error naming the file): a file that is not bench output, a scene run on other
+// physics than its file has now, a configuration whose summary differs between files, a seed in
+// two files. Timing columns pool too (the best seconds per particle-step over all seeds), so
+// pool runs of one machine. sigma_x at the resonance is compared where every seed ran it at one
+// frequency that the reference measured.
+struct PooledFile {
+  std::string path;
+  nlohmann::json json;
+};
+std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::string& scene_dir,
+                              const Options& opt);
 
 // Output.
 nlohmann::json to_json(const std::vector<SceneResult>& r, const Options& opt);

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <memory>
 
@@ -22,7 +23,7 @@ using nlohmann::json;
 namespace fs = std::filesystem;
 
 struct BenchArgs {
-  std::vector<std::string> scenes, solvers, sets;
+  std::vector<std::string> scenes, solvers, sets, pool;
   std::string scene_dir, reference_dir, csv, plot, peer;
   int seeds = 0;  // 0: 3, or 2 with --quick
   std::uint64_t seed_base = 1;
@@ -104,7 +105,7 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
         "per point; {} run(s) from the journal; {:.0f} s of runs -> {}\n",
         s.name, r.ratio, r.ratio_stderr, 100 * r.ratio_stderr / r.ratio, r.resonance_frequency, ref.ratio,
         ref.ratio_stderr, 100 * ref.ratio_stderr / ref.ratio, ref.seeds, r.seeds, info.reused,
-        r.extensions.back().cpu_seconds, p.string());
+        r.extensions.back().run_seconds, p.string());
   }
   return 0;
 }
@@ -145,6 +146,49 @@ int run_bench(BenchArgs& a) {
       fmt::print("{}", stress::table(cases, out));
     if (bad > 0) fmt::print(stderr, "pdamp: bench --stress: {} of {} cases unsound\n", bad, cases.size());
     return bad > 0 ? 1 : 0;
+  }
+
+  if (!a.pool.empty()) {
+    if (!a.scenes.empty() || !a.solvers.empty() || !a.peer.empty() || a.make_reference ||
+        a.extend_reference > 0 || !a.sets.empty())
+      throw UsageError(
+          "--pool: pools the files alone (no --scene, --solver, --set, --peer or reference making)");
+    std::vector<bench::PooledFile> files;
+    for (const std::string& f : a.pool) {
+      std::ifstream in(f);
+      if (!in) throw UsageError(fmt::format("--pool: {}: cannot be read", f));
+      try {
+        files.push_back({f, json::parse(in)});
+      } catch (const std::exception& e) {
+        throw UsageError(fmt::format("--pool: {}: {}", f, one_line(e.what())));
+      }
+    }
+    // The timing pools as the best seconds per particle-step over all seeds: one thread count.
+    const int threads = files.front().json.value("threads", 0);
+    for (const bench::PooledFile& f : files)
+      if (f.json.value("threads", 0) != threads)
+        throw UsageError(fmt::format("--pool: {} ran on {} thread(s) and {} on {}: their times do not pool",
+                                     f.path, f.json.value("threads", 0), files.front().path, threads));
+    bench::Options o;
+    o.target = a.target;
+    o.threads = threads;
+    o.reference_dir = a.reference_dir.empty() ? (fs::path(dir) / "reference").string() : a.reference_dir;
+    std::vector<bench::SceneResult> r;
+    try {
+      r = bench::pool(files, dir, o);
+    } catch (const std::runtime_error& e) {
+      throw UsageError("--pool: " + one_line(e.what()));
+    }
+    o.seeds = 0;
+    for (const bench::SceneResult& sr : r)
+      for (const bench::Row& row : sr.rows) o.seeds = std::max(o.seeds, static_cast<int>(row.evals.size()));
+    if (!a.csv.empty()) write_file_atomic(a.csv, bench::to_csv(r));
+    if (!a.plot.empty()) bench::plot(r, a.plot);
+    if (a.json)
+      std::cout << bench::to_json(r, o).dump(2) << "\n";
+    else
+      fmt::print("{}", bench::table(r, o));
+    return 0;
   }
 
   std::vector<Override> ov;
@@ -311,6 +355,11 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
       "the suite's cases); exit 1 if a case is unsound");
   b->add_flag("--make-reference", a->make_reference,
               "Compute and write the converged reference of each scene");
+  b->add_option(
+       "--pool", a->pool,
+       "Pool the seeds of earlier bench runs (their --json files) per scene and configuration, against "
+       "the references as they are now: the table, --json, --csv, --plot")
+      ->expected(1, 1000);
   b->add_option(
        "--extend-reference", a->extend_reference,
        "Add N seeds at every measured frequency of each scene's reference, with the integrator, step "

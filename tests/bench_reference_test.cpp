@@ -1,6 +1,7 @@
 // `pdamp bench --make-reference --ref-frequencies`: a reference measured at given frequencies.
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "optimize/bench.h"
@@ -117,6 +118,48 @@ TEST(BenchReference, ExtendingAMissingReferenceIsRefusedAndWritesNothing) {
   const auto unnamed = testing::run_cli("bench --extend-reference 2");
   EXPECT_EQ(unnamed.code, 2);
   EXPECT_NE(unnamed.err.find("--scene"), std::string::npos) << unnamed.err;
+}
+
+TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
+  testing::ScratchDir dir("bench_pool");
+  const auto run = [&](const std::string& args, const std::string& name) {
+    const auto r =
+        testing::run_cli("bench --scene single-nograv --solver default --threads 2 --json " + args);
+    EXPECT_EQ(r.code, 0) << r.err;
+    const std::filesystem::path p = dir.path() / name;
+    std::ofstream(p) << r.out;
+    return p.string();
+  };
+  const std::string a = run("--seeds 2", "a.json"), b = run("--seeds 2 --seed-base 3", "b.json"),
+                    all = run("--seeds 4", "all.json");
+  const auto pooled = testing::run_cli(fmt::format("bench --pool {} {} --json", a, b));
+  ASSERT_EQ(pooled.code, 0) << pooled.err;
+  const auto one = testing::run_cli(fmt::format("bench --pool {} --json", all));
+  ASSERT_EQ(one.code, 0) << one.err;
+  const json p = json::parse(pooled.out).at("scenes").at(0).at("rows").at(0);
+  const json q = json::parse(one.out).at("scenes").at(0).at("rows").at(0);
+  EXPECT_EQ(p.at("evaluations").size(), 4u);
+  // Every seed's numbers are its own whichever run made them, so the statistics agree exactly;
+  // only the timing differs (another run of the same work).
+  for (const char* k : {"ratio", "sigma_res"}) {
+    EXPECT_EQ(p.at(k).at("n").get<int>(), 4);
+    EXPECT_DOUBLE_EQ(p.at(k).at("mean").get<double>(), q.at(k).at("mean").get<double>()) << k;
+  }
+  for (const char* k : {"ratio_error", "sigma_res_error"})
+    EXPECT_DOUBLE_EQ(p.at(k).at("relative_error").get<double>(), q.at(k).at("relative_error").get<double>())
+        << k;
+  EXPECT_NE(p.at("note").get<std::string>().find("4 seeds pooled from a.json, b.json"), std::string::npos);
+  // The same seeds twice would count one evaluation as two: refused, naming the seed.
+  const auto twice = testing::run_cli(fmt::format("bench --pool {} {}", a, all));
+  EXPECT_EQ(twice.code, 2);
+  EXPECT_NE(twice.err.find("seed 1 is also in"), std::string::npos) << twice.err;
+  EXPECT_TRUE(twice.out.empty());
+  // Not bench output.
+  const std::filesystem::path other = dir.path() / "design.json";
+  std::ofstream(other) << R"({"structure": {}})";
+  const auto wrong = testing::run_cli(fmt::format("bench --pool {}", other.string()));
+  EXPECT_EQ(wrong.code, 2);
+  EXPECT_NE(wrong.err.find("not the --json output of pdamp bench"), std::string::npos) << wrong.err;
 }
 
 }  // namespace
