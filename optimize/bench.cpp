@@ -136,6 +136,7 @@ const std::vector<Solver>& solvers() {
   //   default -> default-cold: warm starts after the first round (a bed's);
   //   default -> default-max: R at the vertex with fresh seeds or the largest sample (a bed's);
   //   default -> default-fine: a bed's screening runs at the scene's step, not 25 per contact;
+  //   default -> bed-window: a large bed's vertex from rest over the whole window;
   //   default-s7: all three off, the default before session 8.
   static const std::vector<Solver> s = {
       {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
@@ -181,6 +182,10 @@ const std::vector<Solver>& solvers() {
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, true},
       {"default-s7", "default-cold, default-max and default-fine at once: the default before session 8",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true, true, true},
+      {"bed-window",
+       "default with a bed of 100 balls or more read at its vertex from rest over the whole window, no early "
+       "stop (peak.window_particles 100): R as model.md's window defines it for a bed that settles slowly",
+       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, 100},
   };
   return s;
 }
@@ -933,6 +938,7 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     if (s.cold) oo.peak.warm_transient = 0;
     if (s.largest) oo.peak.vertex_replicates = 0;
     if (s.fine) oo.peak.screen_steps_per_contact = 0;
+    if (s.window_particles > 0) oo.peak.window_particles = s.window_particles;
     opt::Objective obj(d, oo);
     opt::DesignPoint p{d.container.length, d.particles.count, d.particles.diameter, d.particles.density,
                        d.excitation.amplitude};

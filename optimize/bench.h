@@ -56,6 +56,9 @@ struct Solver {
   bool largest = false;  // peak only: R the largest sample (peak.vertex_replicates 0), as before session 8
   // peak only: a bed's screening runs at the scene's step (peak.screen_steps_per_contact 0)
   bool fine = false;
+  // peak only: a bed of this many balls or more runs its vertex from rest over the whole window
+  // (peak.window_particles); 0: the default's
+  int window_particles = 0;
 };
 
 // The built-in configurations: "paper", "default" and the ablations between them.

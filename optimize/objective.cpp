@@ -193,12 +193,18 @@ void Objective::simulate(const DesignPoint& p, const Design& d, const std::vecto
   std::vector<RunTask> tasks;
   std::vector<int> job_of;
   const Design dg = screen_design(d, opt_.peak);
+  Design whole = d;  // a large bed's vertex: the design's window, no early stop
+  whole.simulation.target_stderr = 0;
   std::vector<Design> warm;  // one per warm job, before any pointer into it is taken
   std::vector<const Design*> design_of(jobs.size());
   warm.reserve(jobs.size());
   for (size_t j = 0; j < jobs.size(); ++j) {
     const bool coarse = jobs[j].guard || coarse_.count({p, jobs[j].frequency});
     design_of[j] = coarse ? &dg : &d;
+    if (!jobs[j].guard && whole_window_.count({p, jobs[j].frequency})) {
+      design_of[j] = &whole;  // from rest, whatever a top-up asks
+      continue;
+    }
     const auto& zetas = jobs[j].guard ? guard_zeta_ : warm_zeta_;
     if (auto z = zetas.find({p, jobs[j].frequency}); z != zetas.end()) {
       warm.push_back(warm_design(coarse ? dg : d, z->second, opt_.peak.warm_transient));
@@ -533,9 +539,11 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   const auto top_three_close = [&](int i) {
     return e.samples[i + 1].frequency - e.samples[i - 1].frequency <= 2 * h * (1 + 1e-9);
   };
+  const bool whole_window = ps.window_particles > 0 && d.particles.count >= ps.window_particles;
   const auto read_at_vertex = [&](int i) {
     const double v = bed_vertex_at(e.samples[i - 1], e.samples[i], e.samples[i + 1]);
-    sample(e, d, {v}, {}, true, ps.vertex_replicates);
+    if (whole_window) whole_window_.insert({p, v});
+    sample(e, d, {v}, {}, !whole_window, ps.vertex_replicates);
     e.vertex = v;
   };
   while (static_cast<int>(e.samples.size()) < limit) {

@@ -160,6 +160,8 @@ class Objective {
   std::map<std::pair<DesignPoint, double>, double> guard_zeta_;  // the same for guard runs
   // Samples run to a guard's precision (guard_design): a bed's flanks, which only place its vertex.
   std::set<std::pair<DesignPoint, double>> coarse_;
+  // A large bed's vertex (PeakSpec::window_particles): from rest over the design's whole window.
+  std::set<std::pair<DesignPoint, double>> whole_window_;
   int runs_ = 0, hits_ = 0, evals_ = 0;
   double eval_seconds_ = 0;
 };

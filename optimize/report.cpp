@@ -426,6 +426,11 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
           fmt::format("its last sample is at the vertex of the parabola through the top three, run with {} "
                       "replicate(s) (the design's if more), and R is read there",
                       pk.vertex_replicates));
+    if (pk.window_particles > 0 && pk.vertex_replicates > 0)
+      bed.push_back(
+          fmt::format("with {} particles or more per cavity, its vertex runs from rest over the "
+                      "design's whole window (no early stop)",
+                      pk.window_particles));
     if (pk.screen_steps_per_contact > 0 && r.design.simulation.time_step == 0)
       bed.push_back(
           fmt::format("its screening runs (guards, and the flanks that place the vertex) use at most {} "

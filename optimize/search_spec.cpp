@@ -251,6 +251,7 @@ SearchSpec read_search_spec(const Design& d) {
     s.peak.warm_transient = p.number("warm_transient", s.peak.warm_transient, 0, 1e6);
     s.peak.bed_particles = p.integer("bed_particles", s.peak.bed_particles, 1, 1000000000);
     s.peak.vertex_replicates = p.integer("vertex_replicates", s.peak.vertex_replicates, 0, 10000);
+    s.peak.window_particles = p.integer("window_particles", s.peak.window_particles, 0, 1000000000);
     s.peak.screen_steps_per_contact =
         p.number("screen_steps_per_contact", s.peak.screen_steps_per_contact, 0, 1e6);
     if (s.peak.screen_steps_per_contact > 0 && s.peak.screen_steps_per_contact < std::numbers::pi)
@@ -330,6 +331,7 @@ nlohmann::json to_json(const SearchSpec& s) {
               {"bed_particles", s.peak.bed_particles},
               {"vertex_replicates", s.peak.vertex_replicates},
               {"screen_steps_per_contact", s.peak.screen_steps_per_contact},
+              {"window_particles", s.peak.window_particles},
               {"estimate", s.peak.estimate == PeakEstimate::fit ? "fit" : "max"}}},
             {"robustness",
              {{"tolerance", s.robustness.tolerance},

@@ -94,10 +94,16 @@ struct PeakSpec {
   //   fixes simulation.time_step: they need 5 % (kGuardStderr), and 25 steps per contact moves
   //   sigma_x by well under 1 % on the baseline (docs/benchmarks.md, session 9) and closes the
   //   ledger to 1.5 % in the sweep's worst case (e = 0.05). 0: the design's step.
+  // - a bed of at least window_particles balls runs its vertex from rest over the design's whole
+  //   window (its transient, no early stop): such a bed can settle for hundreds of periods
+  //   (fig9-200, 200 balls at filling ratio 0.27: about 200, docs/benchmarks.md session 5), so
+  //   R, defined over the window (model.md section 4), is the window's and not a settled
+  //   state's that a warm, early-stopped run reads. 0: off (the vertex as its neighbours).
   int bed_particles = 8;
   double warm_transient = 20;
   int vertex_replicates = 2;
   double screen_steps_per_contact = 25;
+  int window_particles = 0;
 };
 
 struct RobustnessSpec {

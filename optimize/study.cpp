@@ -71,18 +71,21 @@ std::uint64_t fnv1a(const std::string& s) {
 }
 
 json peak_json(const PeakSpec& p) {
-  return {{"step", p.step},
-          {"resolution", p.resolution},
-          {"max_points", p.max_points},
-          {"grid", p.grid},
-          {"flat", p.flat},
-          {"guard", p.guard},
-          {"screen", p.screen},
-          {"refine", p.refine},
-          {"bed_particles", p.bed_particles},
-          {"warm_transient", p.warm_transient},
-          {"vertex_replicates", p.vertex_replicates},
-          {"screen_steps_per_contact", p.screen_steps_per_contact}};
+  json j = {{"step", p.step},
+            {"resolution", p.resolution},
+            {"max_points", p.max_points},
+            {"grid", p.grid},
+            {"flat", p.flat},
+            {"guard", p.guard},
+            {"screen", p.screen},
+            {"refine", p.refine},
+            {"bed_particles", p.bed_particles},
+            {"warm_transient", p.warm_transient},
+            {"vertex_replicates", p.vertex_replicates},
+            {"screen_steps_per_contact", p.screen_steps_per_contact}};
+  // Only when on: a study made before the switch keeps its hash, and so its resume.
+  if (p.window_particles > 0) j["window_particles"] = p.window_particles;
+  return j;
 }
 
 // The result columns, in CSV order. Each reads and writes one PointResult member.

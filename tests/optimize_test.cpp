@@ -637,6 +637,52 @@ TEST(Objective, ABedIsReadAtTheVertexWithFreshSeeds) {
   EXPECT_EQ(plain.evaluate(point_at(bed, 0.040)).replicates, 1);
 }
 
+// A bed of PeakSpec::window_particles balls or more runs its vertex from rest over the design's
+// whole window, early stop or not (R over the window, model.md section 4, for a bed that settles
+// for hundreds of periods); its other samples stay warm and early-stopped. The transient a run
+// used is its steps x dt x f less its window.
+TEST(Objective, ALargeBedsVertexRunsFromRestOverTheWholeWindow) {
+  auto transient = [](const RunResult& r, double f) {
+    return static_cast<double>(r.steps) * r.dt * f - r.window_periods;
+  };
+  const PeakSpec spec;
+  const Design bed = single({{"particles.count", spec.bed_particles},
+                             {"particles.diameter", 0.006},
+                             {"excitation.amplitude", 1e-5},
+                             {"simulation.periods", 80},            // a 50-period window: the early stop's
+                             {"simulation.target_stderr", 0.05}});  // 40-period minimum can end it
+  const double window = bed.simulation.periods - bed.simulation.transient_periods;
+  const auto vertex_runs = [&](int window_particles) {
+    ObjectiveOptions o = one_thread();
+    o.peak.window_particles = window_particles;
+    Objective obj(bed, o);
+    const DesignPoint p = point_at(bed, 0.040);
+    const Evaluation& e = obj.evaluate(p);
+    EXPECT_GT(e.vertex, 0);
+    EXPECT_EQ(obj.top_up(p, 1), 1);  // the optimiser's confirmation: the same protocol
+    const Evaluation& after = *obj.find(p);
+    std::vector<RunResult> at, others;
+    for (const FrequencyResult& s : after.samples)
+      for (const RunResult& r : s.replicates) (s.frequency == after.vertex ? at : others).push_back(r);
+    EXPECT_EQ(static_cast<int>(at.size()), spec.vertex_replicates + 1);
+    for (const RunResult& r : others) EXPECT_LT(r.window_periods, window) << "early-stopped";
+    return std::pair(at, after.vertex);
+  };
+  const auto [whole, f] = vertex_runs(spec.bed_particles);
+  for (const RunResult& r : whole) {
+    EXPECT_NEAR(r.window_periods, window, 1e-9);
+    EXPECT_NEAR(transient(r, f), bed.simulation.transient_periods, 0.01);
+  }
+  // Off (the default), and for a bed below the threshold: warm and early-stopped like its neighbours.
+  for (int n : {0, spec.bed_particles + 1}) {
+    const auto [runs, fv] = vertex_runs(n);
+    for (const RunResult& r : runs) {
+      EXPECT_LT(r.window_periods, window) << n;
+      EXPECT_NEAR(transient(r, fv), spec.warm_transient, 0.01) << n;
+    }
+  }
+}
+
 TEST(Objective, PoolingReplicates) {
   FrequencyResult a, b;
   for (double s : {1.0, 2.0}) {
