@@ -190,6 +190,23 @@ const std::vector<Solver>& solvers() {
   return s;
 }
 
+json solver_settings(const Solver& s) {
+  return {{"integrator", s.integrator == Integrator::rk4 ? "rk4" : "verlet"},
+          {"steps_per_contact", s.steps_per_contact},
+          {"periods", s.periods},
+          {"transient_periods", s.transient_periods},
+          {"target_stderr", s.target_stderr},
+          {"method", s.method == Method::sweep ? "sweep" : "peak"},
+          {"points", s.points},
+          {"fit", s.fit},
+          {"replicates", s.replicates},
+          {"free_flight", s.free_flight},
+          {"cold", s.cold},
+          {"largest", s.largest},
+          {"fine", s.fine},
+          {"window_particles", s.window_particles}};
+}
+
 const Solver* find_solver(const std::string& name) {
   for (const Solver& s : solvers())
     if (s.name == name) return &s;
@@ -431,6 +448,7 @@ json to_json(const Reference& r) {
            {{"periods", r.periods},
             {"transient_periods", r.transient_periods},
             {"seeds", r.seeds},
+            {"simulation", r.measure_settings},
             {"points", pts}}},
           {"sigma_x0_max", r.sigma_x0_max},
           {"ratio", r.ratio},
@@ -475,6 +493,7 @@ Reference reference_from_json(const json& j) {
   r.transient_periods = m.at("transient_periods").get<double>();
   r.seeds = m.at("seeds").get<int>();
   for (const json& p : m.at("points")) r.points.push_back(point_from(p));
+  r.measure_settings = m.value("simulation", json(nullptr));
   r.sigma_x0_max = j.at("sigma_x0_max").get<double>();
   r.ratio = j.at("ratio").get<double>();
   r.ratio_stderr = j.at("ratio_stderr").get<double>();
@@ -750,6 +769,7 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
   ref.seeds = plan.seeds;
   const Design dm =
       with_sim(scene, integ, spc, plan.periods, plan.transient_periods, plan.seeds, ref_seed + 2);
+  ref.measure_settings = measurement_settings(dm);
   const double h = plan.fine_spacing * fn;
   std::vector<double> f;
   const int half = plan.fine_points / 2;
@@ -842,6 +862,13 @@ ReferencePoint pooled(const ReferencePoint& p, const std::vector<double>& more) 
   return q;
 }
 
+json measurement_settings(const Design& d) {
+  json s = d.raw.contains("simulation") ? d.raw["simulation"] : json::object();
+  s.erase("seed");
+  s.erase("replicates");
+  return s;
+}
+
 Design reference_measure_design(const Scene& scene, const Reference& ref) {
   return with_sim(scene, ref.integrator, ref.steps_per_contact, ref.periods, ref.transient_periods, 1,
                   reference_measure_seed);
@@ -859,6 +886,8 @@ Reference extended(const Reference& ref, const std::vector<opt::RunTask>& tasks,
   if (tasks.size() != results.size() || ref.points.empty() || tasks.size() % ref.points.size() != 0)
     throw std::invalid_argument("extended: results do not match the tasks");
   Reference r = ref;
+  if (r.measure_settings.is_null() && !tasks.empty())
+    r.measure_settings = measurement_settings(*tasks.front().design);
   for (ReferencePoint& p : r.points) {
     std::vector<double> more;
     for (size_t i = 0; i < tasks.size(); ++i)
@@ -1257,6 +1286,7 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
       const Solver* sv = find_solver(r.solver);
       rows.push_back({{"solver", r.solver},
                       {"summary", sv ? sv->summary : ""},
+                      {"settings", sv ? solver_settings(*sv) : json(nullptr)},
                       {"status", r.status},
                       {"note", r.note},
                       {"particles", r.particles},
@@ -1331,7 +1361,7 @@ Evaluation evaluation_from_json(const json& e, double sigma_frequency) {
   v.window_periods = e.at("window_periods").get<double>();
   v.energy_error = e.at("energy_closing_error").get<double>();
   v.max_overlap = e.at("max_overlap_ratio").get<double>();
-  for (const json& p : e.at("samples"))
+  for (const json& p : e.value("samples", json::array()))
     v.samples.push_back({p.at("frequency_hz").get<double>(), p.at("sigma_x").get<double>(),
                          p.at("sigma_x_stderr").get<double>(), p.at("window_periods").get<double>(),
                          p.at("replicates").get<int>()});
@@ -1347,66 +1377,79 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
   std::map<std::tuple<std::string, std::string, std::uint64_t>, std::string> seen;
   for (const PooledFile& f : files) {
     auto fail = [&](const std::string& why) { throw std::runtime_error(f.path + ": " + why); };
-    if (!f.json.is_object() || !f.json.contains("scenes")) fail("not the --json output of pdamp bench");
-    for (const json& js : f.json.at("scenes")) {
-      const std::string name = js.at("scene").get<std::string>();
-      auto it =
-          std::find_if(out.begin(), out.end(), [&](const SceneResult& r) { return r.scene.name == name; });
-      if (it == out.end()) {
-        SceneResult r;
-        r.scene = load_scene(name, scene_dir);
-        r.have_reference = load_reference(opt.reference_dir, r.scene, r.reference, r.reference_note);
-        out.push_back(std::move(r));
-        it = out.end() - 1;
-      }
-      // Files that recorded the physics must have run this scene's (older ones did not say).
-      if (js.contains("scene_physics") && js["scene_physics"] != scene_fingerprint(it->scene.design))
-        fail(fmt::format("scene {}: run on other physics than {} has now", name, it->scene.path));
-      const double f_sx = js.contains("reference") && js["reference"].is_object()
-                              ? number_or_nan(js["reference"], "resonance_frequency_hz")
-                              : nan;
-      for (const json& jr : js.at("rows")) {
-        const std::string solver = jr.at("solver").get<std::string>(), summary = jr.value("summary", "");
-        const auto key = std::make_pair(name, solver);
-        if (!summary_of.count(key)) {
-          summary_of[key] = summary;
-          first_file[key] = f.path;
-        } else if (summary_of[key] != summary) {
-          fail(fmt::format("{} / {} is another configuration than in {} ({} against {})", name, solver,
-                           first_file[key], summary, summary_of[key]));
+    if (!f.json.is_object() || !f.json.contains("scenes") || !f.json["scenes"].is_array())
+      fail("not the --json output of pdamp bench");
+    if (f.json.value("early_stop_available", true) != early_stop_available())
+      fail("made by a build without the early stop, which this one has (or the other way round)");
+    try {
+      for (const json& js : f.json.at("scenes")) {
+        const std::string name = js.at("scene").get<std::string>();
+        auto it =
+            std::find_if(out.begin(), out.end(), [&](const SceneResult& r) { return r.scene.name == name; });
+        if (it == out.end()) {
+          SceneResult r;
+          r.scene = load_scene(name, scene_dir);
+          r.have_reference = load_reference(opt.reference_dir, r.scene, r.reference, r.reference_note);
+          out.push_back(std::move(r));
+          it = out.end() - 1;
         }
-        auto row =
-            std::find_if(it->rows.begin(), it->rows.end(), [&](const Row& r) { return r.solver == solver; });
-        if (row == it->rows.end()) {
-          Row r;
-          r.scene = name;
-          r.solver = solver;
-          r.particles = jr.at("particles").get<int>();
-          it->rows.push_back(std::move(r));
-          row = it->rows.end() - 1;
-        }
-        const std::string status = jr.at("status").get<std::string>();
-        if (status != "ok") {  // scaled or skipped: nothing to pool
-          if (row->evals.empty()) {
-            row->status = status;
-            row->note = jr.value("note", "");
+        // Files that recorded the physics must have run this scene's (older ones did not say).
+        if (js.contains("scene_physics") && js["scene_physics"] != scene_fingerprint(it->scene.design))
+          fail(fmt::format("scene {}: run on other physics than {} has now", name, it->scene.path));
+        const double f_sx = js.contains("reference") && js["reference"].is_object()
+                                ? number_or_nan(js["reference"], "resonance_frequency_hz")
+                                : nan;
+        for (const json& jr : js.at("rows")) {
+          const std::string solver = jr.at("solver").get<std::string>(), summary = jr.value("summary", "");
+          const auto key = std::make_pair(name, solver);
+          // The summary, and the settings where the file has them (since session 11); the code
+          // behind a configuration is not recorded, so pool runs of builds whose solver is the same.
+          const std::string identity =
+              summary + "\n" + (jr.contains("settings") ? jr["settings"].dump() : "");
+          const Solver* known = find_solver(solver);
+          if (jr.contains("settings") && known && jr["settings"] != solver_settings(*known))
+            fail(fmt::format("{} / {} has other settings than this build's {}", name, solver, solver));
+          if (!summary_of.count(key)) {
+            summary_of[key] = identity;
+            first_file[key] = f.path;
+          } else if (summary_of[key].substr(0, summary_of[key].find('\n')) != summary) {
+            fail(fmt::format("{} / {} is another configuration than in {}", name, solver, first_file[key]));
           }
-          continue;
-        }
-        for (const json& e : jr.at("evaluations")) {
-          Evaluation v = evaluation_from_json(e, f_sx);
-          const auto id = std::make_tuple(name, solver, v.seed);
-          if (seen.count(id))
-            fail(
-                fmt::format("{} / {} seed {} is also in {}: the same evaluation twice would understate the "
-                            "standard error",
-                            name, solver, v.seed, seen[id]));
-          seen[id] = f.path;
-          row->status = "ok";
-          row->note.clear();
-          row->evals.push_back(std::move(v));
+          auto row = std::find_if(it->rows.begin(), it->rows.end(),
+                                  [&](const Row& r) { return r.solver == solver; });
+          if (row == it->rows.end()) {
+            Row r;
+            r.scene = name;
+            r.solver = solver;
+            r.particles = jr.at("particles").get<int>();
+            it->rows.push_back(std::move(r));
+            row = it->rows.end() - 1;
+          }
+          const std::string status = jr.at("status").get<std::string>();
+          if (status != "ok") {  // scaled or skipped: nothing to pool
+            if (row->evals.empty()) {
+              row->status = status;
+              row->note = jr.value("note", "");
+            }
+            continue;
+          }
+          for (const json& e : jr.at("evaluations")) {
+            Evaluation v = evaluation_from_json(e, f_sx);
+            const auto id = std::make_tuple(name, solver, v.seed);
+            if (seen.count(id))
+              fail(
+                  fmt::format("{} / {} seed {} is also in {}: the same evaluation twice would understate the "
+                              "standard error",
+                              name, solver, v.seed, seen[id]));
+            seen[id] = f.path;
+            row->status = "ok";
+            row->note.clear();
+            row->evals.push_back(std::move(v));
+          }
         }
       }
+    } catch (const json::exception& e) {
+      fail(e.what());
     }
   }
   for (SceneResult& r : out)

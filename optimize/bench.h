@@ -63,6 +63,8 @@ struct Solver {
 
 // The built-in configurations: "paper", "default" and the ablations between them.
 const std::vector<Solver>& solvers();
+// A configuration's fields as JSON: what bench --json records and --pool compares.
+nlohmann::json solver_settings(const Solver& s);
 const Solver* find_solver(const std::string& name);
 
 // Whether this build's design reader knows simulation.target_stderr (the early stop). Where it
@@ -135,6 +137,9 @@ struct Reference {
   double periods = 0, transient_periods = 0;
   int seeds = 0;
   std::vector<ReferencePoint> points;
+  // The measurement's simulation settings (measurement_settings), which an extension must
+  // repeat; null in a reference made before session 11 until its first extension records them.
+  nlohmann::json measure_settings;
   double sigma_x0_max = 0;
   double ratio = 0, ratio_stderr = 0;  // R_ref: the largest fine point over sigma_x0_max
   double resonance_frequency = 0;      // where it is: the bench's "resonance"
@@ -197,6 +202,9 @@ inline constexpr std::uint64_t reference_measure_seed = 7779;
 // p.seeds .. p.seeds + seeds - 1, seed-major so that a run stopped part-way has spent its time
 // evenly over the points. The tasks point into `design`, which must outlive them.
 Design reference_measure_design(const Scene& scene, const Reference& ref);
+// A measurement design's simulation section less its seed and replicates: everything else a
+// run's result depends on beside the physics (integrator, step, window, batches, early stop...).
+nlohmann::json measurement_settings(const Design& d);
 std::vector<opt::RunTask> extension_tasks(const Reference& ref, const Design& design, int seeds);
 
 // The reference with those runs' sigma_x pooled into its points (results in extension_tasks'

@@ -67,6 +67,12 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
     const bench::Reference& ref = refs[i];
     const fs::path p = fs::path(ref_dir) / (s.name + ".json");
     const Design d = naming_design(s.design, [&] { return bench::reference_measure_design(s, ref); });
+    // Settings the physics fingerprint leaves out (the bench sets them) but a run depends on.
+    if (!ref.measure_settings.is_null() && ref.measure_settings != bench::measurement_settings(d))
+      throw UsageError(
+          fmt::format("--extend-reference: {}: its runs were made with simulation settings {}, the "
+                      "scene now gives {}",
+                      p.string(), ref.measure_settings.dump(), bench::measurement_settings(d).dump()));
     const std::vector<opt::RunTask> tasks = bench::extension_tasks(ref, d, a.extend_reference);
     const std::string journal = p.string() + ".journal";
     opt::JournalInfo info;
@@ -78,11 +84,14 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
                                         ref.steps_per_contact, ref.periods, ref.transient_periods),
                             true, &info);
     } catch (const std::runtime_error& e) {
-      throw UsageError(one_line(e.what()));
+      throw UsageError(
+          fmt::format("--extend-reference: the journal {} is for other runs (another version or "
+                      "design); remove it to start the extension again ({})",
+                      journal, one_line(e.what())));
     }
     progress(
         fmt::format("{}: {} more seed(s) at each of {} point(s): {} runs of {} periods ({} at {} steps per "
-                    "contact), journal {}",
+                    "contact), journal {} (stopped, it keeps the finished runs; the same command resumes)",
                     s.name, a.extend_reference, ref.points.size(), tasks.size(), ref.periods, ref.integrator,
                     ref.steps_per_contact, journal));
     size_t finished = 0;
@@ -92,8 +101,8 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
                                tasks[k].frequency, tasks[k].replicate, r.sigma_x, r.wall_seconds, ++finished,
                                tasks.size()));
         });
-    std::string cmd = fmt::format("pdamp bench --extend-reference {} --scene {}", a.extend_reference, s.name);
-    for (const std::string& o : a.sets) cmd += fmt::format(" --set '{}'", o);
+    const std::string cmd =
+        fmt::format("pdamp bench --extend-reference {} --scene {}", a.extend_reference, s.name);
     const bench::Reference r = bench::extended(ref, tasks, results, cmd);
     write_file_atomic(p.string(), bench::to_json(r).dump(2) + "\n");
     runner.reset();  // closes the journal
@@ -184,10 +193,15 @@ int run_bench(BenchArgs& a) {
       for (const bench::Row& row : sr.rows) o.seeds = std::max(o.seeds, static_cast<int>(row.evals.size()));
     if (!a.csv.empty()) write_file_atomic(a.csv, bench::to_csv(r));
     if (!a.plot.empty()) bench::plot(r, a.plot);
-    if (a.json)
-      std::cout << bench::to_json(r, o).dump(2) << "\n";
-    else
+    if (a.json) {
+      json j = bench::to_json(r, o);
+      j["pooled_from"] = a.pool;
+      j.erase("seed_base");
+      j.erase("max_seconds");
+      std::cout << j.dump(2) << "\n";
+    } else {
       fmt::print("{}", bench::table(r, o));
+    }
     return 0;
   }
 
@@ -405,6 +419,8 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
           "--extend-reference: runs alone (no --make-reference, --stress, --peer or --solver; --scene picks "
           "the "
           "references)");
+    if (a->extend_reference > 0 && !a->sets.empty())
+      throw UsageError("--extend-reference: no --set: the runs are the reference file's, as it was made");
     if (a->extend_reference > 0 && a->scenes.empty())
       throw UsageError(
           "--extend-reference: name the scene(s) with --scene (hours of runs are not a default)");

@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -430,7 +431,7 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
       bed.push_back(
           fmt::format("with {} particles or more per cavity, its vertex runs from rest over the "
                       "design's whole window (no early stop)",
-                      pk.window_particles));
+                      std::max(pk.window_particles, pk.bed_particles)));
     if (pk.screen_steps_per_contact > 0 && r.design.simulation.time_step == 0)
       bed.push_back(
           fmt::format("its screening runs (guards, and the flanks that place the vertex) use at most {} "

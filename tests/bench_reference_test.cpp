@@ -106,6 +106,19 @@ TEST(BenchReference, ExtendingByTwoSeedsIsMakingItWithTwoMore) {
   EXPECT_EQ(a["extensions"][0].at("seeds_per_point").get<int>(), 2);
   EXPECT_NE(a["extensions"][0].at("command").get<std::string>().find("--extend-reference 2"),
             std::string::npos);
+
+  // A reference whose runs were made with other simulation settings than the scene now gives
+  // (the physics fingerprint leaves them out) is not extended, and stays as it was.
+  json edited = b;
+  edited["measure"]["simulation"]["batches"] = 7;
+  const std::string text = edited.dump(2);
+  std::ofstream(four.path() / "single-nograv.json") << text;
+  const auto refused = testing::run_cli(
+      fmt::format("bench --extend-reference 1 --scene single-nograv --reference-dir {} --threads 2",
+                  four.path().string()));
+  EXPECT_EQ(refused.code, 2);
+  EXPECT_NE(refused.err.find("simulation settings"), std::string::npos) << refused.err;
+  EXPECT_EQ(testing::slurp_file(four.path() / "single-nograv.json"), text);
 }
 
 TEST(BenchReference, ExtendingAMissingReferenceIsRefusedAndWritesNothing) {
@@ -148,12 +161,32 @@ TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
   for (const char* k : {"ratio_error", "sigma_res_error"})
     EXPECT_DOUBLE_EQ(p.at(k).at("relative_error").get<double>(), q.at(k).at("relative_error").get<double>())
         << k;
+  // ... and are those of the run on all four seeds as it printed them itself.
+  const json live = json::parse(testing::slurp_file(all)).at("scenes").at(0).at("rows").at(0);
+  for (const char* k : {"ratio", "sigma_res"}) {
+    EXPECT_DOUBLE_EQ(p.at(k).at("mean").get<double>(), live.at(k).at("mean").get<double>()) << k;
+    EXPECT_DOUBLE_EQ(p.at(k).at("stderr").get<double>(), live.at(k).at("stderr").get<double>()) << k;
+  }
+  for (const char* k : {"ratio_error", "sigma_res_error"}) {
+    EXPECT_DOUBLE_EQ(p.at(k).at("relative_error").get<double>(),
+                     live.at(k).at("relative_error").get<double>())
+        << k;
+    EXPECT_EQ(p.at(k).at("verdict"), live.at(k).at("verdict")) << k;
+  }
   EXPECT_NE(p.at("note").get<std::string>().find("4 seeds pooled from a.json, b.json"), std::string::npos);
   // The same seeds twice would count one evaluation as two: refused, naming the seed.
   const auto twice = testing::run_cli(fmt::format("bench --pool {} {}", a, all));
   EXPECT_EQ(twice.code, 2);
   EXPECT_NE(twice.err.find("seed 1 is also in"), std::string::npos) << twice.err;
   EXPECT_TRUE(twice.out.empty());
+  // A configuration whose recorded settings are not this build's.
+  json changed = json::parse(testing::slurp_file(b));
+  changed["scenes"][0]["rows"][0]["settings"]["target_stderr"] = 0.02;
+  const std::filesystem::path other_settings = dir.path() / "changed.json";
+  std::ofstream(other_settings) << changed.dump();
+  const auto mixed = testing::run_cli(fmt::format("bench --pool {} {}", a, other_settings.string()));
+  EXPECT_EQ(mixed.code, 2);
+  EXPECT_NE(mixed.err.find("other settings"), std::string::npos) << mixed.err;
   // Not bench output.
   const std::filesystem::path other = dir.path() / "design.json";
   std::ofstream(other) << R"({"structure": {}})";
