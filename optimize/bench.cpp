@@ -136,7 +136,7 @@ const std::vector<Solver>& solvers() {
   //   default -> default-cold: warm starts after the first round (a bed's);
   //   default -> default-max: R at the vertex with fresh seeds or the largest sample (a bed's);
   //   default -> default-fine: a bed's screening runs at the scene's step, not 25 per contact;
-  //   default -> bed-window: a large bed's vertex from rest over the whole window;
+  //   default -> default-early: a large bed's vertex warm and early-stopped, as before session 11;
   //   default-s7: all three off, the default before session 8.
   static const std::vector<Solver> s = {
       {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
@@ -149,8 +149,11 @@ const std::vector<Solver>& solvers() {
        Method::peak, 0},
       {"verlet-early", "Verlet, early stop (target_stderr 0.01), dense 21-point sweep", Integrator::verlet, 0,
        250, 50, 0.01, Method::sweep, 21},
-      {"default", "the default: Verlet, early stop (target_stderr 0.01), peak search", Integrator::verlet, 0,
-       250, 50, 0.01, Method::peak, 0},
+      {"default",
+       "the default: Verlet, early stop (target_stderr 0.01), peak search; a bed of 100 balls or more read "
+       "at "
+       "its vertex from rest over the whole window (since session 11)",
+       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0},
       {"default-25", "default at 25 steps per contact instead of 50: the step's cost against its error",
        Integrator::verlet, 25, 250, 50, 0.01, Method::peak, 0},
       {"default-fit", "default with R from a parabola through the top samples instead of the largest sample",
@@ -181,11 +184,12 @@ const std::vector<Solver>& solvers() {
        "(peak.screen_steps_per_contact 0)",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, true},
       {"default-s7", "default-cold, default-max and default-fine at once: the default before session 8",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true, true, true},
-      {"bed-window",
-       "default with a bed of 100 balls or more read at its vertex from rest over the whole window, no early "
-       "stop (peak.window_particles 100): R as model.md's window defines it for a bed that settles slowly",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, 100},
+       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true, true, true, 0},
+      {"default-early",
+       "default with a bed of 100 balls or more read at its vertex warm and early-stopped like its "
+       "neighbours "
+       "(peak.window_particles 0): the default before session 11",
+       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, 0},
   };
   return s;
 }
@@ -967,7 +971,7 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     if (s.cold) oo.peak.warm_transient = 0;
     if (s.largest) oo.peak.vertex_replicates = 0;
     if (s.fine) oo.peak.screen_steps_per_contact = 0;
-    if (s.window_particles > 0) oo.peak.window_particles = s.window_particles;
+    if (s.window_particles >= 0) oo.peak.window_particles = s.window_particles;
     opt::Objective obj(d, oo);
     opt::DesignPoint p{d.container.length, d.particles.count, d.particles.diameter, d.particles.density,
                        d.excitation.amplitude};

@@ -57,8 +57,8 @@ struct Solver {
   // peak only: a bed's screening runs at the scene's step (peak.screen_steps_per_contact 0)
   bool fine = false;
   // peak only: a bed of this many balls or more runs its vertex from rest over the whole window
-  // (peak.window_particles); 0: the default's
-  int window_particles = 0;
+  // (peak.window_particles); 0: never; -1: the default's
+  int window_particles = -1;
 };
 
 // The built-in configurations: "paper", "default" and the ablations between them.

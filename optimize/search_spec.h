@@ -98,12 +98,14 @@ struct PeakSpec {
   //   window (its transient, no early stop): such a bed can settle for hundreds of periods
   //   (fig9-200, 200 balls at filling ratio 0.27: about 200, docs/benchmarks.md session 5), so
   //   R, defined over the window (model.md section 4), is the window's and not a settled
-  //   state's that a warm, early-stopped run reads. 0: off (the vertex as its neighbours).
+  //   state's that a warm, early-stopped run reads (fig9-200 with the vertex warm and early-stopped:
+  //   R -4.0 % +- 1.1 %, 15 seeds; from rest over the window: +0.1 % +- 1.5 %, 4 seeds; session 11).
+  //   100 keeps baseline-16 (16 balls, settled within the transient) as it was. 0: off.
   int bed_particles = 8;
   double warm_transient = 20;
   int vertex_replicates = 2;
   double screen_steps_per_contact = 25;
-  int window_particles = 0;
+  int window_particles = 100;
 };
 
 struct RobustnessSpec {

@@ -673,8 +673,10 @@ TEST(Objective, ALargeBedsVertexRunsFromRestOverTheWholeWindow) {
     EXPECT_NEAR(r.window_periods, window, 1e-9);
     EXPECT_NEAR(transient(r, f), bed.simulation.transient_periods, 0.01);
   }
-  // Off (the default), and for a bed below the threshold: warm and early-stopped like its neighbours.
-  for (int n : {0, spec.bed_particles + 1}) {
+  // Off, and for a bed below the threshold (the default's 100 here): warm and early-stopped like
+  // its neighbours.
+  ASSERT_GT(spec.window_particles, spec.bed_particles);
+  for (int n : {0, spec.bed_particles + 1, spec.window_particles}) {
     const auto [runs, fv] = vertex_runs(n);
     for (const RunResult& r : runs) {
       EXPECT_LT(r.window_periods, window) << n;
