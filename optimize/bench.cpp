@@ -540,6 +540,21 @@ bool load_reference(const std::string& dir, const Scene& scene, Reference& out, 
   return true;
 }
 
+namespace {
+
+// R_ref, the resonance and its sigma_x: the largest measured point's.
+void read_top(Reference& r) {
+  const ReferencePoint& top = *std::max_element(r.points.begin(), r.points.end(),
+                                                [](auto& a, auto& b) { return a.sigma_x < b.sigma_x; });
+  r.ratio = top.sigma_x / r.sigma_x0_max;
+  r.ratio_stderr = top.sigma_x_stderr / r.sigma_x0_max;
+  r.resonance_frequency = top.frequency;
+  r.sigma_res = top.sigma_x;
+  r.sigma_res_stderr = top.sigma_x_stderr;
+}
+
+}  // namespace
+
 Reference make_reference(const Scene& scene, const ReferencePlan& plan, int threads,
                          const ProgressSink& log) {
   const double cpu0 = cpu_now();
@@ -821,12 +836,8 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
     if (flat || next.empty()) break;
     measure(next);
   }
+  read_top(ref);
   const ReferencePoint top = ref.points[top_index()];
-  ref.ratio = top.sigma_x / ref.sigma_x0_max;
-  ref.ratio_stderr = top.sigma_x_stderr / ref.sigma_x0_max;
-  ref.resonance_frequency = top.frequency;
-  ref.sigma_res = top.sigma_x;
-  ref.sigma_res_stderr = top.sigma_x_stderr;
 
   // 5. The statistical step check: the resonance again at half the step, the same seeds and
   //    window. With chaos this is the only check that speaks for the long window; its floor is
@@ -898,13 +909,7 @@ Reference extended(const Reference& ref, const std::vector<opt::RunTask>& tasks,
       if (tasks[i].frequency == p.frequency) more.push_back(results[i].sigma_x);
     p = pooled(p, more);
   }
-  const auto top = std::max_element(r.points.begin(), r.points.end(),
-                                    [](auto& a, auto& b) { return a.sigma_x < b.sigma_x; });
-  r.ratio = top->sigma_x / r.sigma_x0_max;
-  r.ratio_stderr = top->sigma_x_stderr / r.sigma_x0_max;
-  r.resonance_frequency = top->frequency;
-  r.sigma_res = top->sigma_x;
-  r.sigma_res_stderr = top->sigma_x_stderr;
+  read_top(r);
   r.seeds = r.points.front().seeds;
   for (const ReferencePoint& p : r.points) r.seeds = std::min(r.seeds, p.seeds);
   double seconds = 0;  // of the runs themselves, also those a journal kept from an earlier try
@@ -1016,10 +1021,6 @@ double planned_work(const Design& d, const Solver& s, double f_hint) {
   const Model m = compile_model(d, f_hint);
   return 6.0 * static_cast<double>(m.total_steps) * m.n;
 }
-
-}  // namespace
-
-namespace {
 
 // The reference's measured point at `frequency` (where an evaluation's sigma_x at the resonance
 // was run), or null.
@@ -1378,6 +1379,7 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
                               const Options& opt) {
   std::vector<SceneResult> out;
   std::map<std::pair<std::string, std::string>, std::string> summary_of, first_file;
+  std::map<std::pair<std::string, std::string>, std::vector<std::string>> from;  // files that gave seeds
   std::map<std::tuple<std::string, std::string, std::uint64_t>, std::string> seen;
   for (const PooledFile& f : files) {
     auto fail = [&](const std::string& why) { throw std::runtime_error(f.path + ": " + why); };
@@ -1408,15 +1410,13 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
           const auto key = std::make_pair(name, solver);
           // The summary, and the settings where the file has them (since session 11); the code
           // behind a configuration is not recorded, so pool runs of builds whose solver is the same.
-          const std::string identity =
-              summary + "\n" + (jr.contains("settings") ? jr["settings"].dump() : "");
           const Solver* known = find_solver(solver);
           if (jr.contains("settings") && known && jr["settings"] != solver_settings(*known))
             fail(fmt::format("{} / {} has other settings than this build's {}", name, solver, solver));
           if (!summary_of.count(key)) {
-            summary_of[key] = identity;
+            summary_of[key] = summary;
             first_file[key] = f.path;
-          } else if (summary_of[key].substr(0, summary_of[key].find('\n')) != summary) {
+          } else if (summary_of[key] != summary) {
             fail(fmt::format("{} / {} is another configuration than in {}", name, solver, first_file[key]));
           }
           auto row = std::find_if(it->rows.begin(), it->rows.end(),
@@ -1446,6 +1446,9 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
                               "standard error",
                               name, solver, v.seed, seen[id]));
             seen[id] = f.path;
+            auto& files_of_row = from[key];
+            const std::string file = fs::path(f.path).filename().string();
+            if (files_of_row.empty() || files_of_row.back() != file) files_of_row.push_back(file);
             row->status = "ok";
             row->note.clear();
             row->evals.push_back(std::move(v));
@@ -1460,16 +1463,9 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
     for (Row& row : r.rows) {
       std::sort(row.evals.begin(), row.evals.end(), [](auto& a, auto& b) { return a.seed < b.seed; });
       summarize(row, r, opt.target);
-      if (row.status == "ok") {
-        std::vector<std::string> from;
-        for (const PooledFile& f : files)
-          if (std::any_of(seen.begin(), seen.end(), [&](auto& s) {
-                return std::get<0>(s.first) == r.scene.name && std::get<1>(s.first) == row.solver &&
-                       s.second == f.path;
-              }))
-            from.push_back(fs::path(f.path).filename().string());
-        row.note = fmt::format("{} seeds pooled from {}", row.evals.size(), fmt::join(from, ", "));
-      }
+      if (row.status == "ok")
+        row.note = fmt::format("{} seeds pooled from {}", row.evals.size(),
+                               fmt::join(from[{r.scene.name, row.solver}], ", "));
     }
   return out;
 }

@@ -49,6 +49,9 @@ void progress(const std::string& s) {
 // and the same command resumes; the reference is rewritten once every run has finished.
 int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scenes,
                       const std::string& ref_dir) {
+  const auto file_of = [&](const bench::Scene& s) {
+    return (fs::path(ref_dir) / (s.name + ".json")).string();
+  };
   std::vector<bench::Reference> refs(scenes.size());
   for (size_t i = 0; i < scenes.size(); ++i) {  // every reference readable before any work
     std::string why;
@@ -59,13 +62,13 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
         throw UsageError(
             fmt::format("--extend-reference: {}: the point at {} Hz has {} seed(s); 2 or more are "
                         "needed to pool",
-                        (fs::path(ref_dir) / (scenes[i].name + ".json")).string(), p.frequency, p.seeds));
-    check_output("--reference-dir", (fs::path(ref_dir) / (scenes[i].name + ".json")).string());
+                        file_of(scenes[i]), p.frequency, p.seeds));
+    check_output("--reference-dir", file_of(scenes[i]));
   }
   for (size_t i = 0; i < scenes.size(); ++i) {
     const bench::Scene& s = scenes[i];
     const bench::Reference& ref = refs[i];
-    const fs::path p = fs::path(ref_dir) / (s.name + ".json");
+    const fs::path p = file_of(s);
     const Design d = naming_design(s.design, [&] { return bench::reference_measure_design(s, ref); });
     // Settings the physics fingerprint leaves out (the bench sets them) but a run depends on.
     if (!ref.measure_settings.is_null() && ref.measure_settings != bench::measurement_settings(d))

@@ -83,7 +83,7 @@ json peak_json(const PeakSpec& p) {
             {"warm_transient", p.warm_transient},
             {"vertex_replicates", p.vertex_replicates},
             {"screen_steps_per_contact", p.screen_steps_per_contact}};
-  // Only when on: a study made before the switch keeps its hash, and so its resume.
+  // Only when on: with it off a study hashes as before the switch existed (session 11).
   if (p.window_particles > 0) j["window_particles"] = p.window_particles;
   return j;
 }
