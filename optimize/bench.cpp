@@ -1376,8 +1376,13 @@ Evaluation evaluation_from_json(const json& e, double sigma_frequency) {
 }  // namespace
 
 std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::string& scene_dir,
-                              const Options& opt) {
+                              const Options& opt, const std::map<std::string, std::string>& as) {
+  for (const auto& [from_name, to_name] : as)
+    if (!find_solver(to_name))
+      throw std::runtime_error(
+          fmt::format("--pool-as {}={}: no configuration {} in this build", from_name, to_name, to_name));
   std::vector<SceneResult> out;
+  std::map<std::pair<std::string, std::string>, std::vector<std::string>> renamed;  // files, per row
   std::map<std::pair<std::string, std::string>, std::string> summary_of, first_file;
   std::map<std::pair<std::string, std::string>, std::vector<std::string>> from;  // files that gave seeds
   std::map<std::tuple<std::string, std::string, std::uint64_t>, std::string> seen;
@@ -1406,13 +1411,20 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
                                 ? number_or_nan(js["reference"], "resonance_frequency_hz")
                                 : nan;
         for (const json& jr : js.at("rows")) {
-          const std::string solver = jr.at("solver").get<std::string>(), summary = jr.value("summary", "");
+          const std::string ran_as = jr.at("solver").get<std::string>();
+          const auto rename = as.find(ran_as);
+          const std::string solver = rename == as.end() ? ran_as : rename->second;
+          const std::string summary =
+              rename == as.end() ? jr.value("summary", "") : find_solver(solver)->summary;
           const auto key = std::make_pair(name, solver);
+          if (rename != as.end())
+            renamed[key].push_back(
+                fmt::format("{} (ran as {})", fs::path(f.path).filename().string(), ran_as));
           // The summary, and the settings where the file has them (since session 11); the code
           // behind a configuration is not recorded, so pool runs of builds whose solver is the same.
           const Solver* known = find_solver(solver);
           if (jr.contains("settings") && known && jr["settings"] != solver_settings(*known))
-            fail(fmt::format("{} / {} has other settings than this build's {}", name, solver, solver));
+            fail(fmt::format("{} / {} has other settings than this build's {}", name, ran_as, solver));
           if (!summary_of.count(key)) {
             summary_of[key] = summary;
             first_file[key] = f.path;
@@ -1463,9 +1475,12 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
     for (Row& row : r.rows) {
       std::sort(row.evals.begin(), row.evals.end(), [](auto& a, auto& b) { return a.seed < b.seed; });
       summarize(row, r, opt.target);
-      if (row.status == "ok")
+      if (row.status == "ok") {
         row.note = fmt::format("{} seeds pooled from {}", row.evals.size(),
                                fmt::join(from[{r.scene.name, row.solver}], ", "));
+        const auto& ren = renamed[{r.scene.name, row.solver}];
+        if (!ren.empty()) row.note += fmt::format("; renamed by --pool-as: {}", fmt::join(ren, ", "));
+      }
     }
   return out;
 }

@@ -26,6 +26,7 @@
 #include <cstdint>
 #include <functional>
 #include <limits>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -305,12 +306,18 @@ bool load_reference(const std::string& dir, const Scene& scene, Reference& out, 
 // two files. Timing columns pool too (the best seconds per particle-step over all seeds), so
 // pool runs of one machine. sigma_x at the resonance is compared where every seed ran it at one
 // frequency that the reference measured.
+//
+// `as` renames configurations, old name to new, for rows that a bench of an earlier build ran
+// under a name it has since given up (session 11's `bed-window` is now `default`): such a row
+// pools as the named configuration of this build, under its summary, and is refused if the row
+// recorded settings that are not that configuration's. Where a file recorded none (before
+// session 11), the rename is the caller's word, and the note says which rows came in under it.
 struct PooledFile {
   std::string path;
   nlohmann::json json;
 };
 std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::string& scene_dir,
-                              const Options& opt);
+                              const Options& opt, const std::map<std::string, std::string>& as = {});
 
 // Output.
 nlohmann::json to_json(const std::vector<SceneResult>& r, const Options& opt);

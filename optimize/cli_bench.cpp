@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <memory>
 
 #include "optimize/bench.h"
@@ -23,7 +24,7 @@ using nlohmann::json;
 namespace fs = std::filesystem;
 
 struct BenchArgs {
-  std::vector<std::string> scenes, solvers, sets, pool;
+  std::vector<std::string> scenes, solvers, sets, pool, pool_as;
   std::string scene_dir, reference_dir, csv, plot, peer;
   int seeds = 0;  // 0: 3, or 2 with --quick
   std::uint64_t seed_base = 1;
@@ -160,6 +161,8 @@ int run_bench(BenchArgs& a) {
     return bad > 0 ? 1 : 0;
   }
 
+  if (a.pool.empty() && !a.pool_as.empty())
+    throw UsageError("--pool-as: renames rows of --pool's files only");
   if (!a.pool.empty()) {
     if (!a.scenes.empty() || !a.solvers.empty() || !a.peer.empty() || a.make_reference ||
         a.extend_reference > 0 || !a.sets.empty())
@@ -185,9 +188,18 @@ int run_bench(BenchArgs& a) {
     o.target = a.target;
     o.threads = threads;
     o.reference_dir = a.reference_dir.empty() ? (fs::path(dir) / "reference").string() : a.reference_dir;
+    std::map<std::string, std::string> as;
+    for (const std::string& p : a.pool_as) {
+      const auto eq = p.find('=');
+      if (eq == std::string::npos || eq == 0 || eq + 1 == p.size())
+        throw UsageError(
+            fmt::format("--pool-as: {}: expected OLD=NEW, a configuration's old and new names", p));
+      if (!as.emplace(p.substr(0, eq), p.substr(eq + 1)).second)
+        throw UsageError(fmt::format("--pool-as: {} is renamed twice", p.substr(0, eq)));
+    }
     std::vector<bench::SceneResult> r;
     try {
-      r = bench::pool(files, dir, o);
+      r = bench::pool(files, dir, o, as);
     } catch (const std::runtime_error& e) {
       throw UsageError("--pool: " + one_line(e.what()));
     }
@@ -377,6 +389,9 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
        "Pool the seeds of earlier bench runs (their --json files) per scene and configuration, against "
        "the references as they are now: the table, --json, --csv, --plot")
       ->expected(1, 1000);
+  b->add_option("--pool-as", a->pool_as,
+                "With --pool: OLD=NEW pools the rows an earlier build ran as OLD as this build's NEW "
+                "(refused where they recorded other settings than NEW's; repeatable)");
   b->add_option(
        "--extend-reference", a->extend_reference,
        "Add N seeds at every measured frequency of each scene's reference, with the integrator, step "

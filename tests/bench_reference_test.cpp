@@ -187,6 +187,36 @@ TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
   const auto mixed = testing::run_cli(fmt::format("bench --pool {} {}", a, other_settings.string()));
   EXPECT_EQ(mixed.code, 2);
   EXPECT_NE(mixed.err.find("other settings"), std::string::npos) << mixed.err;
+  // A row an earlier build ran under another name and summary pools as this build's
+  // configuration only when renamed, and then gives the statistics of the run on all four seeds.
+  json old = json::parse(testing::slurp_file(b));
+  old["scenes"][0]["rows"][0]["solver"] = "old-name";
+  old["scenes"][0]["rows"][0]["summary"] = "what the old build called it";
+  const std::filesystem::path old_path = dir.path() / "old.json";
+  std::ofstream(old_path) << old.dump();
+  const auto unrenamed = testing::run_cli(fmt::format("bench --pool {} {} --json", a, old_path.string()));
+  ASSERT_EQ(unrenamed.code, 0) << unrenamed.err;
+  EXPECT_EQ(json::parse(unrenamed.out).at("scenes").at(0).at("rows").size(), 2u);
+  const auto renamed = testing::run_cli(
+      fmt::format("bench --pool {} {} --pool-as old-name=default --json", a, old_path.string()));
+  ASSERT_EQ(renamed.code, 0) << renamed.err;
+  const json rows = json::parse(renamed.out).at("scenes").at(0).at("rows");
+  ASSERT_EQ(rows.size(), 1u);
+  EXPECT_DOUBLE_EQ(rows[0].at("ratio").at("mean").get<double>(), live.at("ratio").at("mean").get<double>());
+  EXPECT_DOUBLE_EQ(rows[0].at("ratio").at("stderr").get<double>(),
+                   live.at("ratio").at("stderr").get<double>());
+  EXPECT_NE(rows[0].at("note").get<std::string>().find("old.json (ran as old-name)"), std::string::npos)
+      << rows[0].at("note");
+  // ... but not where the row recorded settings that are not the new name's.
+  old["scenes"][0]["rows"][0]["settings"]["steps_per_contact"] = 25;
+  std::ofstream(old_path) << old.dump();
+  const auto unlike =
+      testing::run_cli(fmt::format("bench --pool {} {} --pool-as old-name=default", a, old_path.string()));
+  EXPECT_EQ(unlike.code, 2);
+  EXPECT_NE(unlike.err.find("old-name has other settings than this build's default"), std::string::npos)
+      << unlike.err;
+  EXPECT_EQ(testing::run_cli(fmt::format("bench --pool {} --pool-as old-name=no-such", a)).code, 2);
+  EXPECT_EQ(testing::run_cli("bench --pool-as old-name=default").code, 2);
   // Not bench output.
   const std::filesystem::path other = dir.path() / "design.json";
   std::ofstream(other) << R"({"structure": {}})";
