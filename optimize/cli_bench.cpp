@@ -99,12 +99,21 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
                     s.name, a.extend_reference, ref.points.size(), tasks.size(), ref.periods, ref.integrator,
                     ref.steps_per_contact, journal));
     size_t finished = 0;
-    const std::vector<RunResult> results =
-        runner->run(tasks, &stop_flag(), [&](size_t k, const RunResult& r) {
-          progress(fmt::format("{}: {:.4g} Hz, replicate {}: sigma_x = {:.4e} m, {:.0f} s ({} / {})", s.name,
-                               tasks[k].frequency, tasks[k].replicate, r.sigma_x, r.wall_seconds, ++finished,
-                               tasks.size()));
-        });
+    std::vector<RunResult> results;
+    try {
+      results = runner->run(tasks, &stop_flag(), [&](size_t k, const RunResult& r) {
+        progress(fmt::format("{}: {:.4g} Hz, replicate {}: sigma_x = {:.4e} m, {:.0f} s ({} / {})", s.name,
+                             tasks[k].frequency, tasks[k].replicate, r.sigma_x, r.wall_seconds, ++finished,
+                             tasks.size()));
+      });
+    } catch (const opt::StoppedError&) {
+      // Not main's "nothing written": the journal holds the finished runs, the reference is as it was.
+      fmt::print(stderr,
+                 "pdamp: stopped by a signal; {} untouched, {} of {} runs kept in {} (the same command "
+                 "resumes)\n",
+                 p.string(), finished, tasks.size(), journal);
+      return exit_signal;
+    }
     const std::string cmd =
         fmt::format("pdamp bench --extend-reference {} --scene {}", a.extend_reference, s.name);
     const bench::Reference r = bench::extended(ref, tasks, results, cmd);
