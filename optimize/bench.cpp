@@ -12,7 +12,9 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
+#include <numbers>
 #include <sstream>
 #include <thread>
 
@@ -538,6 +540,33 @@ bool load_reference(const std::string& dir, const Scene& scene, Reference& out, 
     return false;
   }
   return true;
+}
+
+double top_selection_bias(const std::vector<ReferencePoint>& points) {
+  double top = -std::numeric_limits<double>::infinity(), lo = std::numeric_limits<double>::infinity(),
+         hi = -lo;
+  int noisy = 0;
+  for (const ReferencePoint& p : points) {
+    top = std::max(top, p.sigma_x);
+    if (!(std::isfinite(p.sigma_x_stderr) && p.sigma_x_stderr > 0)) continue;
+    ++noisy;
+    lo = std::min(lo, p.sigma_x - 9 * p.sigma_x_stderr);
+    hi = std::max(hi, p.sigma_x + 9 * p.sigma_x_stderr);
+  }
+  if (points.size() < 2 || noisy != static_cast<int>(points.size()) || !(top > 0)) return 0;
+  // The distribution function of the maximum, prod_i Phi((x - m_i) / se_i), and
+  // E[max] = lo + integral over [lo, hi] of (1 - F): F is 0 below lo and 1 above hi to 1e-19.
+  const auto F = [&](double x) {
+    double f = 1;
+    for (const ReferencePoint& p : points)
+      f *= 0.5 * std::erfc(-(x - p.sigma_x) / (p.sigma_x_stderr * std::numbers::sqrt2));
+    return f;
+  };
+  const int n = 20000;  // Simpson's rule; the integrand is smooth on the scale (hi - lo) / 18
+  const double h = (hi - lo) / n;
+  double sum = (1 - F(lo)) + (1 - F(hi));
+  for (int k = 1; k < n; ++k) sum += (k % 2 ? 4 : 2) * (1 - F(lo + k * h));
+  return (lo + sum * h / 3) / top - 1;
 }
 
 namespace {
@@ -1321,6 +1350,7 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
                         {"resonance_frequency_hz", s.reference.resonance_frequency},
                         {"sigma_res", s.reference.sigma_res},
                         {"sigma_res_stderr", s.reference.sigma_res_stderr},
+                        {"ratio_top_selection_bias", top_selection_bias(s.reference.points)},
                         {"integrator", s.reference.integrator},
                         {"steps_per_contact", s.reference.steps_per_contact},
                         {"how", s.reference.how}};
@@ -1524,8 +1554,13 @@ std::string table(const std::vector<SceneResult>& results, const Options& opt) {
           s.reference.ratio, s.reference.ratio_stderr, s.reference.sigma_res,
           100 * s.reference.sigma_res_stderr / s.reference.sigma_res, s.reference.resonance_frequency,
           s.reference.integrator, s.reference.steps_per_contact, s.reference.seeds, s.reference.periods);
-    else
-      out += fmt::format(": {}\n", s.reference_note);
+    if (s.have_reference && s.reference.points.size() > 1)
+      out += fmt::format(
+          "  (R_ref is the largest of {} measured means; from their noise alone it reads high by about "
+          "{:.2f} "
+          "%)\n",
+          s.reference.points.size(), 100 * top_selection_bias(s.reference.points));
+    if (!s.have_reference) out += fmt::format(": {}\n", s.reference_note);
     out += fmt::format("  {:<13} {:>9} {:>9} {:>10} {:>7} {:>15} {:>8} {:>7} {:>5} {:>8} {:>7} {:>8}\n",
                        "solver", "time [s]", "mean [s]", "psteps/s", "window", "R (+- se)", "err R %",
                        "floor %", "", "err sx %", "floor %", "ledger");

@@ -114,6 +114,14 @@ struct ReferencePoint {
   std::vector<double> values;
 };
 
+// How high the largest of the points' means reads, relative to it, from their noise alone:
+// E[max_i X_i] / max_i m_i - 1 with X_i ~ N(m_i, se_i), independent, at the measured means and
+// standard errors (a plug-in estimate). R_ref is the largest point (read_top), so where the top
+// is flat within the noise it reads high by about this much: two equal points by se / sqrt(pi),
+// fig9-200's by about 0.4 % at 20 seeds (session 12). A diagnostic printed beside R_ref; the
+// verdicts do not use it. 0 for one point or where the standard errors are missing.
+double top_selection_bias(const std::vector<ReferencePoint>& points);
+
 // The point with `more` seeds (the next replicates) pooled in: the mean and the sum of squared
 // deviations recovered from (seeds, sigma_x, sigma_x_stderr) and updated as Chan et al. do, so
 // the result is the mean and standard error over all seeds. Needs seeds >= 2 (a standard error

@@ -1,8 +1,10 @@
 // `pdamp bench --make-reference --ref-frequencies`: a reference measured at given frequencies.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <numbers>
 
 #include "optimize/bench.h"
 #include "tests/cli_run.h"
@@ -119,6 +121,31 @@ TEST(BenchReference, ExtendingByTwoSeedsIsMakingItWithTwoMore) {
   EXPECT_EQ(refused.code, 2);
   EXPECT_NE(refused.err.find("simulation settings"), std::string::npos) << refused.err;
   EXPECT_EQ(testing::slurp_file(four.path() / "single-nograv.json"), text);
+}
+
+// The largest of noisy means reads high by what order statistics say: for k equal means with one
+// standard error se, E[max] = m + c_k se with c_2 = 1 / sqrt(pi), c_3 = 3 / (2 sqrt(pi)) (the
+// expected maxima of 2 and 3 standard normals); a point far below the top adds nothing.
+TEST(BenchReference, TheLargestOfNoisyMeansReadsHighByTheirOrderStatistic) {
+  const auto point = [](double m, double se) {
+    bench::ReferencePoint p;
+    p.sigma_x = m;
+    p.sigma_x_stderr = se;
+    p.seeds = 10;
+    return p;
+  };
+  const double pi = std::numbers::pi;
+  EXPECT_EQ(bench::top_selection_bias({point(2.0, 0.02)}), 0.0);
+  EXPECT_NEAR(bench::top_selection_bias({point(2.0, 0.02), point(2.0, 0.02)}), 0.01 / std::sqrt(pi), 1e-9);
+  EXPECT_NEAR(bench::top_selection_bias({point(2.0, 0.02), point(2.0, 0.02), point(2.0, 0.02)}),
+              0.01 * 3 / (2 * std::sqrt(pi)), 1e-9);
+  EXPECT_NEAR(bench::top_selection_bias({point(2.0, 0.02), point(1.0, 0.02)}), 0.0, 1e-12);
+  // Unequal errors: max(X1, X2) for independent normals has E = m + sqrt(s1^2 + s2^2) / sqrt(2 pi)
+  // when the means are equal (Clark 1961).
+  EXPECT_NEAR(bench::top_selection_bias({point(2.0, 0.03), point(2.0, 0.04)}), 0.05 / std::sqrt(2 * pi) / 2.0,
+              1e-9);
+  // No standard error, no estimate.
+  EXPECT_EQ(bench::top_selection_bias({point(2.0, 0.02), point(2.0, 0.0)}), 0.0);
 }
 
 TEST(BenchReference, ExtendingAMissingReferenceIsRefusedAndWritesNothing) {
