@@ -1155,98 +1155,114 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
       res.rows.push_back(row);
     }
 
-    // Scaled configurations: a few frequencies, a few periods, the cost scaled linearly.
-    for (size_t c = 0; c < list.size(); ++c) {
-      Row& row = res.rows[c];
-      if (row.status != "scaled") continue;
-      check_stop(opt.log);
-      const Solver& s = *list[c];
-      const Design& full = designs[c][0];
-      const double work_full = planned_work(full, s, f_res);
-      const Model m0 = compile_model(full, f_res);
-      const double per_period =
-          static_cast<double>(m0.steps_per_period) * m0.n;  // particle-steps per period, one run
-      const double sp = sps[std::pair(static_cast<int>(s.integrator), m0.dt)];
-      // About a minute of measurement (at most max_seconds / 4) on `threads` frequencies at once.
-      const double periods =
-          std::clamp(std::floor(std::min(60.0, opt.max_seconds / 4) / (sp * per_period)), 1.0, s.periods / 2);
-      json j = full.raw;
-      j["simulation"]["periods"] = periods;
-      j["simulation"]["transient_periods"] = std::floor(periods / 2);
-      const Design small = design_from_json(j, full.source);
-      std::vector<double> fs = band_frequencies(full, full.simulation.points);
-      fs.resize(std::min<size_t>(fs.size(), static_cast<size_t>(threads)));
-      ParallelOptions po;
-      po.threads = threads;
-      po.stop = opt.log.stop;
-      const double w0 = wall_now(), c0 = cpu_now();
-      const auto got = run_frequencies(small, fs, po);
-      const double wall = wall_now() - w0, cpu = cpu_now() - c0;
-      Sample smp;
-      for (const FrequencyResult& f : got) account(smp, f, compile_model(small, f.frequency));
-      row.work = work_full;
-      row.rate = smp.work / wall;
-      row.seconds = work_full / row.rate;
-      row.seconds_mean = row.seconds;
-      row.cpu_seconds = cpu / smp.work * work_full;
-      row.window_periods = s.periods - s.transient_periods;
-      row.note = fmt::format(
-          "scaled: measured on {} frequencies x {} periods ({:.3g} particle-steps, {:.1f} s) and "
-          "scaled linearly to {} x {} periods; no error measured",
-          fs.size(), periods, smp.work, wall, full.simulation.points, s.periods);
-      say(opt.log, fmt::format("{} / {}: {}", sc.name, s.name, row.note));
-    }
-
-    // Full configurations, interleaved: for each seed, every configuration once.
-    for (size_t k = 0; k < seeds.size(); ++k)
+    // A stop (SIGINT, SIGTERM) keeps what finished: the rows hold the seeds done, the scene is
+    // marked, and later scenes are not started.
+    const auto stopping = [&] { return opt.log.stop && opt.log.stop->load(); };
+    try {
+      // Scaled configurations: a few frequencies, a few periods, the cost scaled linearly.
       for (size_t c = 0; c < list.size(); ++c) {
         Row& row = res.rows[c];
-        if (row.status != "ok") continue;
+        if (row.status != "scaled") continue;
         check_stop(opt.log);
         const Solver& s = *list[c];
-        const Design& dk = designs[c][k];
-        Evaluation ev;
-        ev.seed = seeds[k];
-        const double w0 = wall_now(), c0 = cpu_now();
-        const Sample smp = solve(dk, s, threads, opt.log.stop);
-        ev.wall_seconds = wall_now() - w0;
-        ev.cpu_seconds = cpu_now() - c0;
-        ev.ratio = smp.ratio;
-        ev.ratio_stderr = smp.ratio_stderr;
-        ev.ratio_fit = smp.ratio_fit;
-        ev.ratio_fit_stderr = smp.ratio_fit_stderr;
-        ev.peak_frequency = smp.peak_frequency;
-        ev.particle_steps = smp.work;
-        ev.flown_steps = smp.flown;
-        ev.runs = smp.runs;
-        ev.frequencies = smp.frequencies;
-        ev.window_periods = smp.window;
-        ev.samples = smp.points;
-        ev.energy_error = smp.energy;
-        ev.max_overlap = smp.overlap;
-        // sigma_x at the resonance: one more run with the same settings, not part of the time.
+        const Design& full = designs[c][0];
+        const double work_full = planned_work(full, s, f_res);
+        const Model m0 = compile_model(full, f_res);
+        const double per_period =
+            static_cast<double>(m0.steps_per_period) * m0.n;  // particle-steps per period, one run
+        const double sp = sps[std::pair(static_cast<int>(s.integrator), m0.dt)];
+        // About a minute of measurement (at most max_seconds / 4) on `threads` frequencies at once.
+        const double periods = std::clamp(std::floor(std::min(60.0, opt.max_seconds / 4) / (sp * per_period)),
+                                          1.0, s.periods / 2);
+        json j = full.raw;
+        j["simulation"]["periods"] = periods;
+        j["simulation"]["transient_periods"] = std::floor(periods / 2);
+        const Design small = design_from_json(j, full.source);
+        std::vector<double> fs = band_frequencies(full, full.simulation.points);
+        fs.resize(std::min<size_t>(fs.size(), static_cast<size_t>(threads)));
         ParallelOptions po;
         po.threads = threads;
         po.stop = opt.log.stop;
-        const FrequencyResult fr = run_frequencies(dk, {f_res}, po)[0];
-        ev.sigma_res = fr.sigma_x;
-        ev.sigma_res_stderr = fr.sigma_x_stderr;
-        ev.sigma_res_frequency = f_res;
-        row.evals.push_back(ev);
-        say(opt.log,
-            fmt::format("{} / {} seed {}: R = {:.4f} ({}), {:.1f} s, {} runs at {} frequencies{}", sc.name,
-                        s.name, ev.seed, ev.ratio,
-                        smp.vertex > 0 ? fmt::format("read at the vertex, {:.4f} Hz", smp.vertex)
-                                       : fmt::format("parabola through the top: {:.4f}", ev.ratio_fit),
-                        ev.wall_seconds, ev.runs, ev.frequencies,
-                        ev.flown_steps > 0 ? fmt::format(", {:.1f} % of the steps flown",
-                                                         100 * ev.flown_steps / ev.particle_steps)
-                                           : ""));
+        const double w0 = wall_now(), c0 = cpu_now();
+        const auto got = run_frequencies(small, fs, po);
+        const double wall = wall_now() - w0, cpu = cpu_now() - c0;
+        Sample smp;
+        for (const FrequencyResult& f : got) account(smp, f, compile_model(small, f.frequency));
+        row.work = work_full;
+        row.rate = smp.work / wall;
+        row.seconds = work_full / row.rate;
+        row.seconds_mean = row.seconds;
+        row.cpu_seconds = cpu / smp.work * work_full;
+        row.window_periods = s.periods - s.transient_periods;
+        row.note = fmt::format(
+            "scaled: measured on {} frequencies x {} periods ({:.3g} particle-steps, {:.1f} s) and "
+            "scaled linearly to {} x {} periods; no error measured",
+            fs.size(), periods, smp.work, wall, full.simulation.points, s.periods);
+        say(opt.log, fmt::format("{} / {}: {}", sc.name, s.name, row.note));
       }
+
+      // Full configurations, interleaved: for each seed, every configuration once.
+      for (size_t k = 0; k < seeds.size(); ++k)
+        for (size_t c = 0; c < list.size(); ++c) {
+          Row& row = res.rows[c];
+          if (row.status != "ok") continue;
+          check_stop(opt.log);
+          const Solver& s = *list[c];
+          const Design& dk = designs[c][k];
+          Evaluation ev;
+          ev.seed = seeds[k];
+          const double w0 = wall_now(), c0 = cpu_now();
+          const Sample smp = solve(dk, s, threads, opt.log.stop);
+          ev.wall_seconds = wall_now() - w0;
+          ev.cpu_seconds = cpu_now() - c0;
+          ev.ratio = smp.ratio;
+          ev.ratio_stderr = smp.ratio_stderr;
+          ev.ratio_fit = smp.ratio_fit;
+          ev.ratio_fit_stderr = smp.ratio_fit_stderr;
+          ev.peak_frequency = smp.peak_frequency;
+          ev.particle_steps = smp.work;
+          ev.flown_steps = smp.flown;
+          ev.runs = smp.runs;
+          ev.frequencies = smp.frequencies;
+          ev.window_periods = smp.window;
+          ev.samples = smp.points;
+          ev.energy_error = smp.energy;
+          ev.max_overlap = smp.overlap;
+          // sigma_x at the resonance: one more run with the same settings, not part of the time.
+          ParallelOptions po;
+          po.threads = threads;
+          po.stop = opt.log.stop;
+          const FrequencyResult fr = run_frequencies(dk, {f_res}, po)[0];
+          ev.sigma_res = fr.sigma_x;
+          ev.sigma_res_stderr = fr.sigma_x_stderr;
+          ev.sigma_res_frequency = f_res;
+          row.evals.push_back(ev);
+          say(opt.log,
+              fmt::format("{} / {} seed {}: R = {:.4f} ({}), {:.1f} s, {} runs at {} frequencies{}", sc.name,
+                          s.name, ev.seed, ev.ratio,
+                          smp.vertex > 0 ? fmt::format("read at the vertex, {:.4f} Hz", smp.vertex)
+                                         : fmt::format("parabola through the top: {:.4f}", ev.ratio_fit),
+                          ev.wall_seconds, ev.runs, ev.frequencies,
+                          ev.flown_steps > 0 ? fmt::format(", {:.1f} % of the steps flown",
+                                                           100 * ev.flown_steps / ev.particle_steps)
+                                             : ""));
+        }
+
+    } catch (const SimulationError&) {
+      if (!stopping()) throw;
+      res.stopped = true;
+      for (Row& row : res.rows)
+        if ((row.status == "ok" && row.evals.empty()) || (row.status == "scaled" && !(row.rate > 0))) {
+          row.status = "skipped";
+          row.note = "stopped by a signal before its first seed finished";
+        }
+    }
 
     // Statistics.
     for (Row& row : res.rows) summarize(row, res, opt.target);
+    const bool stopped = res.stopped;
     out.push_back(std::move(res));
+    if (stopped) break;
   }
   return out;
 }

@@ -298,6 +298,9 @@ struct SceneResult {
   std::string reference_note;  // missing or stale
   Reference reference;
   std::vector<Row> rows;
+  // The bench was stopped (stop flag) in this scene: its rows hold the seeds that finished, a row
+  // with none is skipped, and no later scene was run. run_bench then returns what it has.
+  bool stopped = false;
 };
 
 std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes,

@@ -286,6 +286,7 @@ int run_bench(BenchArgs& a) {
   if (a.extend_reference > 0) return extend_references(a, scenes, ref_dir);
 
   json out = json::object();
+  bool stopped = false;
   bench::Options o;
   o.seeds = a.seeds > 0 ? a.seeds : (a.quick ? 2 : 3);
   o.seed_base = a.seed_base;
@@ -308,17 +309,27 @@ int run_bench(BenchArgs& a) {
       list.push_back(s);
     }
     const std::vector<bench::SceneResult> r = bench::run_bench(scenes, list, o);
-    if (!a.csv.empty()) write_file_atomic(a.csv, bench::to_csv(r));
-    if (!a.plot.empty()) bench::plot(r, a.plot);
-    if (a.json)
+    stopped = std::any_of(r.begin(), r.end(), [](const bench::SceneResult& x) { return x.stopped; });
+    // A stopped bench prints what finished, marked so (its seeds pool: each evaluation is whole),
+    // but writes no CSV or pictures that would look like the whole run's.
+    if (!stopped && !a.csv.empty()) write_file_atomic(a.csv, bench::to_csv(r));
+    if (!stopped && !a.plot.empty()) bench::plot(r, a.plot);
+    if (a.json) {
       out = bench::to_json(r, o);
-    else {
+      if (stopped) out["stopped"] = true;
+    } else {
       fmt::print("{}", bench::table(r, o));
       const std::string f = bench::speed_factors(r, "default", "paper");
       if (!f.empty()) fmt::print("\nspeed factors:\n{}", f);
     }
+    if (stopped)
+      fmt::print(stderr,
+                 "pdamp: bench stopped by a signal: the table holds the seeds that finished{}; later "
+                 "scenes were not run{}\n",
+                 a.json ? " (\"stopped\": true in the JSON)" : "",
+                 a.csv.empty() && a.plot.empty() ? "" : "; --csv and --plot not written");
   }
-  if (!a.peer.empty()) {
+  if (!a.peer.empty() && !stopped) {
     bench::PeerOptions po;
     po.peer_dir = a.peer_dir.empty() ? bench::default_peer_dir() : a.peer_dir;
     po.lmp = a.lmp;
@@ -343,7 +354,7 @@ int run_bench(BenchArgs& a) {
     }
   }
   if (a.json) std::cout << out.dump(2) << "\n";
-  return 0;
+  return stopped ? exit_signal : 0;
 }
 
 }  // namespace

@@ -1,7 +1,9 @@
 // `pdamp bench --make-reference --ref-frequencies`: a reference measured at given frequencies.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <numbers>
@@ -250,6 +252,42 @@ TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
   const auto wrong = testing::run_cli(fmt::format("bench --pool {}", other.string()));
   EXPECT_EQ(wrong.code, 2);
   EXPECT_NE(wrong.err.find("not the --json output of pdamp bench"), std::string::npos) << wrong.err;
+}
+
+// A stop keeps the seeds that finished: the stop flag set (as SIGINT sets it) once seed 2 of
+// three has been reported, the bench returns seeds 1 and 2 summarised, marks the scene stopped,
+// and starts no later scene; the seeds are those of an uninterrupted run.
+TEST(BenchStop, AStoppedBenchReturnsTheSeedsThatFinished) {
+  const std::string dir = (std::filesystem::path(PDAMP_SOURCE_DIR) / "bench").string();
+  const std::vector<bench::Scene> scenes = {bench::load_scene("single-nograv", dir),
+                                            bench::load_scene("baseline-16", dir)};
+  const std::vector<const bench::Solver*> list = {bench::find_solver("default")};
+  std::atomic<bool> stop{false};
+  bench::Options o;
+  o.seeds = 3;
+  o.threads = 2;
+  o.reference_dir = dir + "/reference";
+  o.log.stop = &stop;
+  o.log.line = [&](const std::string& m) {
+    if (m.find("seed 2:") != std::string::npos) stop = true;
+  };
+  const std::vector<bench::SceneResult> r = bench::run_bench(scenes, list, o);
+  ASSERT_EQ(r.size(), 1u);
+  EXPECT_TRUE(r[0].stopped);
+  ASSERT_EQ(r[0].rows.size(), 1u);
+  const bench::Row& row = r[0].rows[0];
+  EXPECT_EQ(row.status, "ok");
+  ASSERT_EQ(row.evals.size(), 2u);
+  EXPECT_EQ(row.ratio.n, 2);
+
+  bench::Options whole = o;
+  whole.seeds = 2;
+  whole.log = {};
+  const std::vector<bench::SceneResult> w = bench::run_bench({scenes[0]}, list, whole);
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_FALSE(w[0].stopped);
+  for (size_t k = 0; k < 2; ++k) EXPECT_EQ(row.evals[k].ratio, w[0].rows[0].evals[k].ratio) << k;
+  EXPECT_DOUBLE_EQ(row.ratio.mean, w[0].rows[0].ratio.mean);
 }
 
 }  // namespace
