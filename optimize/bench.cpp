@@ -139,6 +139,7 @@ const std::vector<Solver>& solvers() {
   //   default -> default-max: R at the vertex with fresh seeds or the largest sample (a bed's);
   //   default -> default-fine: a bed's screening runs at the scene's step, not 25 per contact;
   //   default -> default-early: a large bed's vertex warm and early-stopped, as before session 11;
+  //   default -> default-flank0: a large bed's vertex placed from the first top three, as in session 11;
   //   default-s7: all three off, the default before session 8.
   static const std::vector<Solver> s = {
       {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
@@ -153,8 +154,8 @@ const std::vector<Solver>& solvers() {
        250, 50, 0.01, Method::sweep, 21},
       {"default",
        "the default: Verlet, early stop (target_stderr 0.01), peak search; a bed of 100 balls or more read "
-       "at "
-       "its vertex from rest over the whole window (since session 11)",
+       "at its vertex from rest over the whole window (since session 11), placed from flanks at 0.85 of "
+       "the centre or more (since session 12)",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0},
       {"default-25", "default at 25 steps per contact instead of 50: the step's cost against its error",
        Integrator::verlet, 25, 250, 50, 0.01, Method::peak, 0},
@@ -192,25 +193,32 @@ const std::vector<Solver>& solvers() {
        "neighbours "
        "(peak.window_particles 0): the default before session 11",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, 0},
+      {"default-flank0",
+       "default with a large bed's vertex placed from the first top three close enough, whatever their "
+       "flanks (peak.vertex_flank 0): the default of session 11",
+       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, 0},
   };
   return s;
 }
 
 json solver_settings(const Solver& s) {
-  return {{"integrator", s.integrator == Integrator::rk4 ? "rk4" : "verlet"},
-          {"steps_per_contact", s.steps_per_contact},
-          {"periods", s.periods},
-          {"transient_periods", s.transient_periods},
-          {"target_stderr", s.target_stderr},
-          {"method", s.method == Method::sweep ? "sweep" : "peak"},
-          {"points", s.points},
-          {"fit", s.fit},
-          {"replicates", s.replicates},
-          {"free_flight", s.free_flight},
-          {"cold", s.cold},
-          {"largest", s.largest},
-          {"fine", s.fine},
-          {"window_particles", s.window_particles}};
+  json j = {{"integrator", s.integrator == Integrator::rk4 ? "rk4" : "verlet"},
+            {"steps_per_contact", s.steps_per_contact},
+            {"periods", s.periods},
+            {"transient_periods", s.transient_periods},
+            {"target_stderr", s.target_stderr},
+            {"method", s.method == Method::sweep ? "sweep" : "peak"},
+            {"points", s.points},
+            {"fit", s.fit},
+            {"replicates", s.replicates},
+            {"free_flight", s.free_flight},
+            {"cold", s.cold},
+            {"largest", s.largest},
+            {"fine", s.fine},
+            {"window_particles", s.window_particles}};
+  // Only where a row sets it (session 12): the other rows' settings read as the files before.
+  if (s.vertex_flank >= 0) j["vertex_flank"] = s.vertex_flank;
+  return j;
 }
 
 const Solver* find_solver(const std::string& name) {
@@ -1006,6 +1014,7 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     if (s.largest) oo.peak.vertex_replicates = 0;
     if (s.fine) oo.peak.screen_steps_per_contact = 0;
     if (s.window_particles >= 0) oo.peak.window_particles = s.window_particles;
+    if (s.vertex_flank >= 0) oo.peak.vertex_flank = s.vertex_flank;
     opt::Objective obj(d, oo);
     opt::DesignPoint p{d.container.length, d.particles.count, d.particles.diameter, d.particles.density,
                        d.excitation.amplitude};

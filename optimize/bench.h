@@ -60,6 +60,9 @@ struct Solver {
   // peak only: a bed of this many balls or more runs its vertex from rest over the whole window
   // (peak.window_particles); 0: never; -1: the default's
   int window_particles = -1;
+  // peak only: such a bed places its vertex from flanks at least this fraction of the centre
+  // (peak.vertex_flank); 0: from the first top three close enough; -1: the default's
+  double vertex_flank = -1;
 };
 
 // The built-in configurations: "paper", "default" and the ablations between them.

@@ -540,6 +540,10 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     return e.samples[i + 1].frequency - e.samples[i - 1].frequency <= 2 * h * (1 + 1e-9);
   };
   const bool whole_window = ps.window_particles > 0 && d.particles.count >= ps.window_particles;
+  // Whether the flanks are near enough the top for the parabola (PeakSpec::vertex_flank).
+  const auto near_top = [&](const FrequencyResult& L, const FrequencyResult& C, const FrequencyResult& R) {
+    return !whole_window || std::min(L.sigma_x, R.sigma_x) >= ps.vertex_flank * C.sigma_x;
+  };
   const auto read_at_vertex = [&](int i) {
     const double v = bed_vertex_at(e.samples[i - 1], e.samples[i], e.samples[i + 1]);
     if (whole_window) whole_window_.insert({p, v});
@@ -550,7 +554,7 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     const int i = argmax(e.samples), n = static_cast<int>(e.samples.size());
     if (i == 0 || i == n - 1) break;  // the maximum is at the band's edge
     const FrequencyResult &L = e.samples[i - 1], &C = e.samples[i], &R = e.samples[i + 1];
-    if (bed_vertex && top_three_close(i)) {
+    if (bed_vertex && top_three_close(i) && near_top(L, C, R)) {
       read_at_vertex(i);
       break;
     }

@@ -428,10 +428,14 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
                       "replicate(s) (the design's if more), and R is read there",
                       pk.vertex_replicates));
     if (pk.window_particles > 0 && pk.vertex_replicates > 0)
-      bed.push_back(
-          fmt::format("with {} particles or more per cavity, its vertex runs from rest over the "
-                      "design's whole window (no early stop)",
-                      std::max(pk.window_particles, pk.bed_particles)));
+      bed.push_back(fmt::format(
+          "with {} particles or more per cavity, its vertex runs from rest over the "
+          "design's whole window (no early stop){}",
+          std::max(pk.window_particles, pk.bed_particles),
+          pk.vertex_flank > 0 ? fmt::format(", placed by a top three whose flanks are at least {:.0f} "
+                                            "% of the centre",
+                                            100 * pk.vertex_flank)
+                              : ""));
     if (pk.screen_steps_per_contact > 0 && r.design.simulation.time_step == 0)
       bed.push_back(
           fmt::format("its screening runs (guards, and the flanks that place the vertex) use at most {} "

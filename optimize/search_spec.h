@@ -101,11 +101,20 @@ struct PeakSpec {
   //   state's that a warm, early-stopped run reads (fig9-200 with the vertex warm and early-stopped:
   //   R -4.0 % +- 1.1 %, 15 seeds; from rest over the window: +0.1 % +- 1.5 %, 4 seeds; session 11).
   //   100 keeps baseline-16 (16 balls, settled within the transient) as it was. 0: off.
+  // - such a bed reads its vertex from a top three whose flanks are at least vertex_flank of the
+  //   centre, halving the spacing until they are (within max_points): a parabola places the
+  //   top of a resonance well only near it. On a Lorentzian top (sigma ~ 1 / sqrt(1 + x^2))
+  //   with the centre anywhere within half a spacing of the peak, flanks at 0.85 lose at most
+  //   0.05 % of R to the vertex's placement, at 0.71 up to 0.36 %, at 0.55 (baseline-128's,
+  //   whose peak is sharp for the first step: its vertex fell 0.02 Hz below the peak, -0.9 % in
+  //   expectation) up to 1.8 %. fig9-200's flat top has flanks of 0.90 or more: unchanged.
+  //   The vertex is the expensive sample there, the flanks cheap screening runs. 0: off.
   int bed_particles = 8;
   double warm_transient = 20;
   int vertex_replicates = 2;
   double screen_steps_per_contact = 25;
   int window_particles = 100;
+  double vertex_flank = 0.85;
 };
 
 struct RobustnessSpec {

@@ -85,6 +85,7 @@ json peak_json(const PeakSpec& p) {
             {"screen_steps_per_contact", p.screen_steps_per_contact}};
   // Only when on: with it off a study hashes as before the switch existed (session 11).
   if (p.window_particles > 0) j["window_particles"] = p.window_particles;
+  if (p.window_particles > 0 && p.vertex_flank > 0) j["vertex_flank"] = p.vertex_flank;
   return j;
 }
 

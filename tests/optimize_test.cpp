@@ -685,6 +685,55 @@ TEST(Objective, ALargeBedsVertexRunsFromRestOverTheWholeWindow) {
   }
 }
 
+// A large bed places its vertex from flanks near the top (PeakSpec::vertex_flank). The scene is
+// linear: eight 1 mm balls float (no gravity) and the walls, 0.1 mm of travel away at most, never
+// reach them, so sigma_x(f) is the bare structure's and the exact R at any frequency is
+// sigma_x0(f) / sigma_x0_max. Its peak is sharp for a first step of 0.3 Hz (half-power width
+// 2 zeta fn = 0.4 Hz), and the search starts 0.12 Hz above it: the first three read 0.74, 0.86
+// and 0.43 of the peak, whose parabola's vertex loses about 1.3 % by a Lorentzian estimate.
+// Halving the spacing until the flanks are 0.85 of the centre brings that under 0.1 %.
+TEST(Objective, ALargeBedPlacesItsVertexFromFlanksNearTheTop) {
+  const Design d = single({{"structure.natural_frequency", 10.0},
+                           {"structure.damping_ratio", 0.02},
+                           {"excitation.amplitude", 2e-6},
+                           {"particles.count", 8},
+                           {"particles.diameter", 0.001},
+                           {"particles.density", 1000},
+                           {"contact.wall_stiffness", 1.0},
+                           {"contact.particle_stiffness", 1.0},
+                           {"simulation.periods", 140},  // the transient, e^(-2 pi zeta 100) = 4e-6
+                           {"simulation.transient_periods", 100}});
+  const BandPeak bare =
+      sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
+                        d.structure.damping_ratio, d.excitation.amplitude);
+  const auto read = [&](double flank) {
+    ObjectiveOptions o = one_thread();
+    o.peak.window_particles = d.particles.count;
+    o.peak.vertex_flank = flank;
+    o.peak.step = 0.03;
+    o.peak.max_points = 12;  // room to halve twice; the default 6 allows one halving and a vertex
+    o.peak.guard = 0;
+    Objective obj(d, o);
+    const Evaluation& e = obj.evaluate(point_at(d, 0.040), bare.frequency + 0.12);
+    EXPECT_GT(e.vertex, 0) << flank;
+    return e;
+  };
+  const Evaluation& off = read(0);
+  const double off_ratio = off.ratio, off_points = static_cast<double>(off.samples.size());
+  const Evaluation& on = read(PeakSpec{}.vertex_flank);
+  // Nothing touches: R is the bare response's at the vertex.
+  const double exact_on =
+      sigma_x0(on.vertex, d.structure.natural_frequency, d.structure.damping_ratio, d.excitation.amplitude) /
+      bare.sigma;
+  EXPECT_NEAR(on.ratio, exact_on, 2e-3);
+  EXPECT_GT(on.ratio, 0.999);
+  EXPECT_LT(off_ratio, 0.995);
+  EXPECT_GT(static_cast<double>(on.samples.size()), off_points);
+  fmt::print(
+      "  vertex from flanks near the top: R = {:.5f} ({} samples); from the first three: {:.5f} ({})\n",
+      on.ratio, on.samples.size(), off_ratio, off_points);
+}
+
 TEST(Objective, PoolingReplicates) {
   FrequencyResult a, b;
   for (double s : {1.0, 2.0}) {
