@@ -15,6 +15,7 @@
 #include <limits>
 #include <map>
 #include <numbers>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -45,7 +46,7 @@ void say(const ProgressSink& log, const std::string& s) {
   if (log.line) log.line(s);
 }
 void check_stop(const ProgressSink& log) {
-  if (log.stop && log.stop->load()) throw SimulationError("stopped before the bench finished");
+  if (log.stop && log.stop->load()) throw StopRequested("stopped before the bench finished");
 }
 
 const char* integrator_name(Integrator i) {
@@ -561,7 +562,8 @@ double top_selection_bias(const std::vector<ReferencePoint>& points) {
     lo = std::min(lo, p.sigma_x - 9 * p.sigma_x_stderr);
     hi = std::max(hi, p.sigma_x + 9 * p.sigma_x_stderr);
   }
-  if (points.size() < 2 || noisy != static_cast<int>(points.size()) || !(top > 0)) return 0;
+  if (points.size() < 2) return 0;
+  if (noisy != static_cast<int>(points.size()) || !(top > 0)) return nan;
   // The distribution function of the maximum, prod_i Phi((x - m_i) / se_i), and
   // E[max] = lo + integral over [lo, hi] of (1 - F): F is 0 below lo and 1 above hi to 1e-19.
   const auto F = [&](double x) {
@@ -570,7 +572,9 @@ double top_selection_bias(const std::vector<ReferencePoint>& points) {
       f *= 0.5 * std::erfc(-(x - p.sigma_x) / (p.sigma_x_stderr * std::numbers::sqrt2));
     return f;
   };
-  const int n = 20000;  // Simpson's rule; the integrand is smooth on the scale (hi - lo) / 18
+  // Simpson's rule over [lo, hi]: 20000 panels resolve a point whose standard error is 1/100 of
+  // the widest's by 11 panels per standard error (references' errors differ by a few times).
+  const int n = 20000;
   const double h = (hi - lo) / n;
   double sum = (1 - F(lo)) + (1 - F(hi));
   for (int k = 1; k < n; ++k) sum += (k % 2 ? 4 : 2) * (1 - F(lo + k * h));
@@ -1257,13 +1261,16 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
                                              : ""));
         }
 
-    } catch (const SimulationError&) {
+    } catch (const StopRequested&) {  // a real SimulationError goes on up
       if (!stopping()) throw;
       res.stopped = true;
       for (Row& row : res.rows)
         if ((row.status == "ok" && row.evals.empty()) || (row.status == "scaled" && !(row.rate > 0))) {
           row.status = "skipped";
-          row.note = "stopped by a signal before its first seed finished";
+          row.note = "stopped before its first seed finished";
+        } else if (row.status == "ok") {  // the rows of one scene can differ by a seed
+          row.note += fmt::format("{}stopped after {} of {} seeds", row.note.empty() ? "" : "; ",
+                                  row.evals.size(), seeds.size());
         }
     }
 
@@ -1375,7 +1382,7 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
                         {"resonance_frequency_hz", s.reference.resonance_frequency},
                         {"sigma_res", s.reference.sigma_res},
                         {"sigma_res_stderr", s.reference.sigma_res_stderr},
-                        {"ratio_top_selection_bias", top_selection_bias(s.reference.points)},
+                        {"ratio_top_selection_bias", number_or_null(top_selection_bias(s.reference.points))},
                         {"integrator", s.reference.integrator},
                         {"steps_per_contact", s.reference.steps_per_contact},
                         {"how", s.reference.how}};
@@ -1438,6 +1445,7 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
           fmt::format("--pool-as {}={}: no configuration {} in this build", from_name, to_name, to_name));
   std::vector<SceneResult> out;
   std::map<std::pair<std::string, std::string>, std::vector<std::string>> renamed;  // files, per row
+  std::set<std::string> matched;  // the OLD names of `as` some file has
   std::map<std::pair<std::string, std::string>, std::string> summary_of, first_file;
   std::map<std::pair<std::string, std::string>, std::vector<std::string>> from;  // files that gave seeds
   std::map<std::tuple<std::string, std::string, std::uint64_t>, std::string> seen;
@@ -1466,11 +1474,16 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
                                 ? number_or_nan(js["reference"], "resonance_frequency_hz")
                                 : nan;
         for (const json& jr : js.at("rows")) {
-          const std::string ran_as = jr.at("solver").get<std::string>();
-          const auto rename = as.find(ran_as);
+          const std::string ran_as = jr.at("solver").get<std::string>(),
+                            ran_summary = jr.value("summary", "");
+          auto rename = as.find(ran_as);
+          if (rename != as.end()) matched.insert(ran_as);
+          // OLD = NEW renames the rows of earlier versions of NEW only: this build's pass as they are.
+          if (rename != as.end() && rename->first == rename->second &&
+              ran_summary == find_solver(rename->second)->summary)
+            rename = as.end();
           const std::string solver = rename == as.end() ? ran_as : rename->second;
-          const std::string summary =
-              rename == as.end() ? jr.value("summary", "") : find_solver(solver)->summary;
+          const std::string summary = rename == as.end() ? ran_summary : find_solver(solver)->summary;
           const auto key = std::make_pair(name, solver);
           if (rename != as.end())
             renamed[key].push_back(
@@ -1484,7 +1497,8 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
             summary_of[key] = summary;
             first_file[key] = f.path;
           } else if (summary_of[key] != summary) {
-            fail(fmt::format("{} / {} is another configuration than in {}", name, solver, first_file[key]));
+            fail(fmt::format("{} / {} is another configuration than {} in {}", name, ran_as, solver,
+                             first_file[key]));
           }
           auto row = std::find_if(it->rows.begin(), it->rows.end(),
                                   [&](const Row& r) { return r.solver == solver; });
@@ -1526,6 +1540,11 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
       fail(e.what());
     }
   }
+  for (const auto& [from_name, to_name] : as)
+    if (!matched.count(from_name))
+      throw std::runtime_error(
+          fmt::format("--pool-as {}={}: no file has a row {} (a misspelt name renames nothing)", from_name,
+                      to_name, from_name));
   for (SceneResult& r : out)
     for (Row& row : r.rows) {
       std::sort(row.evals.begin(), row.evals.end(), [](auto& a, auto& b) { return a.seed < b.seed; });
@@ -1579,7 +1598,8 @@ std::string table(const std::vector<SceneResult>& results, const Options& opt) {
           s.reference.ratio, s.reference.ratio_stderr, s.reference.sigma_res,
           100 * s.reference.sigma_res_stderr / s.reference.sigma_res, s.reference.resonance_frequency,
           s.reference.integrator, s.reference.steps_per_contact, s.reference.seeds, s.reference.periods);
-    if (s.have_reference && s.reference.points.size() > 1)
+    if (s.have_reference && s.reference.points.size() > 1 &&
+        std::isfinite(top_selection_bias(s.reference.points)))
       out += fmt::format(
           "  (R_ref is the largest of {} measured means; from their noise alone it reads high by about "
           "{:.2f} "

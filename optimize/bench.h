@@ -122,7 +122,7 @@ struct ReferencePoint {
 // standard errors (a plug-in estimate). R_ref is the largest point (read_top), so where the top
 // is flat within the noise it reads high by about this much: two equal points by se / sqrt(pi),
 // fig9-200's by about 0.4 % at 20 seeds (session 12). A diagnostic printed beside R_ref; the
-// verdicts do not use it. 0 for one point or where the standard errors are missing.
+// verdicts do not use it. 0 for one point; NaN where a point has no standard error.
 double top_selection_bias(const std::vector<ReferencePoint>& points);
 
 // The point with `more` seeds (the next replicates) pooled in: the mean and the sum of squared
@@ -322,10 +322,13 @@ bool load_reference(const std::string& dir, const Scene& scene, Reference& out, 
 // frequency that the reference measured.
 //
 // `as` renames configurations, old name to new, for rows that a bench of an earlier build ran
-// under a name it has since given up (session 11's `bed-window` is now `default`): such a row
-// pools as the named configuration of this build, under its summary, and is refused if the row
-// recorded settings that are not that configuration's. Where a file recorded none (before
-// session 11), the rename is the caller's word, and the note says which rows came in under it.
+// under a name it has since given up (session 11's `bed-window`, which is today's `default`
+// wherever the session-12 flank rule did not fire), or, with OLD = NEW, under an earlier
+// version of NEW (another summary): such a row pools as the named configuration of this build,
+// under its summary, and is refused if the row recorded settings that are not that
+// configuration's. The settings record a row's switches, not what the default of each was, so
+// the rename is the caller's word that the change did not touch those evaluations; the note
+// says which files came in under it. An OLD that no file has is refused.
 struct PooledFile {
   std::string path;
   nlohmann::json json;

@@ -134,6 +134,8 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
 
 int run_bench(BenchArgs& a) {
   const std::string dir = a.scene_dir.empty() ? bench::default_scene_dir() : a.scene_dir;
+  if (a.pool.empty() && !a.pool_as.empty())
+    throw UsageError("--pool-as: renames rows of --pool's files only");
   if (a.list) {
     fmt::print("scenes in {}:\n", dir);
     for (const std::string& n : bench::scene_names(dir)) fmt::print("  {}\n", n);
@@ -170,8 +172,6 @@ int run_bench(BenchArgs& a) {
     return bad > 0 ? 1 : 0;
   }
 
-  if (a.pool.empty() && !a.pool_as.empty())
-    throw UsageError("--pool-as: renames rows of --pool's files only");
   if (!a.pool.empty()) {
     if (!a.scenes.empty() || !a.solvers.empty() || !a.peer.empty() || a.make_reference ||
         a.extend_reference > 0 || !a.sets.empty())
@@ -323,10 +323,11 @@ int run_bench(BenchArgs& a) {
       if (!f.empty()) fmt::print("\nspeed factors:\n{}", f);
     }
     if (stopped)
-      fmt::print(stderr,
-                 "pdamp: bench stopped by a signal: the table holds the seeds that finished{}; later "
-                 "scenes were not run{}\n",
+      fmt::print(stderr, "pdamp: bench stopped by a signal: the table holds the seeds that finished{}{}{}\n",
                  a.json ? " (\"stopped\": true in the JSON)" : "",
+                 r.size() < scenes.size()
+                     ? fmt::format("; {} later scene(s) not run", scenes.size() - r.size())
+                     : "",
                  a.csv.empty() && a.plot.empty() ? "" : "; --csv and --plot not written");
   }
   if (!a.peer.empty() && !stopped) {

@@ -534,15 +534,17 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   // 5. Refine inside the bracket until it is narrow or the top is flat within the noise. A bed
   //    ends it at the vertex through the top three once they are within the first step's
   //    spacing, measured with fresh seeds (PeakSpec::vertex_replicates).
-  const bool two_at_once = ps.refine >= 2;
   // Whether the top three around sample i are within the first step's spacing.
   const auto top_three_close = [&](int i) {
     return e.samples[i + 1].frequency - e.samples[i - 1].frequency <= 2 * h * (1 + 1e-9);
   };
   const bool whole_window = ps.window_particles > 0 && d.particles.count >= ps.window_particles;
-  // Whether the flanks are near enough the top for the parabola (PeakSpec::vertex_flank).
+  // Whether the flanks are near enough the top for the parabola (PeakSpec::vertex_flank). Only
+  // where a refinement halves the spacing (refine 2): one parabolic point at a time keeps the
+  // far flank in the top three, and would spend the budget without bringing it closer.
+  const bool two_at_once = ps.refine >= 2;
   const auto near_top = [&](const FrequencyResult& L, const FrequencyResult& C, const FrequencyResult& R) {
-    return !whole_window || std::min(L.sigma_x, R.sigma_x) >= ps.vertex_flank * C.sigma_x;
+    return !whole_window || !two_at_once || std::min(L.sigma_x, R.sigma_x) >= ps.vertex_flank * C.sigma_x;
   };
   const auto read_at_vertex = [&](int i) {
     const double v = bed_vertex_at(e.samples[i - 1], e.samples[i], e.samples[i + 1]);

@@ -25,9 +25,9 @@ struct RunTask {
 };
 
 // Thrown by run() when the stop flag ended it before every task finished.
-class StoppedError : public SimulationError {
+class StoppedError : public StopRequested {
  public:
-  StoppedError() : SimulationError("stopped before the runs finished") {}
+  StoppedError() : StopRequested("stopped before the runs finished") {}
 };
 
 class Runner {

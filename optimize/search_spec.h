@@ -108,7 +108,8 @@ struct PeakSpec {
   //   0.05 % of R to the vertex's placement, at 0.71 up to 0.36 %, at 0.55 (baseline-128's,
   //   whose peak is sharp for the first step: its vertex fell 0.02 Hz below the peak, -0.9 % in
   //   expectation) up to 1.8 %. fig9-200's flat top has flanks of 0.90 or more: unchanged.
-  //   The vertex is the expensive sample there, the flanks cheap screening runs. 0: off.
+  //   The vertex is the expensive sample there, the flanks cheap screening runs. 0: off; and
+  //   off with refine 1, which moves one point at a time and does not halve the spacing.
   int bed_particles = 8;
   double warm_transient = 20;
   int vertex_replicates = 2;

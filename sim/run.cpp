@@ -167,7 +167,7 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
       progress_countdown = progress_every;
       if (control.progress) control.progress(static_cast<double>(k) / static_cast<double>(m.total_steps));
       if (control.stop && control.stop->load(std::memory_order_relaxed))
-        throw SimulationError("stopped before the run finished");
+        throw StopRequested("stopped before the run finished");
       for (int i = 0; i < m.n; ++i)
         if (!std::isfinite(s.p[i].x()) || !std::isfinite(s.vel[i].x()) || !std::isfinite(s.p[i].z()))
           throw SimulationError(fmt::format("particle {} became non-finite at t = {:.6g} s", i, s.t));
@@ -283,7 +283,7 @@ std::vector<FrequencyResult> run_frequencies(const Design& d, const std::vector<
   for (auto& th : pool) th.join();
   for (auto& e : errors)
     if (e) std::rethrow_exception(e);
-  if (opt.stop && opt.stop->load()) throw SimulationError("stopped before the sweep finished");
+  if (opt.stop && opt.stop->load()) throw StopRequested("stopped before the sweep finished");
 
   std::vector<FrequencyResult> out;
   out.reserve(frequencies.size());

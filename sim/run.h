@@ -21,6 +21,13 @@ class SimulationError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// A run or sweep ended by its stop flag (SIGINT, SIGTERM): neither a failure nor a result. A
+// caller that keeps what finished catches this, and lets a real SimulationError through.
+class StopRequested : public SimulationError {
+ public:
+  using SimulationError::SimulationError;
+};
+
 struct EnergyLedger {
   double base_work = 0;          // W: work done by the base excitation [J]
   double structure_damping = 0;  // dissipated in the structure's damper c

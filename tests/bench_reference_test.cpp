@@ -147,7 +147,7 @@ TEST(BenchReference, TheLargestOfNoisyMeansReadsHighByTheirOrderStatistic) {
   EXPECT_NEAR(bench::top_selection_bias({point(2.0, 0.03), point(2.0, 0.04)}), 0.05 / std::sqrt(2 * pi) / 2.0,
               1e-9);
   // No standard error, no estimate.
-  EXPECT_EQ(bench::top_selection_bias({point(2.0, 0.02), point(2.0, 0.0)}), 0.0);
+  EXPECT_TRUE(std::isnan(bench::top_selection_bias({point(2.0, 0.02), point(2.0, 0.0)})));
 }
 
 TEST(BenchReference, ExtendingAMissingReferenceIsRefusedAndWritesNothing) {
@@ -245,6 +245,16 @@ TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
   EXPECT_NE(unlike.err.find("old-name has other settings than this build's default"), std::string::npos)
       << unlike.err;
   EXPECT_EQ(testing::run_cli(fmt::format("bench --pool {} --pool-as old-name=no-such", a)).code, 2);
+  const auto misspelt = testing::run_cli(fmt::format("bench --pool {} --pool-as defualt=default", a));
+  EXPECT_EQ(misspelt.code, 2);
+  EXPECT_NE(misspelt.err.find("no file has a row defualt"), std::string::npos) << misspelt.err;
+  // OLD = NEW renames only earlier versions (another summary): this build's rows pass as they are.
+  const auto same =
+      testing::run_cli(fmt::format("bench --pool {} {} --pool-as default=default --json", a, b));
+  ASSERT_EQ(same.code, 0) << same.err;
+  const json same_row = json::parse(same.out).at("scenes").at(0).at("rows").at(0);
+  EXPECT_EQ(same_row.at("note").get<std::string>().find("renamed"), std::string::npos) << same_row.at("note");
+  EXPECT_DOUBLE_EQ(same_row.at("ratio").at("mean").get<double>(), live.at("ratio").at("mean").get<double>());
   EXPECT_EQ(testing::run_cli("bench --pool-as old-name=default").code, 2);
   // Not bench output.
   const std::filesystem::path other = dir.path() / "design.json";

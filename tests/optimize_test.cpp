@@ -706,9 +706,9 @@ TEST(Objective, ALargeBedPlacesItsVertexFromFlanksNearTheTop) {
   const BandPeak bare =
       sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
                         d.structure.damping_ratio, d.excitation.amplitude);
-  const auto read = [&](double flank) {
+  const auto read = [&](double flank, int window_particles) {
     ObjectiveOptions o = one_thread();
-    o.peak.window_particles = d.particles.count;
+    o.peak.window_particles = window_particles;
     o.peak.vertex_flank = flank;
     o.peak.step = 0.03;
     o.peak.max_points = 12;  // room to halve twice; the default 6 allows one halving and a vertex
@@ -718,9 +718,10 @@ TEST(Objective, ALargeBedPlacesItsVertexFromFlanksNearTheTop) {
     EXPECT_GT(e.vertex, 0) << flank;
     return e;
   };
-  const Evaluation& off = read(0);
+  const int n = d.particles.count;
+  const Evaluation& off = read(0, n);
   const double off_ratio = off.ratio, off_points = static_cast<double>(off.samples.size());
-  const Evaluation& on = read(PeakSpec{}.vertex_flank);
+  const Evaluation& on = read(PeakSpec{}.vertex_flank, n);
   // Nothing touches: R is the bare response's at the vertex.
   const double exact_on =
       sigma_x0(on.vertex, d.structure.natural_frequency, d.structure.damping_ratio, d.excitation.amplitude) /
@@ -732,6 +733,14 @@ TEST(Objective, ALargeBedPlacesItsVertexFromFlanksNearTheTop) {
   fmt::print(
       "  vertex from flanks near the top: R = {:.5f} ({} samples); from the first three: {:.5f} ({})\n",
       on.ratio, on.samples.size(), off_ratio, off_points);
+  // A bed below window_particles places its vertex as before, flank rule or not.
+  const Evaluation& small_on = read(PeakSpec{}.vertex_flank, n + 1);
+  const double small_on_ratio = small_on.ratio,
+               small_on_points = static_cast<double>(small_on.samples.size());
+  const Evaluation& small_off = read(0, n + 1);
+  EXPECT_EQ(small_on_ratio, small_off.ratio);
+  EXPECT_EQ(small_on_points, static_cast<double>(small_off.samples.size()));
+  EXPECT_EQ(small_on_points, off_points);
 }
 
 TEST(Objective, PoolingReplicates) {
