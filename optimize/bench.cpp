@@ -1598,13 +1598,13 @@ std::string table(const std::vector<SceneResult>& results, const Options& opt) {
           s.reference.ratio, s.reference.ratio_stderr, s.reference.sigma_res,
           100 * s.reference.sigma_res_stderr / s.reference.sigma_res, s.reference.resonance_frequency,
           s.reference.integrator, s.reference.steps_per_contact, s.reference.seeds, s.reference.periods);
-    if (s.have_reference && s.reference.points.size() > 1 &&
-        std::isfinite(top_selection_bias(s.reference.points)))
+    const double bias =
+        s.have_reference && s.reference.points.size() > 1 ? top_selection_bias(s.reference.points) : nan;
+    if (std::isfinite(bias))
       out += fmt::format(
           "  (R_ref is the largest of {} measured means; from their noise alone it reads high by about "
-          "{:.2f} "
-          "%)\n",
-          s.reference.points.size(), 100 * top_selection_bias(s.reference.points));
+          "{:.2f} %)\n",
+          s.reference.points.size(), 100 * bias);
     if (!s.have_reference) out += fmt::format(": {}\n", s.reference_note);
     out += fmt::format("  {:<13} {:>9} {:>9} {:>10} {:>7} {:>15} {:>8} {:>7} {:>5} {:>8} {:>7} {:>8}\n",
                        "solver", "time [s]", "mean [s]", "psteps/s", "window", "R (+- se)", "err R %",

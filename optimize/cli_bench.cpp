@@ -106,7 +106,7 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
                              tasks[k].frequency, tasks[k].replicate, r.sigma_x, r.wall_seconds, ++finished,
                              tasks.size()));
       });
-    } catch (const opt::StoppedError&) {
+    } catch (const StopRequested&) {
       // Not main's "nothing written": the journal holds the finished runs, the reference is as it was.
       fmt::print(stderr,
                  "pdamp: stopped by a signal; {} untouched, {} of {} runs kept in {} (the same command "
