@@ -2,11 +2,13 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <numbers>
+#include <thread>
 
 #include "optimize/bench.h"
 #include "tests/cli_run.h"
@@ -298,6 +300,78 @@ TEST(BenchStop, AStoppedBenchReturnsTheSeedsThatFinished) {
   EXPECT_FALSE(w[0].stopped);
   for (size_t k = 0; k < 2; ++k) EXPECT_EQ(row.evals[k].ratio, w[0].rows[0].evals[k].ratio) << k;
   EXPECT_DOUBLE_EQ(row.ratio.mean, w[0].rows[0].ratio.mean);
+}
+
+// A stop that lands inside an evaluation abandons it: the stop flag set 0.2 s after seed 1 of
+// baseline-16 was reported, while seed 2 (about 2 s of runs) is running, the bench returns seed 1
+// alone, as an uninterrupted one-seed run gives it, and nothing of seed 2.
+TEST(BenchStop, AStopInsideAnEvaluationDropsThatEvaluationAndKeepsTheOnesBefore) {
+  const std::string dir = (std::filesystem::path(PDAMP_SOURCE_DIR) / "bench").string();
+  const std::vector<bench::Scene> scenes = {bench::load_scene("baseline-16", dir)};
+  const std::vector<const bench::Solver*> list = {bench::find_solver("default")};
+  std::atomic<bool> stop{false};
+  std::atomic<bool> seed2_reported{false};
+  std::jthread timer;
+  bench::Options o;
+  o.seeds = 3;
+  o.threads = 2;
+  o.reference_dir = dir + "/reference";
+  o.log.stop = &stop;
+  o.log.line = [&](const std::string& m) {
+    if (m.find("seed 2:") != std::string::npos) seed2_reported = true;
+    if (m.find("seed 1:") != std::string::npos)
+      timer = std::jthread([&] {
+        std::this_thread::sleep_for(std::chrono::milliseconds(200));
+        stop = true;
+      });
+  };
+  const std::vector<bench::SceneResult> r = bench::run_bench(scenes, list, o);
+  timer = {};  // joins
+  ASSERT_FALSE(seed2_reported) << "seed 2 finished within 0.2 s: the stop did not land inside it";
+  ASSERT_EQ(r.size(), 1u);
+  EXPECT_TRUE(r[0].stopped);
+  ASSERT_EQ(r[0].rows.size(), 1u);
+  const bench::Row& row = r[0].rows[0];
+  EXPECT_EQ(row.status, "ok");
+  ASSERT_EQ(row.evals.size(), 1u);
+  EXPECT_EQ(row.ratio.n, 1);
+  EXPECT_NE(row.note.find("stopped after 1 of 3 seeds"), std::string::npos) << row.note;
+
+  bench::Options whole = o;
+  whole.seeds = 1;
+  whole.log = {};
+  const std::vector<bench::SceneResult> w = bench::run_bench(scenes, list, whole);
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_FALSE(w[0].stopped);
+  EXPECT_EQ(row.evals[0].ratio, w[0].rows[0].evals[0].ratio);
+  EXPECT_EQ(row.evals[0].sigma_res, w[0].rows[0].evals[0].sigma_res);
+}
+
+// A stop before a scaled configuration's measurement leaves it without a rate: it is reported
+// skipped, with why, rather than scaled from nothing; the full configuration beside it, which has
+// no seed either, is skipped the same way.
+TEST(BenchStop, AStopInTheScaledStageLeavesNoScaledRowWithoutARate) {
+  const std::string dir = (std::filesystem::path(PDAMP_SOURCE_DIR) / "bench").string();
+  const std::vector<bench::Scene> scenes = {bench::load_scene("baseline-16", dir)};
+  const std::vector<const bench::Solver*> list = {bench::find_solver("paper"), bench::find_solver("default")};
+  std::atomic<bool> stop{false};
+  bench::Options o;
+  o.seeds = 2;
+  o.threads = 2;
+  o.max_seconds = 1;  // the paper's way (fixed work, minutes) is scaled
+  o.reference_dir = dir + "/reference";
+  o.log.stop = &stop;
+  stop = true;  // as a SIGINT during the set-up
+  const std::vector<bench::SceneResult> r = bench::run_bench(scenes, list, o);
+  ASSERT_EQ(r.size(), 1u);
+  EXPECT_TRUE(r[0].stopped);
+  ASSERT_EQ(r[0].rows.size(), 2u);
+  for (const bench::Row& row : r[0].rows) {
+    EXPECT_EQ(row.status, "skipped") << row.solver;
+    EXPECT_TRUE(row.evals.empty()) << row.solver;
+    EXPECT_FALSE(row.rate > 0) << row.solver;
+    EXPECT_NE(row.note.find("stopped before its first seed finished"), std::string::npos) << row.note;
+  }
 }
 
 }  // namespace
