@@ -266,20 +266,29 @@ TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
   EXPECT_NE(wrong.err.find("not the --json output of pdamp bench"), std::string::npos) << wrong.err;
 }
 
+// The stop tests' options: the shipped scenes' references, two threads, the stop flag.
+std::string shipped_scenes() {
+  return (std::filesystem::path(PDAMP_SOURCE_DIR) / "bench").string();
+}
+bench::Options stop_options(std::atomic<bool>& stop, int seeds) {
+  bench::Options o;
+  o.seeds = seeds;
+  o.threads = 2;
+  o.reference_dir = shipped_scenes() + "/reference";
+  o.log.stop = &stop;
+  return o;
+}
+
 // A stop keeps the seeds that finished: the stop flag set (as SIGINT sets it) once seed 2 of
 // three has been reported, the bench returns seeds 1 and 2 summarised, marks the scene stopped,
 // and starts no later scene; the seeds are those of an uninterrupted run.
 TEST(BenchStop, AStoppedBenchReturnsTheSeedsThatFinished) {
-  const std::string dir = (std::filesystem::path(PDAMP_SOURCE_DIR) / "bench").string();
+  const std::string dir = shipped_scenes();
   const std::vector<bench::Scene> scenes = {bench::load_scene("single-nograv", dir),
                                             bench::load_scene("baseline-16", dir)};
   const std::vector<const bench::Solver*> list = {bench::find_solver("default")};
   std::atomic<bool> stop{false};
-  bench::Options o;
-  o.seeds = 3;
-  o.threads = 2;
-  o.reference_dir = dir + "/reference";
-  o.log.stop = &stop;
+  bench::Options o = stop_options(stop, 3);
   o.log.line = [&](const std::string& m) {
     if (m.find("seed 2:") != std::string::npos) stop = true;
   };
@@ -306,17 +315,13 @@ TEST(BenchStop, AStoppedBenchReturnsTheSeedsThatFinished) {
 // baseline-16 was reported, while seed 2 (about 2 s of runs) is running, the bench returns seed 1
 // alone, as an uninterrupted one-seed run gives it, and nothing of seed 2.
 TEST(BenchStop, AStopInsideAnEvaluationDropsThatEvaluationAndKeepsTheOnesBefore) {
-  const std::string dir = (std::filesystem::path(PDAMP_SOURCE_DIR) / "bench").string();
+  const std::string dir = shipped_scenes();
   const std::vector<bench::Scene> scenes = {bench::load_scene("baseline-16", dir)};
   const std::vector<const bench::Solver*> list = {bench::find_solver("default")};
   std::atomic<bool> stop{false};
   std::atomic<bool> seed2_reported{false};
   std::jthread timer;
-  bench::Options o;
-  o.seeds = 3;
-  o.threads = 2;
-  o.reference_dir = dir + "/reference";
-  o.log.stop = &stop;
+  bench::Options o = stop_options(stop, 3);
   o.log.line = [&](const std::string& m) {
     if (m.find("seed 2:") != std::string::npos) seed2_reported = true;
     if (m.find("seed 1:") != std::string::npos)
@@ -351,16 +356,12 @@ TEST(BenchStop, AStopInsideAnEvaluationDropsThatEvaluationAndKeepsTheOnesBefore)
 // skipped, with why, rather than scaled from nothing; the full configuration beside it, which has
 // no seed either, is skipped the same way.
 TEST(BenchStop, AStopInTheScaledStageLeavesNoScaledRowWithoutARate) {
-  const std::string dir = (std::filesystem::path(PDAMP_SOURCE_DIR) / "bench").string();
+  const std::string dir = shipped_scenes();
   const std::vector<bench::Scene> scenes = {bench::load_scene("baseline-16", dir)};
   const std::vector<const bench::Solver*> list = {bench::find_solver("paper"), bench::find_solver("default")};
   std::atomic<bool> stop{false};
-  bench::Options o;
-  o.seeds = 2;
-  o.threads = 2;
+  bench::Options o = stop_options(stop, 2);
   o.max_seconds = 1;  // the paper's way (fixed work, minutes) is scaled
-  o.reference_dir = dir + "/reference";
-  o.log.stop = &stop;
   stop = true;  // as a SIGINT during the set-up
   const std::vector<bench::SceneResult> r = bench::run_bench(scenes, list, o);
   ASSERT_EQ(r.size(), 1u);
