@@ -1074,7 +1074,10 @@ const ReferencePoint* reference_point_at(const Reference& ref, double frequency)
 
 // A row's statistics over its evaluations, and its errors against the scene's reference. sigma_x
 // is compared at the frequency its runs used, when they all used one that the reference measured.
-void summarize(Row& row, const SceneResult& res, double target) {
+// The wall-clock figures (seconds, rate, mean wall) come from the evaluations that ran on
+// `timing_threads` worker threads (0: all of them), since wall time on one thread and on two do not
+// average; the errors, the work and the CPU seconds come from every evaluation.
+void summarize(Row& row, const SceneResult& res, double target, int timing_threads = 0) {
   if (row.status != "ok" || row.evals.empty()) return;
   std::vector<double> r, rf, sg, work, wall, cpu, win;
   double best = std::numeric_limits<double>::infinity();
@@ -1085,10 +1088,12 @@ void summarize(Row& row, const SceneResult& res, double target) {
     if (std::isfinite(e.ratio_fit)) rf.push_back(e.ratio_fit);
     sg.push_back(e.sigma_res);
     work.push_back(e.particle_steps);
-    wall.push_back(e.wall_seconds);
     cpu.push_back(e.cpu_seconds);
     win.push_back(e.window_periods);
-    if (e.particle_steps > 0) best = std::min(best, e.wall_seconds / e.particle_steps);
+    if (timing_threads <= 0 || e.threads == timing_threads) {
+      wall.push_back(e.wall_seconds);
+      if (e.particle_steps > 0) best = std::min(best, e.wall_seconds / e.particle_steps);
+    }
     row.energy_error = std::max(row.energy_error, e.energy_error);
     row.max_overlap = std::max(row.max_overlap, e.max_overlap);
   }
@@ -1096,8 +1101,8 @@ void summarize(Row& row, const SceneResult& res, double target) {
   if (rf.size() == r.size()) row.ratio_fit = stat_of(rf);
   row.sigma_res = stat_of(sg);
   row.work = stat_of(work).mean;
-  row.seconds = row.work * best;
-  row.rate = 1 / best;
+  row.seconds = std::isfinite(best) ? row.work * best : nan;
+  row.rate = std::isfinite(best) ? 1 / best : nan;
   row.seconds_mean = stat_of(wall).mean;
   row.cpu_seconds = stat_of(cpu).mean;
   row.window_periods = stat_of(win).mean;
@@ -1228,6 +1233,7 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
           const Sample smp = solve(dk, s, threads, opt.log.stop);
           ev.wall_seconds = wall_now() - w0;
           ev.cpu_seconds = cpu_now() - c0;
+          ev.threads = threads;
           ev.ratio = smp.ratio;
           ev.ratio_stderr = smp.ratio_stderr;
           ev.ratio_fit = smp.ratio_fit;
@@ -1341,6 +1347,7 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
                       {"sigma_res_frequency_hz", e.sigma_res_frequency},
                       {"wall_seconds", e.wall_seconds},
                       {"cpu_seconds", e.cpu_seconds},
+                      {"threads", e.threads},
                       {"particle_steps", e.particle_steps},
                       {"flown_steps", e.flown_steps},
                       {"runs", e.runs},
@@ -1407,8 +1414,9 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
 
 namespace {
 
-Evaluation evaluation_from_json(const json& e, double sigma_frequency) {
+Evaluation evaluation_from_json(const json& e, double sigma_frequency, int threads) {
   Evaluation v;
+  v.threads = e.value("threads", threads);  // since session 13 each evaluation says; before, its file
   v.seed = e.at("seed").get<std::uint64_t>();
   v.ratio = number_or_nan(e, "ratio");
   v.ratio_stderr = number_or_nan(e, "ratio_stderr");
@@ -1519,7 +1527,7 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
             continue;
           }
           for (const json& e : jr.at("evaluations")) {
-            Evaluation v = evaluation_from_json(e, f_sx);
+            Evaluation v = evaluation_from_json(e, f_sx, f.json.value("threads", 0));
             const auto id = std::make_tuple(name, solver, v.seed);
             if (seen.count(id))
               fail(
@@ -1548,10 +1556,15 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
   for (SceneResult& r : out)
     for (Row& row : r.rows) {
       std::sort(row.evals.begin(), row.evals.end(), [](auto& a, auto& b) { return a.seed < b.seed; });
-      summarize(row, r, opt.target);
+      summarize(row, r, opt.target, opt.threads);
       if (row.status == "ok") {
         row.note = fmt::format("{} seeds pooled from {}", row.evals.size(),
                                fmt::join(from[{r.scene.name, row.solver}], ", "));
+        const auto timed = std::count_if(row.evals.begin(), row.evals.end(),
+                                         [&](const Evaluation& e) { return e.threads == opt.threads; });
+        if (timed < static_cast<std::ptrdiff_t>(row.evals.size()))
+          row.note += fmt::format("; wall times from the {} on {} thread(s) only, CPU seconds from all",
+                                  timed, opt.threads);
         const auto& ren = renamed[{r.scene.name, row.solver}];
         if (!ren.empty()) row.note += fmt::format("; renamed by --pool-as: {}", fmt::join(ren, ", "));
       }
@@ -1636,9 +1649,9 @@ std::string table(const std::vector<SceneResult>& results, const Options& opt) {
             pct(r.ratio_fit_error.floor), r.ratio_fit_error.verdict);
   }
   out += fmt::format(
-      "\ntime: particle-steps x the best seconds per particle-step over {} seed(s), {} thread(s); mean: mean "
-      "wall "
-      "seconds per evaluation; window: mean measurement periods per run; errors relative to the reference, "
+      "\ntime: particle-steps x the best seconds per particle-step over the seeds (at most {}) on {} "
+      "thread(s); mean: mean wall seconds per evaluation on those threads; window: mean measurement periods "
+      "per run; errors relative to the reference, "
       "floor = "
       "combined standard error (seeds of the configuration and of the reference); verdict against {} %: ok = "
       "|err| + 2 "

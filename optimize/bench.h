@@ -254,6 +254,7 @@ struct Evaluation {  // one seed of one configuration
   double sigma_res = nan, sigma_res_stderr = nan;  // an extra run at the resonance, not timed
   double sigma_res_frequency = nan;                // where: the reference's resonance then [Hz]
   double wall_seconds = 0, cpu_seconds = 0;
+  int threads = 0;            // worker threads it ran on: wall seconds compare only at one count
   double particle_steps = 0;  // of the R computation
   double flown_steps = 0;     // of particle_steps, those in free flight (the structure alone)
   int runs = 0, frequencies = 0;

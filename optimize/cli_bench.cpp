@@ -187,12 +187,9 @@ int run_bench(BenchArgs& a) {
         throw UsageError(fmt::format("--pool: {}: {}", f, one_line(e.what())));
       }
     }
-    // The timing pools as the best seconds per particle-step over all seeds: one thread count.
+    // Wall times on different thread counts do not average: the first file's count times the
+    // rows (bench::pool notes where seeds on another count were left out of the times).
     const int threads = files.front().json.value("threads", 0);
-    for (const bench::PooledFile& f : files)
-      if (f.json.value("threads", 0) != threads)
-        throw UsageError(fmt::format("--pool: {} ran on {} thread(s) and {} on {}: their times do not pool",
-                                     f.path, f.json.value("threads", 0), files.front().path, threads));
     bench::Options o;
     o.target = a.target;
     o.threads = threads;

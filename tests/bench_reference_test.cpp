@@ -210,6 +210,32 @@ TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
   EXPECT_EQ(twice.code, 2);
   EXPECT_NE(twice.err.find("seed 1 is also in"), std::string::npos) << twice.err;
   EXPECT_TRUE(twice.out.empty());
+  // Files on other thread counts pool: the errors from every seed, the wall times from the seeds
+  // on the first file's count only (one thread's wall seconds are not two's), and the note says so.
+  json one_thread = json::parse(testing::slurp_file(b));
+  one_thread["threads"] = 1;
+  for (json& e : one_thread["scenes"][0]["rows"][0]["evaluations"]) {
+    e.erase("threads");  // as files before session 13: the file's count is the evaluation's
+    e["wall_seconds"] = 1e6;
+  }
+  const std::filesystem::path one_thread_path = dir.path() / "one-thread.json";
+  std::ofstream(one_thread_path) << one_thread.dump();
+  const auto threads_mixed =
+      testing::run_cli(fmt::format("bench --pool {} {} --json", a, one_thread_path.string()));
+  ASSERT_EQ(threads_mixed.code, 0) << threads_mixed.err;
+  const json tm = json::parse(threads_mixed.out);
+  const json& tm_row = tm.at("scenes").at(0).at("rows").at(0);
+  EXPECT_EQ(tm.at("threads").get<int>(), 2);
+  EXPECT_DOUBLE_EQ(tm_row.at("ratio").at("mean").get<double>(), live.at("ratio").at("mean").get<double>());
+  const json a_evals =
+      json::parse(testing::slurp_file(a)).at("scenes").at(0).at("rows").at(0).at("evaluations");
+  EXPECT_DOUBLE_EQ(
+      tm_row.at("seconds_mean").get<double>(),
+      (a_evals[0].at("wall_seconds").get<double>() + a_evals[1].at("wall_seconds").get<double>()) / 2);
+  EXPECT_NE(tm_row.at("note").get<std::string>().find("wall times from the 2 on 2 thread(s) only"),
+            std::string::npos)
+      << tm_row.at("note");
+  EXPECT_EQ(tm_row.at("evaluations").at(2).at("threads").get<int>(), 1);
   // A configuration whose recorded settings are not this build's.
   json changed = json::parse(testing::slurp_file(b));
   changed["scenes"][0]["rows"][0]["settings"]["target_stderr"] = 0.02;
