@@ -1562,7 +1562,7 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
                                fmt::join(from[{r.scene.name, row.solver}], ", "));
         const auto timed = std::count_if(row.evals.begin(), row.evals.end(),
                                          [&](const Evaluation& e) { return e.threads == opt.threads; });
-        if (timed < static_cast<std::ptrdiff_t>(row.evals.size()))
+        if (opt.threads > 0 && timed < static_cast<std::ptrdiff_t>(row.evals.size()))
           row.note += fmt::format("; wall times from the {} on {} thread(s) only, CPU seconds from all",
                                   timed, opt.threads);
         const auto& ren = renamed[{r.scene.name, row.solver}];
