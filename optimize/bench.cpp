@@ -1100,7 +1100,7 @@ void summarize(Row& row, const SceneResult& res, double target, int timing_threa
   row.ratio = stat_of(r);
   if (rf.size() == r.size()) row.ratio_fit = stat_of(rf);
   row.sigma_res = stat_of(sg);
-  row.work = stat_of(work).mean;
+  row.work = stat_of(work).mean;  // over every seed: the work does not depend on the threads
   row.seconds = std::isfinite(best) ? row.work * best : nan;
   row.rate = std::isfinite(best) ? 1 / best : nan;
   row.seconds_mean = stat_of(wall).mean;
@@ -1271,7 +1271,10 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
       if (!stopping()) throw;
       res.stopped = true;
       for (Row& row : res.rows)
-        if ((row.status == "ok" && row.evals.empty()) || (row.status == "scaled" && !(row.rate > 0))) {
+        if (row.status == "scaled" && !(row.rate > 0)) {
+          row.status = "skipped";
+          row.note = "stopped before its scaled measurement finished";
+        } else if (row.status == "ok" && row.evals.empty()) {
           row.status = "skipped";
           row.note = "stopped before its first seed finished";
         } else if (row.status == "ok") {  // the rows of one scene can differ by a seed
@@ -1562,7 +1565,10 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
                                fmt::join(from[{r.scene.name, row.solver}], ", "));
         const auto timed = std::count_if(row.evals.begin(), row.evals.end(),
                                          [&](const Evaluation& e) { return e.threads == opt.threads; });
-        if (opt.threads > 0 && timed < static_cast<std::ptrdiff_t>(row.evals.size()))
+        if (opt.threads > 0 && timed == 0)
+          row.note += fmt::format(
+              "; no wall times: none of its seeds ran on {} thread(s); CPU seconds from all", opt.threads);
+        else if (opt.threads > 0 && timed < static_cast<std::ptrdiff_t>(row.evals.size()))
           row.note += fmt::format("; wall times from the {} on {} thread(s) only, CPU seconds from all",
                                   timed, opt.threads);
         const auto& ren = renamed[{r.scene.name, row.solver}];

@@ -216,7 +216,7 @@ TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
   one_thread["threads"] = 1;
   for (json& e : one_thread["scenes"][0]["rows"][0]["evaluations"]) {
     e.erase("threads");  // as files before session 13: the file's count is the evaluation's
-    e["wall_seconds"] = 1e6;
+    e["wall_seconds"] = 1e-6;  // would win the best rate and drag the mean, were it counted
   }
   const std::filesystem::path one_thread_path = dir.path() / "one-thread.json";
   std::ofstream(one_thread_path) << one_thread.dump();
@@ -232,6 +232,18 @@ TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
   EXPECT_DOUBLE_EQ(
       tm_row.at("seconds_mean").get<double>(),
       (a_evals[0].at("wall_seconds").get<double>() + a_evals[1].at("wall_seconds").get<double>()) / 2);
+  const json a_row = json::parse(testing::run_cli(fmt::format("bench --pool {} --json", a)).out)
+                         .at("scenes")
+                         .at(0)
+                         .at("rows")
+                         .at(0);
+  EXPECT_DOUBLE_EQ(tm_row.at("particle_steps_per_second").get<double>(),
+                   a_row.at("particle_steps_per_second").get<double>());
+  double cpu_all = 0;
+  for (const json& e : a_evals) cpu_all += e.at("cpu_seconds").get<double>();
+  for (const json& e : one_thread["scenes"][0]["rows"][0]["evaluations"])
+    cpu_all += e.at("cpu_seconds").get<double>();
+  EXPECT_NEAR(tm_row.at("cpu_seconds").get<double>(), cpu_all / 4, 1e-12 * cpu_all);
   EXPECT_NE(tm_row.at("note").get<std::string>().find("wall times from the 2 on 2 thread(s) only"),
             std::string::npos)
       << tm_row.at("note");
@@ -358,7 +370,8 @@ TEST(BenchStop, AStopInsideAnEvaluationDropsThatEvaluationAndKeepsTheOnesBefore)
   };
   const std::vector<bench::SceneResult> r = bench::run_bench(scenes, list, o);
   timer = {};  // joins
-  ASSERT_FALSE(seed2_reported) << "seed 2 finished within 0.2 s: the stop did not land inside it";
+  ASSERT_FALSE(seed2_reported) << "seed 2 was reported: the stop inside it was not honoured (or it "
+                                  "finished within 0.2 s, before the stop)";
   ASSERT_EQ(r.size(), 1u);
   EXPECT_TRUE(r[0].stopped);
   ASSERT_EQ(r[0].rows.size(), 1u);
@@ -397,8 +410,12 @@ TEST(BenchStop, AStopInTheScaledStageLeavesNoScaledRowWithoutARate) {
     EXPECT_EQ(row.status, "skipped") << row.solver;
     EXPECT_TRUE(row.evals.empty()) << row.solver;
     EXPECT_FALSE(row.rate > 0) << row.solver;
-    EXPECT_NE(row.note.find("stopped before its first seed finished"), std::string::npos) << row.note;
   }
+  // Which is which: the paper's way was to be scaled, and says it stopped there.
+  EXPECT_NE(r[0].rows[0].note.find("stopped before its scaled measurement finished"), std::string::npos)
+      << r[0].rows[0].note;
+  EXPECT_NE(r[0].rows[1].note.find("stopped before its first seed finished"), std::string::npos)
+      << r[0].rows[1].note;
 }
 
 }  // namespace
