@@ -1074,9 +1074,14 @@ const ReferencePoint* reference_point_at(const Reference& ref, double frequency)
 
 // A row's statistics over its evaluations, and its errors against the scene's reference. sigma_x
 // is compared at the frequency its runs used, when they all used one that the reference measured.
-// The wall-clock figures (seconds, rate, mean wall) come from the evaluations that ran on
-// `timing_threads` worker threads (0: all of them), since wall time on one thread and on two do not
-// average; the errors, the work and the CPU seconds come from every evaluation.
+// Whether an evaluation's wall time counts at `threads` worker threads (0: every one does): wall
+// time on one thread and on two do not average.
+bool timed_at(const Evaluation& e, int threads) {
+  return threads <= 0 || e.threads == threads;
+}
+
+// The wall-clock figures (seconds, rate, mean wall) come from the evaluations timed_at
+// `timing_threads`; the errors, the work and the CPU seconds come from every evaluation.
 void summarize(Row& row, const SceneResult& res, double target, int timing_threads = 0) {
   if (row.status != "ok" || row.evals.empty()) return;
   std::vector<double> r, rf, sg, work, wall, cpu, win;
@@ -1090,7 +1095,7 @@ void summarize(Row& row, const SceneResult& res, double target, int timing_threa
     work.push_back(e.particle_steps);
     cpu.push_back(e.cpu_seconds);
     win.push_back(e.window_periods);
-    if (timing_threads <= 0 || e.threads == timing_threads) {
+    if (timed_at(e, timing_threads)) {
       wall.push_back(e.wall_seconds);
       if (e.particle_steps > 0) best = std::min(best, e.wall_seconds / e.particle_steps);
     }
@@ -1564,11 +1569,11 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
         row.note = fmt::format("{} seeds pooled from {}", row.evals.size(),
                                fmt::join(from[{r.scene.name, row.solver}], ", "));
         const auto timed = std::count_if(row.evals.begin(), row.evals.end(),
-                                         [&](const Evaluation& e) { return e.threads == opt.threads; });
-        if (opt.threads > 0 && timed == 0)
+                                         [&](const Evaluation& e) { return timed_at(e, opt.threads); });
+        if (timed == 0)
           row.note += fmt::format(
               "; no wall times: none of its seeds ran on {} thread(s); CPU seconds from all", opt.threads);
-        else if (opt.threads > 0 && timed < static_cast<std::ptrdiff_t>(row.evals.size()))
+        else if (timed < static_cast<std::ptrdiff_t>(row.evals.size()))
           row.note += fmt::format("; wall times from the {} on {} thread(s) only, CPU seconds from all",
                                   timed, opt.threads);
         const auto& ren = renamed[{r.scene.name, row.solver}];
