@@ -438,11 +438,14 @@ json to_json(const Reference& r) {
   for (const ReferencePoint& p : r.locate) loc.push_back(point_json(p));
   for (const ReferencePoint& p : r.points) pts.push_back(point_json(p));
   json ext = json::array();
-  for (const Reference::Extension& e : r.extensions)
-    ext.push_back({{"created", e.created},
-                   {"seeds_per_point", e.seeds},
-                   {"run_seconds", e.run_seconds},
-                   {"command", e.command}});
+  for (const Reference::Extension& e : r.extensions) {
+    json x = {{"created", e.created},
+              {"seeds_per_point", e.seeds},
+              {"run_seconds", e.run_seconds},
+              {"command", e.command}};
+    if (!e.frequencies.empty()) x["frequencies_hz"] = e.frequencies;
+    ext.push_back(std::move(x));
+  }
   return {{"scene", r.scene},
           {"scene_physics", r.scene_json},
           {"convergence",
@@ -526,7 +529,8 @@ Reference reference_from_json(const json& j) {
   if (j.contains("extensions"))
     for (const json& e : j["extensions"])
       r.extensions.push_back({e.at("created").get<std::string>(), e.at("seeds_per_point").get<int>(),
-                              e.at("run_seconds").get<double>(), e.value("command", "")});
+                              e.at("run_seconds").get<double>(), e.value("command", ""),
+                              e.value("frequencies_hz", std::vector<double>{})});
   return r;
 }
 
@@ -930,16 +934,33 @@ Design reference_measure_design(const Scene& scene, const Reference& ref) {
                   reference_measure_seed);
 }
 
-std::vector<opt::RunTask> extension_tasks(const Reference& ref, const Design& design, int seeds) {
+std::vector<opt::RunTask> extension_tasks(const Reference& ref, const Design& design, int seeds,
+                                          const std::vector<double>& at) {
+  std::vector<const ReferencePoint*> chosen;
+  for (const ReferencePoint& p : ref.points)
+    if (at.empty() || std::find(at.begin(), at.end(), p.frequency) != at.end()) chosen.push_back(&p);
+  for (double f : at)
+    if (std::find_if(ref.points.begin(), ref.points.end(),
+                     [&](const ReferencePoint& p) { return p.frequency == f; }) == ref.points.end()) {
+      std::vector<std::string> have;
+      for (const ReferencePoint& p : ref.points) have.push_back(fmt::format("{}", p.frequency));
+      throw std::invalid_argument(
+          fmt::format("{} Hz is not one of the reference's points ({} Hz)", f, fmt::join(have, ", ")));
+    }
   std::vector<opt::RunTask> tasks;
   for (int k = 0; k < seeds; ++k)
-    for (const ReferencePoint& p : ref.points) tasks.push_back({&design, p.frequency, p.seeds + k});
+    for (const ReferencePoint* p : chosen) tasks.push_back({&design, p->frequency, p->seeds + k});
   return tasks;
 }
 
 Reference extended(const Reference& ref, const std::vector<opt::RunTask>& tasks,
                    const std::vector<RunResult>& results, const std::string& command) {
-  if (tasks.size() != results.size() || ref.points.empty() || tasks.size() % ref.points.size() != 0)
+  std::vector<double> at;  // the points the runs add to, in the reference's order
+  for (const ReferencePoint& p : ref.points)
+    if (std::any_of(tasks.begin(), tasks.end(),
+                    [&](const opt::RunTask& t) { return t.frequency == p.frequency; }))
+      at.push_back(p.frequency);
+  if (tasks.size() != results.size() || at.empty() || tasks.size() % at.size() != 0)
     throw std::invalid_argument("extended: results do not match the tasks");
   Reference r = ref;
   if (r.measure_settings.is_null() && !tasks.empty())
@@ -955,7 +976,9 @@ Reference extended(const Reference& ref, const std::vector<opt::RunTask>& tasks,
   for (const ReferencePoint& p : r.points) r.seeds = std::min(r.seeds, p.seeds);
   double seconds = 0;  // of the runs themselves, also those a journal kept from an earlier try
   for (const RunResult& x : results) seconds += x.wall_seconds;
-  r.extensions.push_back({now_iso(), static_cast<int>(tasks.size() / ref.points.size()), seconds, command});
+  const int per_point = static_cast<int>(tasks.size() / at.size());
+  if (at.size() == ref.points.size()) at.clear();  // every point: the record says nothing more
+  r.extensions.push_back({now_iso(), per_point, seconds, command, at});
   return r;
 }
 

@@ -162,12 +162,14 @@ struct Reference {
   std::string command, created;
   // Seeds added later (extended()), oldest first: when, how many per point, the wall seconds
   // of its runs added up (each on one thread; more than their CPU where the machine was
-  // shared), the command. cpu_seconds above stays the making's.
+  // shared), the command, and the points it added to (empty: every point).
+  // cpu_seconds above stays the making's.
   struct Extension {
     std::string created;
     int seeds = 0;
     double run_seconds = 0;
     std::string command;
+    std::vector<double> frequencies;
   };
   std::vector<Extension> extensions;
 };
@@ -217,7 +219,12 @@ Design reference_measure_design(const Scene& scene, const Reference& ref);
 // A measurement design's simulation section less its seed and replicates: everything else a
 // run's result depends on beside the physics (integrator, step, window, batches, early stop...).
 nlohmann::json measurement_settings(const Design& d);
-std::vector<opt::RunTask> extension_tasks(const Reference& ref, const Design& design, int seeds);
+// `at` restricts the runs to those of the reference's points (Hz; empty: every point), so that
+// the seeds go where they can still move R_ref: a point far below the top changes it only by the
+// small chance that it is the top. A frequency that is not one of the points is refused
+// (std::invalid_argument, naming it and the points).
+std::vector<opt::RunTask> extension_tasks(const Reference& ref, const Design& design, int seeds,
+                                          const std::vector<double>& at = {});
 
 // The reference with those runs' sigma_x pooled into its points (results in extension_tasks'
 // order); R_ref, the resonance and its sigma_x are read again from the pooled points, and the

@@ -33,6 +33,7 @@ struct BenchArgs {
   double target = 0.01;
   bool json = false, quick = false, list = false, make_reference = false, stress = false;
   int extend_reference = 0;  // seeds to add at every point of each scene's reference
+  std::vector<double> extend_at;  // ... or at these of its points only
   // Reference plan.
   bench::ReferencePlan plan;
   // Peer.
@@ -64,6 +65,11 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
             fmt::format("--extend-reference: {}: the point at {} Hz has {} seed(s); 2 or more are "
                         "needed to pool",
                         file_of(scenes[i]), p.frequency, p.seeds));
+    try {  // the frequencies of --extend-at, checked against every scene before any runs
+      bench::extension_tasks(refs[i], scenes[i].design, 1, a.extend_at);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(fmt::format("--extend-at: {}: {}", file_of(scenes[i]), e.what()));
+    }
     check_output("--reference-dir", file_of(scenes[i]));
   }
   for (size_t i = 0; i < scenes.size(); ++i) {
@@ -77,15 +83,18 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
           fmt::format("--extend-reference: {}: its runs were made with simulation settings {}, the "
                       "scene now gives {}",
                       p.string(), ref.measure_settings.dump(), bench::measurement_settings(d).dump()));
-    const std::vector<opt::RunTask> tasks = bench::extension_tasks(ref, d, a.extend_reference);
+    const std::vector<opt::RunTask> tasks = bench::extension_tasks(ref, d, a.extend_reference, a.extend_at);
+    const size_t points = tasks.size() / static_cast<size_t>(a.extend_reference);
+    const std::string at =
+        a.extend_at.empty() ? "" : fmt::format(" --extend-at {}", fmt::join(a.extend_at, " "));
     const std::string journal = p.string() + ".journal";
     opt::JournalInfo info;
     std::unique_ptr<opt::Runner> runner;
     try {
       runner =
           opt::with_journal(opt::local_runner(a.threads), journal,
-                            fmt::format("extend-reference\n{}\n{} {} {} {}", d.raw.dump(), ref.integrator,
-                                        ref.steps_per_contact, ref.periods, ref.transient_periods),
+                            fmt::format("extend-reference\n{}\n{} {} {} {}{}", d.raw.dump(), ref.integrator,
+                                        ref.steps_per_contact, ref.periods, ref.transient_periods, at),
                             true, &info);
     } catch (const std::runtime_error& e) {
       throw UsageError(
@@ -96,7 +105,7 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
     progress(
         fmt::format("{}: {} more seed(s) at each of {} point(s): {} runs of {} periods ({} at {} steps per "
                     "contact), journal {} (stopped, it keeps the finished runs; the same command resumes)",
-                    s.name, a.extend_reference, ref.points.size(), tasks.size(), ref.periods, ref.integrator,
+                    s.name, a.extend_reference, points, tasks.size(), ref.periods, ref.integrator,
                     ref.steps_per_contact, journal));
     size_t finished = 0;
     std::vector<RunResult> results;
@@ -115,7 +124,7 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
       return exit_signal;
     }
     const std::string cmd =
-        fmt::format("pdamp bench --extend-reference {} --scene {}", a.extend_reference, s.name);
+        fmt::format("pdamp bench --extend-reference {}{} --scene {}", a.extend_reference, at, s.name);
     const bench::Reference r = bench::extended(ref, tasks, results, cmd);
     write_file_atomic(p.string(), bench::to_json(r).dump(2) + "\n");
     runner.reset();  // closes the journal
@@ -415,6 +424,10 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
        "Add N seeds at every measured frequency of each scene's reference, with the integrator, step "
        "and window it names, and pool them in (resumable: a journal beside the reference)")
       ->check(CLI::Range(1, 100000));
+  b->add_option("--extend-at", a->extend_at,
+                "With --extend-reference: add the seeds at these of the reference's frequencies [Hz] only "
+                "(where they can still move R_ref)")
+      ->expected(1, 99);
   b->add_option("--ref-seeds", a->plan.seeds, "Reference: seeds per measured frequency")
       ->check(CLI::Range(2, 10000));
   b->add_option("--ref-periods", a->plan.periods, "Reference: periods per run")->check(CLI::Range(2.0, 1e6));
@@ -455,6 +468,8 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
           "--extend-reference: runs alone (no --make-reference, --stress, --peer or --solver; --scene picks "
           "the "
           "references)");
+    if (!a->extend_at.empty() && a->extend_reference == 0)
+      throw UsageError("--extend-at: only with --extend-reference N");
     if (a->extend_reference > 0 && !a->sets.empty())
       throw UsageError("--extend-reference: no --set: the runs are the reference file's, as it was made");
     if (a->extend_reference > 0 && a->scenes.empty())

@@ -127,6 +127,55 @@ TEST(BenchReference, ExtendingByTwoSeedsIsMakingItWithTwoMore) {
   EXPECT_EQ(testing::slurp_file(four.path() / "single-nograv.json"), text);
 }
 
+TEST(BenchReference, ExtendingAtOnePointAddsSeedsThereOnlyAndRefusesAFrequencyItDoesNotHave) {
+  // 2 seeds at both points, extended by 2 at 11.24 Hz only: that point is the 4-seed reference's,
+  // the other stays the 2-seed one's, and R_ref is read again from the pair.
+  testing::ScratchDir two("bench_reference_at_two"), four("bench_reference_at_four");
+  const std::string plan =
+      "--scene single-nograv --ref-frequencies 11.24 11.2 --ref-periods 60 --ref-transient 20 "
+      "--ref-no-half-step --threads 2";
+  for (const auto& [dir, seeds] : {std::pair{&two, 2}, std::pair{&four, 4}})
+    ASSERT_EQ(testing::run_cli(fmt::format("bench --make-reference {} --ref-seeds {} --reference-dir {}",
+                                           plan, seeds, dir->path().string()))
+                  .code,
+              0);
+  const std::filesystem::path file = two.path() / "single-nograv.json";
+  const std::string before = testing::slurp_file(file);
+  const auto bad =
+      testing::run_cli(fmt::format("bench --extend-reference 2 --extend-at 11.24 11.3 --scene single-nograv "
+                                   "--reference-dir {} --threads 2",
+                                   two.path().string()));
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("11.3 Hz is not one of the reference's points"), std::string::npos) << bad.err;
+  EXPECT_EQ(testing::slurp_file(file), before);
+  EXPECT_EQ(testing::run_cli("bench --extend-at 11.24 --scene single-nograv").code, 2);
+
+  const auto r = testing::run_cli(fmt::format(
+      "bench --extend-reference 2 --extend-at 11.24 --scene single-nograv --reference-dir {} --threads 2",
+      two.path().string()));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const json a = json::parse(testing::slurp_file(file)), o = json::parse(before);
+  const json b = json::parse(testing::slurp_file(four.path() / "single-nograv.json"));
+  const json &pa = a.at("measure").at("points"), &pb = b.at("measure").at("points"),
+             &po = o.at("measure").at("points");
+  ASSERT_EQ(pa.size(), 2u);
+  ASSERT_DOUBLE_EQ(pa[1].at("frequency_hz").get<double>(), 11.24);
+  EXPECT_EQ(pa[1].at("seeds").get<int>(), 4);
+  EXPECT_EQ(pa[1].at("sigma_x_of_the_last_seeds"), pb[1].at("sigma_x_of_the_last_seeds"));
+  EXPECT_NEAR(pa[1].at("sigma_x").get<double>(), pb[1].at("sigma_x").get<double>(),
+              1e-14 * pb[1].at("sigma_x").get<double>());
+  EXPECT_EQ(pa[0], po[0]);                               // 11.2 Hz untouched
+  EXPECT_EQ(a.at("measure").at("seeds").get<int>(), 2);  // the fewest at any point
+  const double top = std::max(pa[0].at("sigma_x").get<double>(), pa[1].at("sigma_x").get<double>());
+  EXPECT_DOUBLE_EQ(a.at("sigma_res").get<double>(), top);
+  ASSERT_EQ(a.at("extensions").size(), 1u);
+  const json& e = a["extensions"][0];
+  EXPECT_EQ(e.at("seeds_per_point").get<int>(), 2);
+  EXPECT_EQ(e.at("frequencies_hz"), json::array({11.24}));
+  EXPECT_NE(e.at("command").get<std::string>().find("--extend-reference 2 --extend-at 11.24"),
+            std::string::npos);
+}
+
 // The largest of noisy means reads high by what order statistics say: for k equal means with one
 // standard error se, E[max] = m + c_k se with c_2 = 1 / sqrt(pi), c_3 = 3 / (2 sqrt(pi)) (the
 // expected maxima of 2 and 3 standard normals); a point far below the top adds nothing.
