@@ -46,6 +46,17 @@ void progress(const std::string& s) {
   fmt::print(stderr, "bench: {}\n", s);
 }
 
+// "9.7 Hz 48, 9.75 Hz 48 -> 50, ...": each point's seeds, and what an extension made of them.
+std::string seeds_change(const bench::Reference& was, const bench::Reference& now) {
+  std::vector<std::string> each;
+  for (size_t i = 0; i < now.points.size(); ++i) {
+    const int a = i < was.points.size() ? was.points[i].seeds : 0, b = now.points[i].seeds;
+    each.push_back(a == b ? fmt::format("{:.4g} Hz {}", now.points[i].frequency, b)
+                          : fmt::format("{:.4g} Hz {} -> {}", now.points[i].frequency, a, b));
+  }
+  return fmt::format("{}", fmt::join(each, ", "));
+}
+
 // --extend-reference N: N more seeds at every point of each scene's reference, through a
 // journal beside it (NAME.json.journal), so that a stopped run loses only the runs in progress
 // and the same command resumes; the reference is rewritten once every run has finished.
@@ -131,11 +142,10 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
     std::error_code ec;
     fs::remove(journal, ec);
     fmt::print(
-        "{}: R_ref = {:.4f} +- {:.4f} ({:.2f} %) at {:.4g} Hz, was {:.4f} +- {:.4f} ({:.2f} %); {} to {} "
-        "seeds "
-        "per point; {} run(s) from the journal; {:.0f} s of runs -> {}\n",
+        "{}: R_ref = {:.4f} +- {:.4f} ({:.2f} %) at {:.4g} Hz, was {:.4f} +- {:.4f} ({:.2f} %); seeds {}; {} "
+        "run(s) from the journal; {:.0f} s of runs -> {}\n",
         s.name, r.ratio, r.ratio_stderr, 100 * r.ratio_stderr / r.ratio, r.resonance_frequency, ref.ratio,
-        ref.ratio_stderr, 100 * ref.ratio_stderr / ref.ratio, ref.seeds, r.seeds, info.reused,
+        ref.ratio_stderr, 100 * ref.ratio_stderr / ref.ratio, seeds_change(ref, r), info.reused,
         r.extensions.back().run_seconds, p.string());
   }
   return 0;

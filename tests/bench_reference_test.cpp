@@ -154,6 +154,7 @@ TEST(BenchReference, ExtendingAtOnePointAddsSeedsThereOnlyAndRefusesAFrequencyIt
       "bench --extend-reference 2 --extend-at 11.24 --scene single-nograv --reference-dir {} --threads 2",
       two.path().string()));
   ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("seeds 11.2 Hz 2, 11.24 Hz 2 -> 4;"), std::string::npos) << r.out;
   const json a = json::parse(testing::slurp_file(file)), o = json::parse(before);
   const json b = json::parse(testing::slurp_file(four.path() / "single-nograv.json"));
   const json &pa = a.at("measure").at("points"), &pb = b.at("measure").at("points"),
