@@ -1095,8 +1095,7 @@ const ReferencePoint* reference_point_at(const Reference& ref, double frequency)
   return nullptr;
 }
 
-// A row's statistics over its evaluations, and its errors against the scene's reference. sigma_x
-// is compared at the frequency its runs used, when they all used one that the reference measured.
+// A row's statistics over its evaluations, and its errors against the scene's reference.
 // Whether an evaluation's wall time counts at `threads` worker threads (0: every one does): wall
 // time on one thread and on two do not average.
 bool timed_at(const Evaluation& e, int threads) {
@@ -1114,7 +1113,6 @@ void summarize(Row& row, const SceneResult& res, double target, int timing_threa
   for (const Evaluation& e : row.evals) {
     r.push_back(e.ratio);
     if (std::isfinite(e.ratio_fit)) rf.push_back(e.ratio_fit);
-    sg.push_back(e.sigma_res);
     work.push_back(e.particle_steps);
     cpu.push_back(e.cpu_seconds);
     win.push_back(e.window_periods);
@@ -1127,6 +1125,21 @@ void summarize(Row& row, const SceneResult& res, double target, int timing_threa
   }
   row.ratio = stat_of(r);
   if (rf.size() == r.size()) row.ratio_fit = stat_of(rf);
+  // sigma_x compares with the reference at one frequency. Evaluations pooled from runs against
+  // different references may have run it at different ones: the largest group at a frequency the
+  // reference measured (the earliest such frequency on a tie) stands for the row.
+  std::map<double, int> at;
+  for (const Evaluation& e : row.evals)
+    if (std::isfinite(e.sigma_res_frequency) &&
+        (!res.have_reference || reference_point_at(res.reference, e.sigma_res_frequency)))
+      ++at[e.sigma_res_frequency];
+  if (!at.empty()) {
+    auto most = std::max_element(at.begin(), at.end(), [](auto& a, auto& b) { return a.second < b.second; });
+    row.sigma_frequency = most->first;
+    for (const Evaluation& e : row.evals)
+      if (e.sigma_res_frequency == row.sigma_frequency) sg.push_back(e.sigma_res);
+  }
+  row.sigma_seeds = static_cast<int>(sg.size());
   row.sigma_res = stat_of(sg);
   row.work = stat_of(work).mean;  // over every seed: the work does not depend on the threads
   row.seconds = std::isfinite(best) ? row.work * best : nan;
@@ -1136,10 +1149,8 @@ void summarize(Row& row, const SceneResult& res, double target, int timing_threa
   row.window_periods = stat_of(win).mean;
   if (res.have_reference) {
     row.ratio_error = error_of(row.ratio, res.reference.ratio, res.reference.ratio_stderr, target);
-    const double f = row.evals.front().sigma_res_frequency;
-    const bool one = std::all_of(row.evals.begin(), row.evals.end(),
-                                 [&](const Evaluation& e) { return e.sigma_res_frequency == f; });
-    if (const ReferencePoint* p = one ? reference_point_at(res.reference, f) : nullptr)
+    if (const ReferencePoint* p =
+            row.sigma_seeds > 0 ? reference_point_at(res.reference, row.sigma_frequency) : nullptr)
       row.sigma_error = error_of(row.sigma_res, p->sigma_x, p->sigma_x_stderr, target);
     if (row.ratio_fit.n > 0)
       row.ratio_fit_error = error_of(row.ratio_fit, res.reference.ratio, res.reference.ratio_stderr, target);
@@ -1406,6 +1417,8 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
                       {"ratio_fit_error", err_json(r.ratio_fit_error)},
                       {"sigma_res", stat_json(r.sigma_res)},
                       {"sigma_res_error", err_json(r.sigma_error)},
+                      {"sigma_res_frequency_hz", number_or_null(r.sigma_frequency)},
+                      {"sigma_res_seeds", r.sigma_seeds},
                       {"energy_closing_error", number_or_null(r.energy_error)},
                       {"max_overlap_ratio", number_or_null(r.max_overlap)},
                       {"evaluations", ev}});
@@ -1599,6 +1612,10 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
         else if (timed < static_cast<std::ptrdiff_t>(row.evals.size()))
           row.note += fmt::format("; wall times from the {} on {} thread(s) only, CPU seconds from all",
                                   timed, opt.threads);
+        if (row.sigma_seeds < static_cast<int>(row.evals.size()))
+          row.note += fmt::format(
+              "; sigma_x from the {} seeds that ran it at {:g} Hz (the other {} at other frequencies)",
+              row.sigma_seeds, row.sigma_frequency, row.evals.size() - row.sigma_seeds);
         const auto& ren = renamed[{r.scene.name, row.solver}];
         if (!ren.empty()) row.note += fmt::format("; renamed by --pool-as: {}", fmt::join(ren, ", "));
       }

@@ -289,6 +289,11 @@ struct Row {  // one scene x one configuration
   double window_periods = nan;
   Stat ratio, sigma_res, ratio_fit;
   ErrorStat ratio_error, sigma_error, ratio_fit_error;
+  // sigma_res and sigma_error are over the evaluations whose sigma_x run was at this frequency:
+  // all of them, or in a pool of runs made against different references the most that share one
+  // the scene's reference measured (`sigma_seeds` of them).
+  double sigma_frequency = nan;
+  int sigma_seeds = 0;
   double energy_error = nan, max_overlap = nan;
 };
 

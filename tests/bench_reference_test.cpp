@@ -298,6 +298,37 @@ TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
             std::string::npos)
       << tm_row.at("note");
   EXPECT_EQ(tm_row.at("evaluations").at(2).at("threads").get<int>(), 1);
+  // Runs made against an earlier reference may have run sigma_x at another of its points (or at
+  // one it no longer has). sigma_x is then compared over the largest group at one point the
+  // reference measured; the others' values, made huge here, must not leak into it.
+  const double f_res = live.at("sigma_res_frequency_hz").get<double>();
+  const json ref = json::parse(
+      testing::slurp_file(std::filesystem::path(PDAMP_SOURCE_DIR) / "bench/reference/single-nograv.json"));
+  const double other_point = ref.at("measure").at("points").at(0).at("frequency_hz").get<double>();
+  ASSERT_NE(other_point, f_res);
+  json moved = json::parse(testing::slurp_file(b));
+  json& moved_evals = moved["scenes"][0]["rows"][0]["evaluations"];
+  moved_evals[0]["sigma_res_frequency_hz"] = other_point;
+  moved_evals[0]["sigma_res"] = 1e9;
+  const std::filesystem::path moved_path = dir.path() / "moved.json";
+  std::ofstream(moved_path) << moved.dump();
+  const auto at_two = testing::run_cli(fmt::format("bench --pool {} {} --json", a, moved_path.string()));
+  ASSERT_EQ(at_two.code, 0) << at_two.err;
+  const json mr = json::parse(at_two.out).at("scenes").at(0).at("rows").at(0);
+  EXPECT_EQ(mr.at("sigma_res_seeds").get<int>(), 3);
+  EXPECT_DOUBLE_EQ(mr.at("sigma_res_frequency_hz").get<double>(), f_res);
+  EXPECT_EQ(mr.at("sigma_res").at("n").get<int>(), 3);
+  const json& le = live.at("evaluations");
+  EXPECT_NEAR(mr.at("sigma_res").at("mean").get<double>(),
+              (le[0].at("sigma_res").get<double>() + le[1].at("sigma_res").get<double>() +
+               le[3].at("sigma_res").get<double>()) /
+                  3,
+              1e-12 * le[0].at("sigma_res").get<double>());
+  EXPECT_TRUE(mr.at("sigma_res_error").at("relative_error").is_number());
+  EXPECT_NE(mr.at("note").get<std::string>().find(
+                fmt::format("sigma_x from the 3 seeds that ran it at {:g} Hz (the other 1 at", f_res)),
+            std::string::npos)
+      << mr.at("note");
   // A configuration whose recorded settings are not this build's.
   json changed = json::parse(testing::slurp_file(b));
   changed["scenes"][0]["rows"][0]["settings"]["target_stderr"] = 0.02;
