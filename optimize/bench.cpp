@@ -903,6 +903,16 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
 }
 
 ReferencePoint pooled(const ReferencePoint& p, const std::vector<double>& more) {
+  if (p.seeds == 0) {  // a point added to the reference (with_new_points): its first seeds
+    if (more.size() < 2) throw std::invalid_argument("pooled: a new point needs two seeds or more");
+    const Stat b = stat_of(more);
+    ReferencePoint q = p;
+    q.seeds = b.n;
+    q.sigma_x = b.mean;
+    q.sigma_x_stderr = b.stderr_;
+    q.values = more;
+    return q;
+  }
   if (p.seeds < 2) throw std::invalid_argument("pooled: a point needs two seeds or more");
   if (more.empty()) return p;
   // Mean and sum of squared deviations of the seeds so far, recovered from the stored
@@ -951,6 +961,25 @@ std::vector<opt::RunTask> extension_tasks(const Reference& ref, const Design& de
   for (int k = 0; k < seeds; ++k)
     for (const ReferencePoint* p : chosen) tasks.push_back({&design, p->frequency, p->seeds + k});
   return tasks;
+}
+
+Reference with_new_points(const Reference& ref, const Design& scene, const std::vector<double>& add) {
+  Reference r = ref;
+  const double lo = scene.excitation.band_lo, hi = scene.excitation.band_hi;
+  for (double f : add) {
+    if (!(f >= lo && f <= hi))
+      throw std::invalid_argument(fmt::format("{} Hz is outside the scene's band [{}, {}] Hz", f, lo, hi));
+    if (std::any_of(r.points.begin(), r.points.end(),
+                    [&](const ReferencePoint& p) { return p.frequency == f; }))
+      throw std::invalid_argument(
+          fmt::format("{} Hz is already one of the reference's points (--extend-at adds seeds there)", f));
+    ReferencePoint p;
+    p.frequency = f;
+    r.points.insert(std::upper_bound(r.points.begin(), r.points.end(), f,
+                                     [](double x, const ReferencePoint& q) { return x < q.frequency; }),
+                    p);
+  }
+  return r;
 }
 
 Reference extended(const Reference& ref, const std::vector<opt::RunTask>& tasks,

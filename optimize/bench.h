@@ -226,6 +226,13 @@ nlohmann::json measurement_settings(const Design& d);
 std::vector<opt::RunTask> extension_tasks(const Reference& ref, const Design& design, int seeds,
                                           const std::vector<double>& at = {});
 
+// The reference with points added at `add` (Hz), each with no seeds yet: extension_tasks at
+// those frequencies then measures them from replicate 0 with the reference's settings, and
+// extended() pools their first seeds (two or more). Where the top point is the highest or lowest
+// frequency measured, the reference has not bracketed its maximum; this is how it is made to.
+// A frequency outside the scene's band or already a point is refused (std::invalid_argument).
+Reference with_new_points(const Reference& ref, const Design& scene, const std::vector<double>& add);
+
 // The reference with those runs' sigma_x pooled into its points (results in extension_tasks'
 // order); R_ref, the resonance and its sigma_x are read again from the pooled points, and the
 // extension is recorded with `command`. A noise floor too large to resolve a target falls as

@@ -34,6 +34,7 @@ struct BenchArgs {
   bool json = false, quick = false, list = false, make_reference = false, stress = false;
   int extend_reference = 0;  // seeds to add at every point of each scene's reference
   std::vector<double> extend_at;  // ... or at these of its points only
+  std::vector<double> add_points;  // ... or at these new points (their first seeds)
   // Reference plan.
   bench::ReferencePlan plan;
   // Peer.
@@ -49,10 +50,12 @@ void progress(const std::string& s) {
 // "9.7 Hz 48, 9.75 Hz 48 -> 50, ...": each point's seeds, and what an extension made of them.
 std::string seeds_change(const bench::Reference& was, const bench::Reference& now) {
   std::vector<std::string> each;
-  for (size_t i = 0; i < now.points.size(); ++i) {
-    const int a = i < was.points.size() ? was.points[i].seeds : 0, b = now.points[i].seeds;
-    each.push_back(a == b ? fmt::format("{:.4g} Hz {}", now.points[i].frequency, b)
-                          : fmt::format("{:.4g} Hz {} -> {}", now.points[i].frequency, a, b));
+  for (const bench::ReferencePoint& p : now.points) {
+    const auto q = std::find_if(was.points.begin(), was.points.end(),
+                                [&](const bench::ReferencePoint& w) { return w.frequency == p.frequency; });
+    const int a = q == was.points.end() ? 0 : q->seeds, b = p.seeds;
+    each.push_back(a == b ? fmt::format("{:.4g} Hz {}", p.frequency, b)
+                          : fmt::format("{:.4g} Hz {} -> {}", p.frequency, a, b));
   }
   return fmt::format("{}", fmt::join(each, ", "));
 }
@@ -81,6 +84,11 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
     } catch (const std::invalid_argument& e) {
       throw UsageError(fmt::format("--extend-at: {}: {}", file_of(scenes[i]), e.what()));
     }
+    try {  // ... and those of --add-point
+      refs[i] = bench::with_new_points(refs[i], scenes[i].design, a.add_points);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(fmt::format("--add-point: {}: {}", file_of(scenes[i]), e.what()));
+    }
     check_output("--reference-dir", file_of(scenes[i]));
   }
   for (size_t i = 0; i < scenes.size(); ++i) {
@@ -94,10 +102,13 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
           fmt::format("--extend-reference: {}: its runs were made with simulation settings {}, the "
                       "scene now gives {}",
                       p.string(), ref.measure_settings.dump(), bench::measurement_settings(d).dump()));
-    const std::vector<opt::RunTask> tasks = bench::extension_tasks(ref, d, a.extend_reference, a.extend_at);
+    const std::vector<double>& only = a.add_points.empty() ? a.extend_at : a.add_points;
+    const std::vector<opt::RunTask> tasks = bench::extension_tasks(ref, d, a.extend_reference, only);
     const size_t points = tasks.size() / static_cast<size_t>(a.extend_reference);
     const std::string at =
-        a.extend_at.empty() ? "" : fmt::format(" --extend-at {}", fmt::join(a.extend_at, " "));
+        !a.add_points.empty() ? fmt::format(" --add-point {}", fmt::join(a.add_points, " "))
+        : a.extend_at.empty() ? ""
+                              : fmt::format(" --extend-at {}", fmt::join(a.extend_at, " "));
     const std::string journal = p.string() + ".journal";
     opt::JournalInfo info;
     std::unique_ptr<opt::Runner> runner;
@@ -438,6 +449,11 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
                 "With --extend-reference: add the seeds at these of the reference's frequencies [Hz] only "
                 "(where they can still move R_ref)")
       ->expected(1, 99);
+  b->add_option("--add-point", a->add_points,
+                "With --extend-reference N (2 or more): measure the reference at these new frequencies "
+                "[Hz], N seeds each, with its settings (where its top is the highest or lowest point it "
+                "measured, to bracket the maximum)")
+      ->expected(1, 99);
   b->add_option("--ref-seeds", a->plan.seeds, "Reference: seeds per measured frequency")
       ->check(CLI::Range(2, 10000));
   b->add_option("--ref-periods", a->plan.periods, "Reference: periods per run")->check(CLI::Range(2.0, 1e6));
@@ -480,6 +496,11 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
           "references)");
     if (!a->extend_at.empty() && a->extend_reference == 0)
       throw UsageError("--extend-at: only with --extend-reference N");
+    if (!a->add_points.empty() && a->extend_reference < 2)
+      throw UsageError(
+          "--add-point: only with --extend-reference N, N >= 2 (a point's error is over its seeds)");
+    if (!a->add_points.empty() && !a->extend_at.empty())
+      throw UsageError("--add-point: not with --extend-at (one extension adds points or seeds, not both)");
     if (a->extend_reference > 0 && !a->sets.empty())
       throw UsageError("--extend-reference: no --set: the runs are the reference file's, as it was made");
     if (a->extend_reference > 0 && a->scenes.empty())

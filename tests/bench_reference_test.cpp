@@ -177,6 +177,67 @@ TEST(BenchReference, ExtendingAtOnePointAddsSeedsThereOnlyAndRefusesAFrequencyIt
             std::string::npos);
 }
 
+TEST(BenchReference, AnAddedPointIsMeasuredAsIfTheReferenceHadBeenMadeWithIt) {
+  // A 2-seed reference at 11.2 Hz only, given 11.24 Hz with 3 seeds: that point is the one of a
+  // reference made with 3 seeds at both (the same replicates and settings), 11.2 Hz is untouched,
+  // and R_ref is read again from the pair.
+  testing::ScratchDir one("bench_reference_add_one"), both("bench_reference_add_both");
+  const std::string plan =
+      "--scene single-nograv --ref-periods 60 --ref-transient 20 --ref-no-half-step --threads 2";
+  ASSERT_EQ(testing::run_cli(fmt::format("bench --make-reference {} --ref-frequencies 11.2 --ref-seeds 2 "
+                                         "--reference-dir {}",
+                                         plan, one.path().string()))
+                .code,
+            0);
+  ASSERT_EQ(testing::run_cli(fmt::format("bench --make-reference {} --ref-frequencies 11.2 11.24 "
+                                         "--ref-seeds 3 --reference-dir {}",
+                                         plan, both.path().string()))
+                .code,
+            0);
+  const std::filesystem::path file = one.path() / "single-nograv.json";
+  const std::string before = testing::slurp_file(file);
+  const auto ext = [&](const std::string& args) {
+    return testing::run_cli(fmt::format("bench {} --scene single-nograv --reference-dir {} --threads 2", args,
+                                        one.path().string()));
+  };
+  // Refused, each naming what is wrong, the file as it was: a point it has, one outside the
+  // band, one seed (no error over seeds), and --extend-at beside it.
+  for (const auto& [args, says] :
+       {std::pair<std::string, std::string>{"--extend-reference 3 --add-point 11.2",
+                                            "11.2 Hz is already one"},
+        {"--extend-reference 3 --add-point 99", "99 Hz is outside the scene's band"},
+        {"--extend-reference 1 --add-point 11.24", "N >= 2"},
+        {"--extend-reference 3 --add-point 11.24 --extend-at 11.2", "not with --extend-at"}}) {
+    const auto r = ext(args);
+    EXPECT_EQ(r.code, 2) << args;
+    EXPECT_NE(r.err.find(says), std::string::npos) << args << ": " << r.err;
+    EXPECT_EQ(testing::slurp_file(file), before) << args;
+  }
+  const auto r = ext("--extend-reference 3 --add-point 11.24");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("seeds 11.2 Hz 2, 11.24 Hz 0 -> 3;"), std::string::npos) << r.out;
+  const json a = json::parse(testing::slurp_file(file)), o = json::parse(before);
+  const json b = json::parse(testing::slurp_file(both.path() / "single-nograv.json"));
+  const json &pa = a.at("measure").at("points"), &pb = b.at("measure").at("points");
+  ASSERT_EQ(pa.size(), 2u);
+  EXPECT_EQ(pa[0], o.at("measure").at("points").at(0));  // 11.2 Hz untouched
+  ASSERT_DOUBLE_EQ(pa[1].at("frequency_hz").get<double>(), 11.24);
+  EXPECT_EQ(pa[1].at("seeds").get<int>(), 3);
+  EXPECT_EQ(pa[1].at("sigma_x_of_the_last_seeds"), pb[1].at("sigma_x_of_the_last_seeds"));
+  EXPECT_NEAR(pa[1].at("sigma_x").get<double>(), pb[1].at("sigma_x").get<double>(),
+              1e-14 * pb[1].at("sigma_x").get<double>());
+  EXPECT_NEAR(pa[1].at("sigma_x_stderr").get<double>(), pb[1].at("sigma_x_stderr").get<double>(),
+              1e-9 * pb[1].at("sigma_x_stderr").get<double>());
+  const bool upper = pa[1].at("sigma_x").get<double>() > pa[0].at("sigma_x").get<double>();
+  EXPECT_DOUBLE_EQ(a.at("resonance_frequency_hz").get<double>(), upper ? 11.24 : 11.2);
+  EXPECT_DOUBLE_EQ(a.at("sigma_res").get<double>(), pa[upper ? 1 : 0].at("sigma_x").get<double>());
+  ASSERT_EQ(a.at("extensions").size(), 1u);
+  EXPECT_EQ(a["extensions"][0].at("frequencies_hz"), json::array({11.24}));
+  EXPECT_NE(
+      a["extensions"][0].at("command").get<std::string>().find("--extend-reference 3 --add-point 11.24"),
+      std::string::npos);
+}
+
 // The largest of noisy means reads high by what order statistics say: for k equal means with one
 // standard error se, E[max] = m + c_k se with c_2 = 1 / sqrt(pi), c_3 = 3 / (2 sqrt(pi)) (the
 // expected maxima of 2 and 3 standard normals); a point far below the top adds nothing.
