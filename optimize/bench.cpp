@@ -1169,6 +1169,12 @@ void summarize(Row& row, const SceneResult& res, double target, int timing_threa
       if (e.sigma_res_frequency == row.sigma_frequency) sg.push_back(e.sigma_res);
   }
   row.sigma_seeds = static_cast<int>(sg.size());
+  std::vector<double> pf;
+  for (const Evaluation& e : row.evals)
+    if (std::isfinite(e.peak_frequency)) pf.push_back(e.peak_frequency);
+  row.peak_frequency = stat_of(pf);
+  if (row.peak_frequency.n >= 2)
+    row.peak_frequency_sd = row.peak_frequency.stderr_ * std::sqrt(row.peak_frequency.n);
   row.sigma_res = stat_of(sg);
   row.work = stat_of(work).mean;  // over every seed: the work does not depend on the threads
   row.seconds = std::isfinite(best) ? row.work * best : nan;
@@ -1448,6 +1454,7 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
                       {"sigma_res_error", err_json(r.sigma_error)},
                       {"sigma_res_frequency_hz", number_or_null(r.sigma_frequency)},
                       {"sigma_res_seeds", r.sigma_seeds},
+                      {"peak_frequency_hz", stat_json(r.peak_frequency)},
                       {"energy_closing_error", number_or_null(r.energy_error)},
                       {"max_overlap_ratio", number_or_null(r.max_overlap)},
                       {"evaluations", ev}});
@@ -1698,6 +1705,18 @@ std::string table(const std::vector<SceneResult>& results, const Options& opt) {
           "  (R_ref is the largest of {} measured means; from their noise alone it reads high by about "
           "{:.2f} %)\n",
           s.reference.points.size(), 100 * bias);
+    if (s.have_reference && s.reference.points.size() > 1) {
+      // R_ref is the largest point; at the edge of those measured, the maximum may lie beyond.
+      const auto [lo, hi] = std::minmax_element(s.reference.points.begin(), s.reference.points.end(),
+                                                [](auto& a, auto& b) { return a.frequency < b.frequency; });
+      if (s.reference.resonance_frequency == lo->frequency ||
+          s.reference.resonance_frequency == hi->frequency)
+        out += fmt::format(
+            "  (the top, {:.4g} Hz, is the {} frequency measured: the maximum is not bracketed; "
+            "--extend-reference N --add-point F measures beyond it)\n",
+            s.reference.resonance_frequency,
+            s.reference.resonance_frequency == hi->frequency ? "highest" : "lowest");
+    }
     if (!s.have_reference) out += fmt::format(": {}\n", s.reference_note);
     out += fmt::format("  {:<13} {:>9} {:>9} {:>10} {:>7} {:>15} {:>8} {:>7} {:>5} {:>8} {:>7} {:>8}\n",
                        "solver", "time [s]", "mean [s]", "psteps/s", "window", "R (+- se)", "err R %",
@@ -1720,6 +1739,15 @@ std::string table(const std::vector<SceneResult>& results, const Options& opt) {
     }
     for (const Row& r : s.rows)
       if (r.status == "scaled") out += fmt::format("  {}: {}\n", r.solver, r.note);
+    // Where the rows read R against where the reference's top is (a diagnostic: a search whose
+    // readings sit off the top, or spread about it, reads low by the curvature times that).
+    for (const Row& r : s.rows)
+      if (r.status == "ok" && r.peak_frequency.n >= 2 && s.have_reference)
+        out += fmt::format(
+            "  {}: R read at {:.4f} +- {:.4f} Hz over the seeds (sd {:.4f} Hz); the reference's top is "
+            "at {:.4g} Hz\n",
+            r.solver, r.peak_frequency.mean, r.peak_frequency.stderr_, r.peak_frequency_sd,
+            s.reference.resonance_frequency);
     // The same samples read by a parabola (a diagnostic beside every row, see peak_fit.h).
     for (const Row& r : s.rows)
       if (r.ratio_fit.n > 0)

@@ -301,6 +301,10 @@ struct Row {  // one scene x one configuration
   // the scene's reference measured (`sigma_seeds` of them).
   double sigma_frequency = nan;
   int sigma_seeds = 0;
+  // Where each evaluation read R (a bed's vertex, or its largest sample), over the evaluations,
+  // and the spread of it: a search that places its reading off the reference's top reads low.
+  Stat peak_frequency;
+  double peak_frequency_sd = nan;
   double energy_error = nan, max_overlap = nan;
 };
 

@@ -560,5 +560,46 @@ TEST(BenchStop, AStopInTheScaledStageLeavesNoScaledRowWithoutARate) {
       << r[0].rows[1].note;
 }
 
+// The table says where the rows read R and whether the reference's top is bracketed: a top at the
+// highest frequency measured may have a higher maximum beyond it.
+TEST(BenchTable, SaysWhereRowsReadRAndWhenTheReferencesTopIsAtTheEdgeOfItsPoints) {
+  bench::SceneResult s;
+  s.scene.name = "edge";
+  s.have_reference = true;
+  const auto point = [](double f, double sigma) {
+    bench::ReferencePoint p;
+    p.frequency = f;
+    p.sigma_x = sigma;
+    p.sigma_x_stderr = 0.01 * sigma;
+    p.seeds = 10;
+    return p;
+  };
+  s.reference.points = {point(9.7, 1.0), point(9.8, 1.1)};
+  s.reference.resonance_frequency = 9.8;
+  bench::Row row;
+  row.solver = "default";
+  for (double f : {9.70, 9.74}) {
+    bench::Evaluation e;
+    e.peak_frequency = f;
+    row.evals.push_back(e);
+  }
+  row.peak_frequency.n = 2;
+  row.peak_frequency.mean = 9.72;
+  row.peak_frequency.stderr_ = 0.02;
+  row.peak_frequency_sd = 0.02 * std::sqrt(2.0);
+  s.rows = {row};
+  const std::string edge = bench::table({s}, bench::Options{});
+  EXPECT_NE(edge.find("the top, 9.8 Hz, is the highest frequency measured"), std::string::npos) << edge;
+  EXPECT_NE(edge.find("default: R read at 9.7200 +- 0.0200 Hz over the seeds (sd 0.0283 Hz); the reference's "
+                      "top is at 9.8 Hz"),
+            std::string::npos)
+      << edge;
+  s.reference.points.push_back(point(9.85, 1.05));  // now bracketed
+  const std::string inside = bench::table({s}, bench::Options{});
+  EXPECT_EQ(inside.find("is the highest frequency measured"), std::string::npos) << inside;
+  s.reference.points = {point(9.8, 1.1), point(9.85, 1.0)};
+  EXPECT_NE(bench::table({s}, bench::Options{}).find("is the lowest frequency measured"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace pdamp
