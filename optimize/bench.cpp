@@ -1691,13 +1691,21 @@ std::string table(const std::vector<SceneResult>& results, const Options& opt) {
   for (const SceneResult& s : results) {
     out += fmt::format("\n{} ({} particles)", s.scene.name,
                        s.scene.design.particles.count * s.scene.design.container.units);
-    if (s.have_reference)
+    if (s.have_reference) {
+      // Points extended apart (--extend-at, --add-point) hold different seed counts: say the range.
+      int fewest = s.reference.seeds, most = s.reference.seeds;
+      for (const ReferencePoint& p : s.reference.points) {
+        fewest = std::min(fewest, p.seeds);
+        most = std::max(most, p.seeds);
+      }
       out += fmt::format(
           ": reference R = {:.4f} +- {:.4f}, sigma_x = {:.4e} m +- {:.2g} % at {:.4g} Hz ({} at {} steps "
           "per contact, {} seeds x {} periods)\n",
           s.reference.ratio, s.reference.ratio_stderr, s.reference.sigma_res,
           100 * s.reference.sigma_res_stderr / s.reference.sigma_res, s.reference.resonance_frequency,
-          s.reference.integrator, s.reference.steps_per_contact, s.reference.seeds, s.reference.periods);
+          s.reference.integrator, s.reference.steps_per_contact,
+          fewest == most ? fmt::format("{}", most) : fmt::format("{}-{}", fewest, most), s.reference.periods);
+    }
     const double bias =
         s.have_reference && s.reference.points.size() > 1 ? top_selection_bias(s.reference.points) : nan;
     if (std::isfinite(bias))

@@ -588,7 +588,10 @@ TEST(BenchTable, SaysWhereRowsReadRAndWhenTheReferencesTopIsAtTheEdgeOfItsPoints
   row.peak_frequency.stderr_ = 0.02;
   row.peak_frequency_sd = 0.02 * std::sqrt(2.0);
   s.rows = {row};
+  s.reference.points[1].seeds = 14;
+  s.reference.seeds = 10;  // the fewest, as a reference file gives it
   const std::string edge = bench::table({s}, bench::Options{});
+  EXPECT_NE(edge.find("10-14 seeds x"), std::string::npos) << edge;
   EXPECT_NE(edge.find("the top, 9.8 Hz, is the highest frequency measured"), std::string::npos) << edge;
   EXPECT_NE(edge.find("default: R read at 9.7200 +- 0.0200 Hz over the seeds (sd 0.0283 Hz); the reference's "
                       "top is at 9.8 Hz"),
