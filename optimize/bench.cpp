@@ -903,17 +903,11 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
 }
 
 ReferencePoint pooled(const ReferencePoint& p, const std::vector<double>& more) {
-  if (p.seeds == 0) {  // a point added to the reference (with_new_points): its first seeds
-    if (more.size() < 2) throw std::invalid_argument("pooled: a new point needs two seeds or more");
-    const Stat b = stat_of(more);
-    ReferencePoint q = p;
-    q.seeds = b.n;
-    q.sigma_x = b.mean;
-    q.sigma_x_stderr = b.stderr_;
-    q.values = more;
-    return q;
-  }
-  if (p.seeds < 2) throw std::invalid_argument("pooled: a point needs two seeds or more");
+  // A point added to the reference (with_new_points) has no seeds: the update below then gives
+  // the new block's own mean and standard error, which needs two seeds or more.
+  if (p.seeds == 0 && more.size() < 2)
+    throw std::invalid_argument("pooled: a new point needs two seeds or more");
+  if (p.seeds == 1) throw std::invalid_argument("pooled: a point needs two seeds or more");
   if (more.empty()) return p;
   // Mean and sum of squared deviations of the seeds so far, recovered from the stored
   // standard error (stat_of: se^2 = M2 / (n - 1) / n), then Chan's update with the new block.
@@ -1124,24 +1118,25 @@ const ReferencePoint* reference_point_at(const Reference& ref, double frequency)
   return nullptr;
 }
 
-// A row's statistics over its evaluations, and its errors against the scene's reference.
 // Whether an evaluation's wall time counts at `threads` worker threads (0: every one does): wall
 // time on one thread and on two do not average.
 bool timed_at(const Evaluation& e, int threads) {
   return threads <= 0 || e.threads == threads;
 }
 
+// A row's statistics over its evaluations, and its errors against the scene's reference.
 // The wall-clock figures (seconds, rate, mean wall) come from the evaluations timed_at
 // `timing_threads`; the errors, the work and the CPU seconds come from every evaluation.
 void summarize(Row& row, const SceneResult& res, double target, int timing_threads = 0) {
   if (row.status != "ok" || row.evals.empty()) return;
-  std::vector<double> r, rf, sg, work, wall, cpu, win;
+  std::vector<double> r, rf, sg, pf, work, wall, cpu, win;
   double best = std::numeric_limits<double>::infinity();
   row.energy_error = 0;
   row.max_overlap = 0;
   for (const Evaluation& e : row.evals) {
     r.push_back(e.ratio);
     if (std::isfinite(e.ratio_fit)) rf.push_back(e.ratio_fit);
+    if (std::isfinite(e.peak_frequency)) pf.push_back(e.peak_frequency);
     work.push_back(e.particle_steps);
     cpu.push_back(e.cpu_seconds);
     win.push_back(e.window_periods);
@@ -1169,13 +1164,10 @@ void summarize(Row& row, const SceneResult& res, double target, int timing_threa
       if (e.sigma_res_frequency == row.sigma_frequency) sg.push_back(e.sigma_res);
   }
   row.sigma_seeds = static_cast<int>(sg.size());
-  std::vector<double> pf;
-  for (const Evaluation& e : row.evals)
-    if (std::isfinite(e.peak_frequency)) pf.push_back(e.peak_frequency);
+  row.sigma_res = stat_of(sg);
   row.peak_frequency = stat_of(pf);
   if (row.peak_frequency.n >= 2)
     row.peak_frequency_sd = row.peak_frequency.stderr_ * std::sqrt(row.peak_frequency.n);
-  row.sigma_res = stat_of(sg);
   row.work = stat_of(work).mean;  // over every seed: the work does not depend on the threads
   row.seconds = std::isfinite(best) ? row.work * best : nan;
   row.rate = std::isfinite(best) ? 1 / best : nan;
