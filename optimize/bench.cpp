@@ -141,6 +141,7 @@ const std::vector<Solver>& solvers() {
   //   default -> default-fine: a bed's screening runs at the scene's step, not 25 per contact;
   //   default -> default-early: a large bed's vertex warm and early-stopped, as before session 11;
   //   default -> default-flank0: a large bed's vertex placed from the first top three, as in session 11;
+  //   default -> default-screen1: a large bed's vertex placed from one seed a sample, as in session 15;
   //   default-s7: all three off, the default before session 8.
   static const std::vector<Solver> s = {
       {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
@@ -156,7 +157,8 @@ const std::vector<Solver>& solvers() {
       {"default",
        "the default: Verlet, early stop (target_stderr 0.01), peak search; a bed of 100 balls or more read "
        "at its vertex from rest over the whole window (since session 11), placed from flanks at 0.85 of "
-       "the centre or more (since session 12)",
+       "the centre or more (since session 12), screened from rest and placed from a step either side with 6 "
+       "seeds each (since session 16)",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0},
       {"default-25", "default at 25 steps per contact instead of 50: the step's cost against its error",
        Integrator::verlet, 25, 250, 50, 0.01, Method::peak, 0},
@@ -176,8 +178,8 @@ const std::vector<Solver>& solvers() {
        Integrator::verlet, 0, 250, 50, 0, Method::peak, 0, false, 4},
       {"default-cold",
        "default with every run from rest: no warm starts on the equivalent linear orbit after the first "
-       "round "
-       "(peak.warm_transient 0)",
+       "round (peak.warm_transient 0); a bed of 100 balls or more screens from rest in the default too "
+       "(since session 16)",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true},
       {"default-max",
        "default with R the largest sample: no last sample at the vertex with fresh seeds "
@@ -198,6 +200,11 @@ const std::vector<Solver>& solvers() {
        "default with a large bed's vertex placed from the first top three close enough, whatever their "
        "flanks (peak.vertex_flank 0): the default of session 11",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, 0},
+      {"default-screen1",
+       "default with a large bed's vertex placed from the top three as found, one seed each "
+       "(peak.vertex_screen 1): session 15's placement, screened from rest",
+       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
+       1},
   };
   return s;
 }
@@ -219,6 +226,7 @@ json solver_settings(const Solver& s) {
             {"window_particles", s.window_particles}};
   // Only where a row sets it (session 12): the other rows' settings read as the files before.
   if (s.vertex_flank >= 0) j["vertex_flank"] = s.vertex_flank;
+  if (s.vertex_screen >= 0) j["vertex_screen"] = s.vertex_screen;  // the same, session 16
   return j;
 }
 
@@ -1065,6 +1073,7 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     if (s.fine) oo.peak.screen_steps_per_contact = 0;
     if (s.window_particles >= 0) oo.peak.window_particles = s.window_particles;
     if (s.vertex_flank >= 0) oo.peak.vertex_flank = s.vertex_flank;
+    if (s.vertex_screen >= 0) oo.peak.vertex_screen = s.vertex_screen;
     opt::Objective obj(d, oo);
     opt::DesignPoint p{d.container.length, d.particles.count, d.particles.diameter, d.particles.density,
                        d.excitation.amplitude};

@@ -63,6 +63,9 @@ struct Solver {
   // peak only: such a bed places its vertex from flanks at least this fraction of the centre
   // (peak.vertex_flank); 0: from the first top three close enough; -1: the default's
   double vertex_flank = -1;
+  // peak only: such a bed places its vertex from a step either side with this many seeds each
+  // (peak.vertex_screen); 1: from the top three as found, one seed each; -1: the default's
+  int vertex_screen = -1;
 };
 
 // The built-in configurations: "paper", "default" and the ablations between them.

@@ -32,6 +32,19 @@ bool is_bed(const Design& d, const PeakSpec& ps) {
   return d.particles.count >= ps.bed_particles;
 }
 
+// A large bed (PeakSpec::window_particles): its vertex from rest over the whole window, screened
+// from rest, its vertex placed from a step either side (PeakSpec::vertex_screen).
+bool is_large_bed(const Design& d, const PeakSpec& ps) {
+  return ps.window_particles > 0 && d.particles.count >= ps.window_particles;
+}
+
+// The sample at frequency x (within the cache's rounding), or -1.
+int sample_at(const std::vector<FrequencyResult>& s, double x, double eps) {
+  for (int k = 0; k < static_cast<int>(s.size()); ++k)
+    if (std::fabs(s[k].frequency - x) <= eps) return k;
+  return -1;
+}
+
 // The sample at a bed's vertex (the largest one should it be missing).
 int vertex_index(const Evaluation& e) {
   for (int k = 0; k < static_cast<int>(e.samples.size()); ++k)
@@ -238,7 +251,8 @@ void Objective::simulate(const DesignPoint& p, const Design& d, const std::vecto
 bool Objective::warm_zeta_possible(const Design& d) const {
   const SimulationSpec& s = d.simulation;
   return opt_.peak.warm_transient > 0 && s.start == Start::rest &&
-         opt_.peak.warm_transient < s.transient_periods && is_bed(d, opt_.peak) && !d.structure.fixed;
+         opt_.peak.warm_transient < s.transient_periods && is_bed(d, opt_.peak) && !d.structure.fixed &&
+         !is_large_bed(d, opt_.peak);
 }
 
 double Objective::warm_zeta(const Evaluation& e, const Design& d, double x) const {
@@ -298,7 +312,12 @@ void Objective::sample(Evaluation& e, const Design& d, std::vector<double> f,
                                             : reps;
   std::vector<Job> jobs;
   const std::vector<double> fresh = new_frequencies(f, e.samples, lo, hi);
+  // A large bed's samples only place its vertex, where R is read: screening runs (coarse_). The
+  // vertex itself is whole_window_'s; settle() runs them again in full if no vertex is read.
+  const bool placing = is_large_bed(d, opt_.peak) && opt_.peak.vertex_replicates > 0 && is_bed(d, opt_.peak);
   for (double x : fresh) {
+    if (placing && !freq_cache_.count({e.point, x}) && !whole_window_.count({e.point, x}))
+      coarse_.insert({e.point, x});
     if (warm && !warm_zeta_.count({e.point, x}) && !freq_cache_.count({e.point, x}))
       if (const double z = warm_zeta(e, d, x); z > 0) warm_zeta_[{e.point, x}] = z;
     auto it = freq_cache_.find({e.point, x});
@@ -538,7 +557,7 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   const auto top_three_close = [&](int i) {
     return e.samples[i + 1].frequency - e.samples[i - 1].frequency <= 2 * h * (1 + 1e-9);
   };
-  const bool whole_window = ps.window_particles > 0 && d.particles.count >= ps.window_particles;
+  const bool whole_window = is_large_bed(d, ps);
   // Whether the flanks are near enough the top for the parabola (PeakSpec::vertex_flank). Only
   // where a refinement halves the spacing (refine 2): one parabolic point at a time keeps the
   // far flank in the top three, and would spend the budget without bringing it closer.
@@ -546,8 +565,57 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   const auto near_top = [&](const FrequencyResult& L, const FrequencyResult& C, const FrequencyResult& R) {
     return !whole_window || !two_at_once || std::min(L.sigma_x, R.sigma_x) >= ps.vertex_flank * C.sigma_x;
   };
+  // A large bed's vertex: the parabola through the top sample and the samples a first step either
+  // side, each brought to vertex_screen seeds (new ones sampled with them, the others topped up
+  // under their own keys). While a neighbour comes out above the centre, the centre moves to it
+  // (three times at most: a flat top does not walk far); while a neighbour is below vertex_flank
+  // of the centre, the spacing halves (a sharp peak: the parabola holds only near its top), down
+  // to an eighth of the step or the resolution. Where the three leave the band, the top three as
+  // found.
+  const auto placed_vertex = [&](int i) {
+    const int n = ps.vertex_screen;
+    double c = e.samples[i].frequency, w = h;
+    for (int moves = 0;;) {
+      if (c - w < lo - eps || c + w > hi + eps) {
+        const int k = argmax(e.samples);
+        return bed_vertex_at(e.samples[k - 1], e.samples[k], e.samples[k + 1]);
+      }
+      std::vector<double> fresh;
+      std::vector<Job> more;
+      for (double x : {c - w, c, c + w}) {
+        const int k = sample_at(e.samples, x, eps);
+        if (k < 0)
+          fresh.push_back(x);
+        else if (const int got = static_cast<int>(e.samples[k].replicates.size()); got < n)
+          more.push_back({e.samples[k].frequency, got, n - got});
+      }
+      if (!more.empty()) {
+        const int before = runs_;
+        simulate(p, d, more);
+        e.runs += runs_ - before;
+        refresh(e);
+      }
+      sample(e, d, fresh, {}, true, n);
+      const FrequencyResult &L = e.samples[sample_at(e.samples, c - w, eps)],
+                            &C = e.samples[sample_at(e.samples, c, eps)],
+                            &R = e.samples[sample_at(e.samples, c + w, eps)];
+      if (moves < 3 && std::max(L.sigma_x, R.sigma_x) > C.sigma_x) {
+        c = L.sigma_x > R.sigma_x ? L.frequency : R.frequency;
+        ++moves;
+        continue;
+      }
+      const double narrowest = std::max(h / 8, ps.resolution * fn) * (1 + 1e-9);
+      if (std::min(L.sigma_x, R.sigma_x) < ps.vertex_flank * C.sigma_x && w / 2 >= narrowest) {
+        w /= 2;
+        continue;
+      }
+      return bed_vertex_at(L, C, R);
+    }
+  };
   const auto read_at_vertex = [&](int i) {
-    const double v = bed_vertex_at(e.samples[i - 1], e.samples[i], e.samples[i + 1]);
+    const double v = whole_window && ps.vertex_screen > 1
+                         ? placed_vertex(i)
+                         : bed_vertex_at(e.samples[i - 1], e.samples[i], e.samples[i + 1]);
     if (whole_window) whole_window_.insert({p, v});
     sample(e, d, {v}, {}, !whole_window, ps.vertex_replicates);
     e.vertex = v;

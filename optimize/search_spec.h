@@ -110,12 +110,24 @@ struct PeakSpec {
   //   expectation) up to 1.8 %. fig9-200's flat top has flanks of 0.90 or more: unchanged.
   //   The vertex is the expensive sample there, the flanks cheap screening runs. 0: off; and
   //   off with refine 1, which moves one point at a time and does not halve the spacing.
+  // - such a bed screens from rest, with no warm starts, and every sample but the vertex is a
+  //   screening run (they only place it): warm starts tilt its screening curve toward low
+  //   frequency (fig9-200: 9.80 over 9.70 Hz read 0.990 +- 0.005 warm, 1.015 +- 0.006 in the
+  //   reference; session 15), which put the vertex 0.06 Hz below the top.
+  // - and places the vertex by the parabola through the top sample and the samples one first
+  //   step (step x fn) either side, each brought to vertex_screen seeds, the centre moved a step
+  //   while a neighbour comes out above it. A flat top is placed by its flanks' slope: a seed's
+  //   spread (fig9-200: 3.4 %) on flanks 0.05 Hz from a top 0.65 % below it placed the vertex
+  //   anywhere in the bracket (sd 0.05 Hz, -0.65 % in R); a full step either side, where the top
+  //   is 2.6 % above, and 6 seeds each bring that to about 0.02 Hz (-0.1 %). 0 or 1: the top
+  //   three as found.
   int bed_particles = 8;
   double warm_transient = 20;
   int vertex_replicates = 2;
   double screen_steps_per_contact = 25;
   int window_particles = 100;
   double vertex_flank = 0.85;
+  int vertex_screen = 6;
 };
 
 struct RobustnessSpec {

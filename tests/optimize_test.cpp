@@ -639,8 +639,10 @@ TEST(Objective, ABedIsReadAtTheVertexWithFreshSeeds) {
 
 // A bed of PeakSpec::window_particles balls or more runs its vertex from rest over the design's
 // whole window, early stop or not (R over the window, model.md section 4, for a bed that settles
-// for hundreds of periods); its other samples stay warm and early-stopped. The transient a run
-// used is its steps x dt x f less its window.
+// for hundreds of periods); its other samples are screening runs from rest, early-stopped at a
+// guard's precision and at screen_steps_per_contact (they only place the vertex; warm starts
+// tilt such a bed's screening curve). A smaller bed's stay warm. The transient a run used is its
+// steps x dt x f less its window.
 TEST(Objective, ALargeBedsVertexRunsFromRestOverTheWholeWindow) {
   auto transient = [](const RunResult& r, double f) {
     return static_cast<double>(r.steps) * r.dt * f - r.window_periods;
@@ -666,18 +668,27 @@ TEST(Objective, ALargeBedsVertexRunsFromRestOverTheWholeWindow) {
       for (const RunResult& r : s.replicates) (s.frequency == after.vertex ? at : others).push_back(r);
     EXPECT_EQ(static_cast<int>(at.size()), spec.vertex_replicates + 1);
     for (const RunResult& r : others) EXPECT_LT(r.window_periods, window) << "early-stopped";
-    return std::pair(at, after.vertex);
+    return std::tuple(at, after.vertex, others);
   };
-  const auto [whole, f] = vertex_runs(spec.bed_particles);
+  const auto [whole, f, screened] = vertex_runs(spec.bed_particles);
   for (const RunResult& r : whole) {
     EXPECT_NEAR(r.window_periods, window, 1e-9);
     EXPECT_NEAR(transient(r, f), bed.simulation.transient_periods, 0.01);
+  }
+  ASSERT_LT(spec.screen_steps_per_contact, bed.simulation.steps_per_contact);
+  ASSERT_FALSE(screened.empty());
+  for (const RunResult& r : screened) {
+    EXPECT_NEAR(transient(r, r.frequency), bed.simulation.transient_periods, 0.01) << r.frequency;
+    // dt fits a whole number of steps in a period, which moves the ratio by about 1e-4
+    EXPECT_NEAR(r.dt / whole.front().dt, bed.simulation.steps_per_contact / spec.screen_steps_per_contact,
+                1e-3)
+        << r.frequency;
   }
   // Off, and for a bed below the threshold (the default's 100 here): warm and early-stopped like
   // its neighbours.
   ASSERT_GT(spec.window_particles, spec.bed_particles);
   for (int n : {0, spec.bed_particles + 1, spec.window_particles}) {
-    const auto [runs, fv] = vertex_runs(n);
+    const auto [runs, fv, others] = vertex_runs(n);
     for (const RunResult& r : runs) {
       EXPECT_LT(r.window_periods, window) << n;
       EXPECT_NEAR(transient(r, fv), spec.warm_transient, 0.01) << n;
