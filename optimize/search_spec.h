@@ -113,14 +113,16 @@ struct PeakSpec {
   // - such a bed screens from rest, with no warm starts, and every sample but the vertex is a
   //   screening run (they only place it): warm starts tilt its screening curve toward low
   //   frequency (fig9-200: 9.80 over 9.70 Hz read 0.990 +- 0.005 warm, 1.015 +- 0.006 in the
-  //   reference; session 15), which put the vertex 0.06 Hz below the top.
+  //   reference; session 15), and its vertex was read at 9.736 Hz, 0.045 Hz below the top.
   // - and places the vertex by the parabola through the top sample and the samples one first
-  //   step (step x fn) either side, each brought to vertex_screen seeds, the centre moved a step
-  //   while a neighbour comes out above it. A flat top is placed by its flanks' slope: a seed's
-  //   spread (fig9-200: 3.4 %) on flanks 0.05 Hz from a top 0.65 % below it placed the vertex
-  //   anywhere in the bracket (sd 0.05 Hz, -0.65 % in R); a full step either side, where the top
-  //   is 2.6 % above, and 6 seeds each bring that to about 0.02 Hz (-0.1 %). 0 or 1: the top
-  //   three as found.
+  //   step (step x fn) either side, each brought to vertex_screen seeds; the centre moves a step
+  //   while a neighbour comes out above it, and the spacing halves while a neighbour is below
+  //   vertex_flank of it (a sharp top). A flat top is placed by its flanks' slope: with a seed's
+  //   spread (fig9-200: 3.4 %) one seed on flanks 0.05 Hz from a top 0.65 % below it placed the
+  //   vertex anywhere in the bracket (sd 0.051 Hz over 45 evaluations); a full step either side,
+  //   2.6 % below the top, and 6 seeds each lose 0.20 % on a synthetic top of fig9-200's shape
+  //   and spread, against 1.4 % from one seed (tests/vertex_placement_test.cpp). 0 or 1: the
+  //   top three as found.
   int bed_particles = 8;
   double warm_transient = 20;
   int vertex_replicates = 2;
