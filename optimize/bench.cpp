@@ -1727,24 +1727,26 @@ std::string table(const std::vector<SceneResult>& results, const Options& opt) {
             s.reference.resonance_frequency == hi->frequency ? "highest" : "lowest");
     }
     if (!s.have_reference) out += fmt::format(": {}\n", s.reference_note);
-    out += fmt::format("  {:<13} {:>9} {:>9} {:>10} {:>7} {:>15} {:>8} {:>7} {:>5} {:>8} {:>7} {:>8}\n",
-                       "solver", "time [s]", "mean [s]", "psteps/s", "window", "R (+- se)", "err R %",
+    size_t w = 13;  // the solver column: the longest name's width, so a long one keeps the columns
+    for (const Row& r : s.rows) w = std::max(w, r.solver.size());
+    out += fmt::format("  {:<{}} {:>9} {:>9} {:>10} {:>7} {:>15} {:>8} {:>7} {:>5} {:>8} {:>7} {:>8}\n",
+                       "solver", w, "time [s]", "mean [s]", "psteps/s", "window", "R (+- se)", "err R %",
                        "floor %", "", "err sx %", "floor %", "ledger");
     for (const Row& r : s.rows) {
       if (r.status == "skipped") {
-        out += fmt::format("  {:<13} {}\n", r.solver, r.note);
+        out += fmt::format("  {:<{}} {}\n", r.solver, w, r.note);
         continue;
       }
       const std::string rr = std::isfinite(r.ratio.mean)
                                  ? fmt::format("{:.4f}+-{}", r.ratio.mean, num(r.ratio.stderr_, "{:.4f}"))
                                  : std::string("-");
-      out += fmt::format("  {:<13} {:>9} {:>9} {:>10} {:>7} {:>15} {:>8} {:>7} {:>5} {:>8} {:>7} {:>8}{}\n",
-                         r.solver, num(r.seconds, "{:.4g}"), num(r.seconds_mean, "{:.4g}"),
+      out += fmt::format("  {:<{}} {:>9} {:>9} {:>10} {:>7} {:>15} {:>8} {:>7} {:>5} {:>8} {:>7} {:>8}{}\n",
+                         r.solver, w, num(r.seconds, "{:.4g}"), num(r.seconds_mean, "{:.4g}"),
                          num(r.rate, "{:.3g}"), num(r.window_periods, "{:.0f}"), rr, pct(r.ratio_error.error),
                          pct(r.ratio_error.floor), r.ratio_error.verdict, pct(r.sigma_error.error),
                          pct(r.sigma_error.floor), num(r.energy_error, "{:.1e}"),
                          r.status == "scaled" ? "  (scaled)" : "");
-      if (!r.note.empty() && r.status != "scaled") out += fmt::format("  {:<13}   note: {}\n", "", r.note);
+      if (!r.note.empty() && r.status != "scaled") out += fmt::format("  {:<{}}   note: {}\n", "", w, r.note);
     }
     for (const Row& r : s.rows)
       if (r.status == "scaled") out += fmt::format("  {}: {}\n", r.solver, r.note);

@@ -170,7 +170,9 @@ int run_bench(BenchArgs& a) {
     fmt::print("scenes in {}:\n", dir);
     for (const std::string& n : bench::scene_names(dir)) fmt::print("  {}\n", n);
     fmt::print("solvers:\n");
-    for (const bench::Solver& s : bench::solvers()) fmt::print("  {:<13} {}\n", s.name, s.summary);
+    size_t w = 0;
+    for (const bench::Solver& s : bench::solvers()) w = std::max(w, s.name.size());
+    for (const bench::Solver& s : bench::solvers()) fmt::print("  {:<{}} {}\n", s.name, w, s.summary);
     fmt::print("early stop (simulation.target_stderr) in this build: {}\n",
                bench::early_stop_available() ? "yes" : "no");
     return 0;
