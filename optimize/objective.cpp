@@ -576,8 +576,8 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     const int n = ps.vertex_screen;
     double c = e.samples[i].frequency, w = h;
     for (int moves = 0;;) {
-      if (c - w < lo - eps || c + w > hi + eps) {
-        const int k = argmax(e.samples);
+      if (c - w < lo - eps || c + w > hi + eps) {  // the centre's neighbours, kept inside the samples
+        const int k = std::clamp(sample_at(e.samples, c, eps), 1, static_cast<int>(e.samples.size()) - 2);
         return bed_vertex_at(e.samples[k - 1], e.samples[k], e.samples[k + 1]);
       }
       std::vector<double> fresh;

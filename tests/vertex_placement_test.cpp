@@ -26,13 +26,13 @@ namespace {
 
 constexpr double kTopFrequency = 9.781, kWidth = 0.436, kSpread = 0.034;
 
-double shape(double f) {
-  return 1 / std::sqrt(1 + std::pow((f - kTopFrequency) / kWidth, 2));
+double shape(double f, double top_frequency = kTopFrequency) {
+  return 1 / std::sqrt(1 + std::pow((f - top_frequency) / kWidth, 2));
 }
 
 class FlatTop final : public Runner {
  public:
-  explicit FlatTop(double top) : top_(top) {}
+  explicit FlatTop(double top, double top_frequency = kTopFrequency) : top_(top), f0_(top_frequency) {}
   std::vector<RunResult> run(const std::vector<RunTask>& tasks, const std::atomic<bool>*,
                              const std::function<void(size_t, const RunResult&)>& done) override {
     std::vector<RunResult> out;
@@ -42,7 +42,7 @@ class FlatTop final : public Runner {
       RunResult r;
       r.frequency = t.frequency;
       r.seed = t.seed();
-      r.sigma_x = top_ * shape(t.frequency) * (1 + kSpread * std::normal_distribution<double>()(rng));
+      r.sigma_x = top_ * shape(t.frequency, f0_) * (1 + kSpread * std::normal_distribution<double>()(rng));
       r.sigma_x_stderr = 0.005 * r.sigma_x;
       r.window_periods = t.design->simulation.periods - t.design->simulation.transient_periods;
       r.dt = 1e-6;
@@ -55,7 +55,7 @@ class FlatTop final : public Runner {
   int slots() const override { return 1; }
 
  private:
-  double top_;
+  double top_, f0_;
 };
 
 struct Placement {
@@ -116,6 +116,30 @@ TEST(VertexPlacement, ALargeBedsFlatTopIsPlacedFromAStepEitherSideWithSeveralSee
   EXPECT_LE(on.unread, trials / 100);
   EXPECT_NEAR(on.ratio_error, -on.loss, 3 * on.ratio_se);
   EXPECT_NEAR(off.ratio_error, -off.loss, 3 * off.ratio_se);
+}
+
+// A top within a step of the band's edge: the placement's three would leave the band, and it
+// falls back to the top three as found (or R is the largest sample at the edge). Every
+// evaluation ends inside the band, reading R within 3 % of the top's shape, at either edge.
+// (A top 0.12 Hz inside the edge is not: the edge sample, 3.6 % below the top, can come out
+// largest on a seed's noise, and the search then stops there, as it always has.)
+TEST(VertexPlacement, ATopWithinAStepOfTheBandsEdgeIsPlacedFromTheSamplesInside) {
+  Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/fig9-200.json");
+  for (double f0 : {8.02, 8.06, 11.94, 11.98}) {
+    FlatTop runner(1e-3, f0);
+    for (int t = 0; t < 10; ++t) {
+      d.simulation.seed = 2000 + static_cast<std::uint64_t>(t);
+      ObjectiveOptions o;
+      o.runner = &runner;
+      Objective obj(d, o);
+      const Evaluation& e = obj.evaluate({d.container.length, d.particles.count, d.particles.diameter,
+                                          d.particles.density, d.excitation.amplitude});
+      const double at = e.vertex > 0 ? e.vertex : e.peak_frequency;
+      EXPECT_GE(at, d.excitation.band_lo);
+      EXPECT_LE(at, d.excitation.band_hi);
+      EXPECT_GT(shape(at, f0), 0.97) << f0 << " Hz, read at " << at;
+    }
+  }
 }
 
 }  // namespace
