@@ -38,6 +38,11 @@ bool is_large_bed(const Design& d, const PeakSpec& ps) {
   return ps.window_particles > 0 && d.particles.count >= ps.window_particles;
 }
 
+// A bed whose last sample is at the vertex, where R is read (PeakSpec::vertex_replicates).
+bool reads_vertex(const Design& d, const PeakSpec& ps) {
+  return ps.vertex_replicates > 0 && is_bed(d, ps);
+}
+
 // The sample at frequency x (within the cache's rounding), or -1.
 int sample_at(const std::vector<FrequencyResult>& s, double x, double eps) {
   for (int k = 0; k < static_cast<int>(s.size()); ++k)
@@ -293,8 +298,7 @@ std::vector<double> new_frequencies(const std::vector<double>& f, const std::vec
   std::vector<double> out;
   for (double x : f) {
     x = std::clamp(x, lo, hi);
-    bool seen = false;
-    for (const FrequencyResult& s : have) seen |= std::fabs(s.frequency - x) <= eps;
+    bool seen = sample_at(have, x, eps) >= 0;
     for (double y : out) seen |= std::fabs(y - x) <= eps;
     if (!seen) out.push_back(x);
   }
@@ -314,7 +318,7 @@ void Objective::sample(Evaluation& e, const Design& d, std::vector<double> f,
   const std::vector<double> fresh = new_frequencies(f, e.samples, lo, hi);
   // A large bed's samples only place its vertex, where R is read: screening runs (coarse_). The
   // vertex itself is whole_window_'s; settle() runs them again in full if no vertex is read.
-  const bool placing = is_large_bed(d, opt_.peak) && opt_.peak.vertex_replicates > 0 && is_bed(d, opt_.peak);
+  const bool placing = is_large_bed(d, opt_.peak) && reads_vertex(d, opt_.peak);
   for (double x : fresh) {
     if (placing && !freq_cache_.count({e.point, x}) && !whole_window_.count({e.point, x}))
       coarse_.insert({e.point, x});
@@ -324,6 +328,16 @@ void Objective::sample(Evaluation& e, const Design& d, std::vector<double> f,
     const int got = it == freq_cache_.end() ? 0 : static_cast<int>(it->second.replicates.size());
     if (got < screen) jobs.push_back({x, got, screen - got});
     else ++hits_;
+  }
+  // Samples it already has come up to `screen` seeds under their own keys, in the same round.
+  bool topped = false;
+  for (const FrequencyResult& s : e.samples) {
+    bool asked = false;
+    for (double x : f) asked |= std::fabs(s.frequency - std::clamp(x, lo, hi)) <= 1e-9 * hi;
+    if (const int got = static_cast<int>(s.replicates.size()); asked && got < screen) {
+      jobs.push_back({s.frequency, got, screen - got});
+      topped = true;
+    }
   }
   const std::vector<double> fresh_guards = new_frequencies(guards, e.guards, lo, hi);
   for (double x : fresh_guards) {
@@ -335,10 +349,11 @@ void Objective::sample(Evaluation& e, const Design& d, std::vector<double> f,
       if (const double z = warm_zeta(e, d, x); z > 0) guard_zeta_[{e.point, x}] = z;
     jobs.push_back({x, 0, 1, true});
   }
-  if (fresh.empty() && fresh_guards.empty()) return;
+  if (fresh.empty() && fresh_guards.empty() && !topped) return;
   const int before = runs_;
   simulate(e.point, d, jobs);
   e.runs += runs_ - before;
+  if (topped) refresh(e);
   const auto ascending = [](const FrequencyResult& a, const FrequencyResult& b) {
     return a.frequency < b.frequency;
   };
@@ -452,7 +467,7 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   const double z = 2 * std::max(1.0, ps.flat);
   const double fc = std::clamp(hint > 0 ? hint : bare.frequency, lo, hi);
   const int budget = std::max(1, ps.max_points);
-  const bool bed_vertex = ps.vertex_replicates > 0 && is_bed(d, ps);
+  const bool bed_vertex = reads_vertex(d, ps);
 
   // 1. Three frequencies around the hint, and the guards around it in the same round (step 3
   //    uses them when the bracket keeps the top at the hint, as it usually does).
@@ -566,12 +581,11 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     return !whole_window || !two_at_once || std::min(L.sigma_x, R.sigma_x) >= ps.vertex_flank * C.sigma_x;
   };
   // A large bed's vertex: the parabola through the top sample and the samples a first step either
-  // side, each brought to vertex_screen seeds (new ones sampled with them, the others topped up
-  // under their own keys). While a neighbour comes out above the centre, the centre moves to it
-  // (three times at most: a flat top does not walk far); while a neighbour is below vertex_flank
-  // of the centre, the spacing halves (a sharp peak: the parabola holds only near its top), down
-  // to an eighth of the step or the resolution. Where the three leave the band, the top three as
-  // found.
+  // side, each brought to vertex_screen seeds (sample() tops up the ones it has). While a neighbour comes out
+  // above the centre, the centre moves to it (three times at most: a flat top does not walk far); while a
+  // neighbour is below vertex_flank of the centre, the spacing halves (a sharp peak: the parabola holds only
+  // near its top), down to an eighth of the step or the resolution. Where the three leave the band, the top
+  // three as found.
   const auto placed_vertex = [&](int i) {
     const int n = ps.vertex_screen;
     double c = e.samples[i].frequency, w = h;
@@ -580,22 +594,7 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
         const int k = std::clamp(sample_at(e.samples, c, eps), 1, static_cast<int>(e.samples.size()) - 2);
         return bed_vertex_at(e.samples[k - 1], e.samples[k], e.samples[k + 1]);
       }
-      std::vector<double> fresh;
-      std::vector<Job> more;
-      for (double x : {c - w, c, c + w}) {
-        const int k = sample_at(e.samples, x, eps);
-        if (k < 0)
-          fresh.push_back(x);
-        else if (const int got = static_cast<int>(e.samples[k].replicates.size()); got < n)
-          more.push_back({e.samples[k].frequency, got, n - got});
-      }
-      if (!more.empty()) {
-        const int before = runs_;
-        simulate(p, d, more);
-        e.runs += runs_ - before;
-        refresh(e);
-      }
-      sample(e, d, fresh, {}, true, n);
+      sample(e, d, {c - w, c, c + w}, {}, true, n);
       const FrequencyResult &L = e.samples[sample_at(e.samples, c - w, eps)],
                             &C = e.samples[sample_at(e.samples, c, eps)],
                             &R = e.samples[sample_at(e.samples, c + w, eps)];

@@ -137,8 +137,9 @@ class Objective {
   bool warm_zeta_possible(const Design& d) const;
   // Runs the jobs in parallel and pools the results into the cache. Throws SimulationError.
   void simulate(const DesignPoint& p, const Design& d, const std::vector<Job>& jobs);
-  // Screens new frequencies f (clamped to the band) for e and, in the same round, runs the
-  // guards at the frequencies `guards` not yet run (into e.guards).
+  // Screens new frequencies f (clamped to the band) for e, brings the samples it already has at
+  // f up to the same count, and, in the same round, runs the guards at the frequencies `guards`
+  // not yet run (into e.guards).
   // `warm`: new samples may start warm (not the grid over the band, whose points are far apart).
   // `replicates`: seeds for each new sample (0: the screening count).
   void sample(Evaluation& e, const Design& d, std::vector<double> f, const std::vector<double>& guards = {},
