@@ -515,6 +515,21 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     else break;
     extended = true;
   }
+  // The top at the band's edge with its neighbour more than a step away: the doubling step can
+  // have leapt over a top just inside the edge (fig9-200's shape 0.2 Hz inside it was read at the
+  // edge, 9 % low, every time). Halve that gap until it is within the first step; a curve that
+  // keeps rising to the edge costs a few samples, one that turns is bracketed. Not bounded by
+  // max_points, as the bracket above.
+  for (int steps = 0; steps < 16 && budget >= 3; ++steps) {
+    const int i = argmax(e.samples), n = static_cast<int>(e.samples.size());
+    const bool at_lo = i == 0 && e.samples.front().frequency <= lo + eps;
+    const bool at_hi = i == n - 1 && e.samples.back().frequency >= hi - eps;
+    if (n < 2 || (!at_lo && !at_hi)) break;
+    const double edge = e.samples[i].frequency, inner = e.samples[at_lo ? 1 : n - 2].frequency;
+    if (std::fabs(inner - edge) <= h * (1 + 1e-9)) break;
+    sample(e, d, {0.5 * (edge + inner)});
+    extended = true;
+  }
 
   // 3. Guards beyond the bracket: a plateau flanked by humps looks single-peaked from inside.
   //    A guard run that could be above the top (its error at least kGuardStderr) is measured

@@ -121,8 +121,6 @@ TEST(VertexPlacement, ALargeBedsFlatTopIsPlacedFromAStepEitherSideWithSeveralSee
 // A top within a step of the band's edge: the placement's three would leave the band, and it
 // falls back to the top three as found (or R is the largest sample at the edge). Every
 // evaluation ends inside the band, reading R within 3 % of the top's shape, at either edge.
-// (A top 0.12 Hz inside the edge is not: the edge sample, 3.6 % below the top, can come out
-// largest on a seed's noise, and the search then stops there, as it always has.)
 TEST(VertexPlacement, ATopWithinAStepOfTheBandsEdgeIsPlacedFromTheSamplesInside) {
   Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/fig9-200.json");
   for (double f0 : {8.02, 8.06, 11.94, 11.98}) {
@@ -139,6 +137,42 @@ TEST(VertexPlacement, ATopWithinAStepOfTheBandsEdgeIsPlacedFromTheSamplesInside)
       EXPECT_LE(at, d.excitation.band_hi);
       EXPECT_GT(shape(at, f0), 0.97) << f0 << " Hz, read at " << at;
     }
+  }
+}
+
+// A top 0.12-0.2 Hz inside the band's edge, beyond the first step but within the bracket's
+// doubling: from the hint at 10 Hz the bracket steps 0.2, 0.4, 0.8 Hz and then lands on the
+// edge, which is then the largest sample although the top lies between it and its neighbour
+// 0.5-0.7 Hz in. Until session 17 the search stopped there and read R at the edge, every
+// time: the shape's mean there was 0.909-0.964 and R -3.3 % to -9.1 % (200 evaluations each).
+// Now the gap between the edge and its neighbour is halved until it is within a step: the
+// shape where R is read averages 0.982-0.990, R -0.6 % to -1.8 % (the rest is a seed's noise
+// on a one-seed screening run, which can still leave the edge on top).
+TEST(VertexPlacement, ATopJustInsideTheBandsEdgeIsNotReadAtTheEdge) {
+  Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/fig9-200.json");
+  const BandPeak bare =
+      sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
+                        d.structure.damping_ratio, d.excitation.amplitude);
+  const double top = 1e-3;
+  for (double f0 : {8.12, 8.2, 11.8, 11.88}) {
+    FlatTop runner(top, f0);
+    const int trials = 200;
+    double shape_mean = 0, error_mean = 0;
+    for (int t = 0; t < trials; ++t) {
+      d.simulation.seed = 3000 + static_cast<std::uint64_t>(t);
+      ObjectiveOptions o;
+      o.runner = &runner;
+      Objective obj(d, o);
+      const Evaluation& e = obj.evaluate({d.container.length, d.particles.count, d.particles.diameter,
+                                          d.particles.density, d.excitation.amplitude});
+      const double at = e.vertex > 0 ? e.vertex : e.peak_frequency;
+      shape_mean += shape(at, f0) / trials;
+      error_mean += (e.ratio * bare.sigma / top - 1) / trials;
+    }
+    std::printf("  top at %.2f Hz: shape where R is read %.4f, R error %+.2f %%\n", f0, shape_mean,
+                100 * error_mean);
+    EXPECT_GT(shape_mean, 0.98) << f0 << " Hz";
+    EXPECT_LT(std::fabs(error_mean), 0.025) << f0 << " Hz";
   }
 }
 
