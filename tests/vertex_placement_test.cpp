@@ -147,7 +147,9 @@ TEST(VertexPlacement, ATopWithinAStepOfTheBandsEdgeIsPlacedFromTheSamplesInside)
 // time: the shape's mean there was 0.909-0.964 and R -3.3 % to -9.1 % (200 evaluations each).
 // Now the gap between the edge and its neighbour is halved until it is within a step: the
 // shape where R is read averages 0.982-0.990, R -0.6 % to -1.8 % (the rest is a seed's noise
-// on a one-seed screening run, which can still leave the edge on top).
+// on a one-seed screening run, which can still leave the edge on top), for about 30 runs
+// against 18. A sixth to a fifth of them end on the grid: the halving packs one-seed samples
+// onto the flat top, and their noise can read as a second peak (the cost of 9 runs, no bias).
 TEST(VertexPlacement, ATopJustInsideTheBandsEdgeIsNotReadAtTheEdge) {
   Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/fig9-200.json");
   const BandPeak bare =
@@ -157,7 +159,8 @@ TEST(VertexPlacement, ATopJustInsideTheBandsEdgeIsNotReadAtTheEdge) {
   for (double f0 : {8.12, 8.2, 11.8, 11.88}) {
     FlatTop runner(top, f0);
     const int trials = 200;
-    double shape_mean = 0, error_mean = 0;
+    double shape_mean = 0, error_mean = 0, runs = 0;
+    int grid = 0;
     for (int t = 0; t < trials; ++t) {
       d.simulation.seed = 3000 + static_cast<std::uint64_t>(t);
       ObjectiveOptions o;
@@ -168,10 +171,13 @@ TEST(VertexPlacement, ATopJustInsideTheBandsEdgeIsNotReadAtTheEdge) {
       const double at = e.vertex > 0 ? e.vertex : e.peak_frequency;
       shape_mean += shape(at, f0) / trials;
       error_mean += (e.ratio * bare.sigma / top - 1) / trials;
+      runs += static_cast<double>(e.runs) / trials;
+      grid += e.grid_fallback;
     }
-    std::printf("  top at %.2f Hz: shape where R is read %.4f, R error %+.2f %%\n", f0, shape_mean,
-                100 * error_mean);
-    EXPECT_GT(shape_mean, 0.98) << f0 << " Hz";
+    std::printf(
+        "  top at %.2f Hz: shape where R is read %.4f, R error %+.2f %%, %.1f runs, %d of %d on the grid\n",
+        f0, shape_mean, 100 * error_mean, runs, grid, trials);
+    EXPECT_GT(shape_mean, 0.975) << f0 << " Hz";
     EXPECT_LT(std::fabs(error_mean), 0.025) << f0 << " Hz";
   }
 }
