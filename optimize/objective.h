@@ -3,7 +3,9 @@
 //
 // A dense sweep of the band per design is what a search cannot afford, so the band maximum is
 // found by a peak search: three frequencies around a hint (by default the bare structure's peak), the bracket
-// extended until the largest sample is inside it, then refined (both midpoints, or the parabolic vertex:
+// extended until the largest sample is inside it (a step that doubles each time; where it lands on the band's
+// edge and the edge is largest, the gap to its neighbour is halved until within a first step, so a top just
+// inside the edge is not read at the edge), then refined (both midpoints, or the parabolic vertex:
 // peak.refine) until the bracket is narrower than the resolution or the top is flat within the noise. When
 // the samples are not single-peaked the search falls back to a coarse grid over the band and refines around
 // its maximum. Samples from inside a plateau flanked by chaotic humps look single-peaked, so two guard runs

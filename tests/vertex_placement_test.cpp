@@ -148,7 +148,7 @@ TEST(VertexPlacement, ATopWithinAStepOfTheBandsEdgeIsPlacedFromTheSamplesInside)
 // Now the gap between the edge and its neighbour is halved until it is within a step: the
 // shape where R is read averages 0.982-0.990, R -0.6 % to -1.8 % (the rest is a seed's noise
 // on a one-seed screening run, which can still leave the edge on top), for about 30 runs
-// against 18. A sixth to a fifth of them end on the grid: the halving packs one-seed samples
+// against 18. 13-22 % of them end on the grid: the halving packs one-seed samples
 // onto the flat top, and their noise can read as a second peak (the cost of 9 runs, no bias).
 TEST(VertexPlacement, ATopJustInsideTheBandsEdgeIsNotReadAtTheEdge) {
   Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/fig9-200.json");
