@@ -1649,7 +1649,9 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
         else if (timed < static_cast<std::ptrdiff_t>(row.evals.size()))
           row.note += fmt::format("; wall times from the {} on {} thread(s) only, CPU seconds from all",
                                   timed, opt.threads);
-        if (row.sigma_seeds < static_cast<int>(row.evals.size()))
+        if (row.sigma_seeds == 0)
+          row.note += "; no sigma_x error: none of its seeds ran it at a frequency the reference measured";
+        else if (row.sigma_seeds < static_cast<int>(row.evals.size()))
           row.note += fmt::format(
               "; sigma_x from the {} seeds that ran it at {:g} Hz (the other {} at other frequencies)",
               row.sigma_seeds, row.sigma_frequency, row.evals.size() - row.sigma_seeds);

@@ -390,6 +390,23 @@ TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
                 fmt::format("sigma_x from the 3 seeds that ran it at {:g} Hz (the other 1 at", f_res)),
             std::string::npos)
       << mr.at("note");
+  // Runs that ran sigma_x only where the reference has no point (made before it existed): the
+  // note says so, rather than naming no seeds at no frequency.
+  json elsewhere = json::parse(testing::slurp_file(b));
+  for (json& e : elsewhere["scenes"][0]["rows"][0]["evaluations"])
+    e["sigma_res_frequency_hz"] = f_res + 0.123;
+  const std::filesystem::path elsewhere_path = dir.path() / "elsewhere.json";
+  std::ofstream(elsewhere_path) << elsewhere.dump();
+  const auto none_at = testing::run_cli(fmt::format("bench --pool {} --json", elsewhere_path.string()));
+  ASSERT_EQ(none_at.code, 0) << none_at.err;
+  const json nr = json::parse(none_at.out).at("scenes").at(0).at("rows").at(0);
+  EXPECT_EQ(nr.at("sigma_res_seeds").get<int>(), 0);
+  EXPECT_FALSE(nr.at("sigma_res_error").at("relative_error").is_number());
+  EXPECT_NE(
+      nr.at("note").get<std::string>().find("no sigma_x error: none of its seeds ran it at a frequency the "
+                                            "reference measured"),
+      std::string::npos)
+      << nr.at("note");
   // A configuration whose recorded settings are not this build's.
   json changed = json::parse(testing::slurp_file(b));
   changed["scenes"][0]["rows"][0]["settings"]["target_stderr"] = 0.02;
