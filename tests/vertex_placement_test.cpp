@@ -118,21 +118,32 @@ TEST(VertexPlacement, ALargeBedsFlatTopIsPlacedFromAStepEitherSideWithSeveralSee
   EXPECT_NEAR(off.ratio_error, -off.loss, 3 * off.ratio_se);
 }
 
+// One evaluation of a design on the fake runner, on its own seed: where R was read (the vertex,
+// else the largest sample) and what it cost.
+struct Reading {
+  double at = 0, ratio = 0;
+  int runs = 0;
+  bool grid = false;
+};
+Reading read_on(Runner& runner, Design d, std::uint64_t seed) {
+  d.simulation.seed = seed;
+  ObjectiveOptions o;
+  o.runner = &runner;
+  Objective obj(d, o);
+  const Evaluation& e = obj.evaluate({d.container.length, d.particles.count, d.particles.diameter,
+                                      d.particles.density, d.excitation.amplitude});
+  return {e.vertex > 0 ? e.vertex : e.peak_frequency, e.ratio, e.runs, e.grid_fallback};
+}
+
 // A top within a step of the band's edge: the placement's three would leave the band, and it
 // falls back to the top three as found (or R is the largest sample at the edge). Every
 // evaluation ends inside the band, reading R within 3 % of the top's shape, at either edge.
 TEST(VertexPlacement, ATopWithinAStepOfTheBandsEdgeIsPlacedFromTheSamplesInside) {
-  Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/fig9-200.json");
+  const Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/fig9-200.json");
   for (double f0 : {8.02, 8.06, 11.94, 11.98}) {
     FlatTop runner(1e-3, f0);
     for (int t = 0; t < 10; ++t) {
-      d.simulation.seed = 2000 + static_cast<std::uint64_t>(t);
-      ObjectiveOptions o;
-      o.runner = &runner;
-      Objective obj(d, o);
-      const Evaluation& e = obj.evaluate({d.container.length, d.particles.count, d.particles.diameter,
-                                          d.particles.density, d.excitation.amplitude});
-      const double at = e.vertex > 0 ? e.vertex : e.peak_frequency;
+      const double at = read_on(runner, d, 2000 + static_cast<std::uint64_t>(t)).at;
       EXPECT_GE(at, d.excitation.band_lo);
       EXPECT_LE(at, d.excitation.band_hi);
       EXPECT_GT(shape(at, f0), 0.97) << f0 << " Hz, read at " << at;
@@ -151,7 +162,7 @@ TEST(VertexPlacement, ATopWithinAStepOfTheBandsEdgeIsPlacedFromTheSamplesInside)
 // against 18. 13-22 % of them end on the grid: the halving packs one-seed samples
 // onto the flat top, and their noise can read as a second peak (the cost of 9 runs, no bias).
 TEST(VertexPlacement, ATopJustInsideTheBandsEdgeIsNotReadAtTheEdge) {
-  Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/fig9-200.json");
+  const Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/fig9-200.json");
   const BandPeak bare =
       sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
                         d.structure.damping_ratio, d.excitation.amplitude);
@@ -162,17 +173,11 @@ TEST(VertexPlacement, ATopJustInsideTheBandsEdgeIsNotReadAtTheEdge) {
     double shape_mean = 0, error_mean = 0, runs = 0;
     int grid = 0;
     for (int t = 0; t < trials; ++t) {
-      d.simulation.seed = 3000 + static_cast<std::uint64_t>(t);
-      ObjectiveOptions o;
-      o.runner = &runner;
-      Objective obj(d, o);
-      const Evaluation& e = obj.evaluate({d.container.length, d.particles.count, d.particles.diameter,
-                                          d.particles.density, d.excitation.amplitude});
-      const double at = e.vertex > 0 ? e.vertex : e.peak_frequency;
-      shape_mean += shape(at, f0) / trials;
-      error_mean += (e.ratio * bare.sigma / top - 1) / trials;
-      runs += static_cast<double>(e.runs) / trials;
-      grid += e.grid_fallback;
+      const Reading r = read_on(runner, d, 3000 + static_cast<std::uint64_t>(t));
+      shape_mean += shape(r.at, f0) / trials;
+      error_mean += (r.ratio * bare.sigma / top - 1) / trials;
+      runs += static_cast<double>(r.runs) / trials;
+      grid += r.grid;
     }
     std::printf(
         "  top at %.2f Hz: shape where R is read %.4f, R error %+.2f %%, %.1f runs, %d of %d on the grid\n",
