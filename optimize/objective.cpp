@@ -504,30 +504,30 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   // 2. Bracket: while the largest sample is at an end of the samples (and not at the band's
   //    edge), step outward, doubling the step. The bracket is not bounded by max_points (an
   //    unbracketed maximum would bias R low); the doubling reaches the band's edge in a few
-  //    steps. After a wide bracket, two refinements.
+  //    steps. After a wide bracket, two refinements. Where the largest is the edge sample with
+  //    its neighbour more than a first step in, the doubling may have leapt over a top just
+  //    inside the edge (fig9-200's shape 0.2 Hz inside it was read at the edge, 9 % low, every
+  //    time): that gap is halved until it is within the step; a curve that keeps rising to the
+  //    edge costs a few samples, one that turns is bracketed.
   double reach = h;
   bool extended = false;
   for (int steps = 0; steps < 16 && budget >= 3; ++steps) {
     const int i = argmax(e.samples), n = static_cast<int>(e.samples.size());
-    reach *= 2;
-    if (i == 0 && e.samples.front().frequency > lo + eps) sample(e, d, {e.samples.front().frequency - reach});
-    else if (i == n - 1 && e.samples.back().frequency < hi - eps) sample(e, d, {e.samples.back().frequency + reach});
-    else break;
-    extended = true;
-  }
-  // The top at the band's edge with its neighbour more than a step away: the doubling step can
-  // have leapt over a top just inside the edge (fig9-200's shape 0.2 Hz inside it was read at the
-  // edge, 9 % low, every time). Halve that gap until it is within the first step; a curve that
-  // keeps rising to the edge costs a few samples, one that turns is bracketed. Not bounded by
-  // max_points, as the bracket above.
-  for (int steps = 0; steps < 16 && budget >= 3; ++steps) {
-    const int i = argmax(e.samples), n = static_cast<int>(e.samples.size());
     const bool at_lo = i == 0 && e.samples.front().frequency <= lo + eps;
     const bool at_hi = i == n - 1 && e.samples.back().frequency >= hi - eps;
-    if (n < 2 || (!at_lo && !at_hi)) break;
-    const double edge = e.samples[i].frequency, inner = e.samples[at_lo ? 1 : n - 2].frequency;
-    if (std::fabs(inner - edge) <= h * (1 + 1e-9)) break;
-    sample(e, d, {0.5 * (edge + inner)});
+    const double edge = e.samples[i].frequency,
+                 inner = n >= 2 ? e.samples[at_lo ? 1 : n - 2].frequency : edge;
+    if (i == 0 && !at_lo) {
+      reach *= 2;
+      sample(e, d, {e.samples.front().frequency - reach});
+    } else if (i == n - 1 && !at_hi) {
+      reach *= 2;
+      sample(e, d, {e.samples.back().frequency + reach});
+    } else if ((at_lo || at_hi) && std::fabs(inner - edge) > h * (1 + 1e-9)) {
+      sample(e, d, {0.5 * (edge + inner)});
+    } else {
+      break;
+    }
     extended = true;
   }
 

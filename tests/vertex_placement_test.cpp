@@ -58,6 +58,24 @@ class FlatTop final : public Runner {
   double top_, f0_;
 };
 
+// One evaluation of a design on the fake runner, on its own seed: where R was read (the vertex,
+// else the largest sample) and what it cost.
+struct Reading {
+  double at = 0, ratio = 0;
+  int runs = 0;
+  bool vertex = false, grid = false;
+};
+Reading read_on(Runner& runner, Design d, std::uint64_t seed, int vertex_screen = PeakSpec{}.vertex_screen) {
+  d.simulation.seed = seed;
+  ObjectiveOptions o;
+  o.runner = &runner;
+  o.peak.vertex_screen = vertex_screen;
+  Objective obj(d, o);
+  const Evaluation& e = obj.evaluate({d.container.length, d.particles.count, d.particles.diameter,
+                                      d.particles.density, d.excitation.amplitude});
+  return {e.vertex > 0 ? e.vertex : e.peak_frequency, e.ratio, e.runs, e.vertex > 0, e.grid_fallback};
+}
+
 struct Placement {
   double loss = 0;                       // mean of 1 - shape(vertex): what the vertex's placement costs R
   double loss_max = 0;                   // the worst evaluation's
@@ -67,7 +85,7 @@ struct Placement {
 };
 
 Placement place(int vertex_screen, int trials) {
-  Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/fig9-200.json");
+  const Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/fig9-200.json");
   const BandPeak bare =
       sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
                         d.structure.damping_ratio, d.excitation.amplitude);
@@ -76,20 +94,14 @@ Placement place(int vertex_screen, int trials) {
   Placement out;
   double sum = 0, sum2 = 0;
   for (int t = 0; t < trials; ++t) {
-    d.simulation.seed = 1000 + static_cast<std::uint64_t>(t);
-    ObjectiveOptions o;
-    o.runner = &runner;
-    o.peak.vertex_screen = vertex_screen;
-    Objective obj(d, o);
-    const Evaluation& e = obj.evaluate({d.container.length, d.particles.count, d.particles.diameter,
-                                        d.particles.density, d.excitation.amplitude});
-    if (e.vertex <= 0) ++out.unread;  // R is the largest sample: its frequency is where it was read
-    const double loss = 1 - shape(e.vertex > 0 ? e.vertex : e.peak_frequency);
+    const Reading r = read_on(runner, d, 1000 + static_cast<std::uint64_t>(t), vertex_screen);
+    if (!r.vertex) ++out.unread;  // R is the largest sample: its frequency is where it was read
+    const double loss = 1 - shape(r.at);
     out.loss += loss / trials;
     out.loss_max = std::max(out.loss_max, loss);
-    const double err = e.ratio / (top / bare.sigma) - 1;
+    const double err = r.ratio / (top / bare.sigma) - 1;
     sum += err, sum2 += err * err;
-    out.runs += static_cast<double>(e.runs) / trials;
+    out.runs += static_cast<double>(r.runs) / trials;
   }
   out.ratio_error = sum / trials;
   out.ratio_se = std::sqrt((sum2 / trials - out.ratio_error * out.ratio_error) / (trials - 1));
@@ -116,23 +128,6 @@ TEST(VertexPlacement, ALargeBedsFlatTopIsPlacedFromAStepEitherSideWithSeveralSee
   EXPECT_LE(on.unread, trials / 100);
   EXPECT_NEAR(on.ratio_error, -on.loss, 3 * on.ratio_se);
   EXPECT_NEAR(off.ratio_error, -off.loss, 3 * off.ratio_se);
-}
-
-// One evaluation of a design on the fake runner, on its own seed: where R was read (the vertex,
-// else the largest sample) and what it cost.
-struct Reading {
-  double at = 0, ratio = 0;
-  int runs = 0;
-  bool grid = false;
-};
-Reading read_on(Runner& runner, Design d, std::uint64_t seed) {
-  d.simulation.seed = seed;
-  ObjectiveOptions o;
-  o.runner = &runner;
-  Objective obj(d, o);
-  const Evaluation& e = obj.evaluate({d.container.length, d.particles.count, d.particles.diameter,
-                                      d.particles.density, d.excitation.amplitude});
-  return {e.vertex > 0 ? e.vertex : e.peak_frequency, e.ratio, e.runs, e.grid_fallback};
 }
 
 // A top within a step of the band's edge: the placement's three would leave the band, and it
