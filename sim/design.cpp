@@ -325,6 +325,25 @@ Design design_from_json(const json& j, const std::string& source) {
     d.simulation.batch_periods = s.in_range("batch_periods", false, 0, 0, 1e6, false, "must be in [0, 1e6]");
     d.simulation.min_batches = static_cast<int>(s.integer("min_batches", false, 8, 2, 10000));
     d.simulation.free_flight = s.boolean("free_flight", false);
+    const std::string pairs = s.text("pair_search", "auto");
+    if (pairs == "auto")
+      d.simulation.pair_search = PairChoice::automatic;
+    else if (pairs == "none")
+      d.simulation.pair_search = PairChoice::none;
+    else if (pairs == "brute")
+      d.simulation.pair_search = PairChoice::brute;
+    else if (pairs == "list")
+      d.simulation.pair_search = PairChoice::list;
+    else
+      s.fail(s.at("pair_search"), "must be \"auto\", \"none\", \"brute\" or \"list\"", json(pairs));
+    // Without a pair search two particles of a cavity would pass through each other.
+    if (d.simulation.pair_search == PairChoice::none && d.particles.count > 1)
+      s.fail(s.at("pair_search"),
+             fmt::format("\"none\" needs one particle per cavity (particles.count is {}: they can touch)",
+                         d.particles.count),
+             json(pairs));
+    d.simulation.skip_walls = s.boolean("skip_walls", true);
+    d.simulation.skip_rotation = s.boolean("skip_rotation", true);
     s.finish();
   }
   if (const json* sr = root.find("search")) {
@@ -458,6 +477,12 @@ json design_to_json(const Design& d) {
   if (s.start == Start::orbit) j["simulation"]["start"] = "orbit";
   if (s.orbit_damping_ratio != 0) j["simulation"]["orbit_damping_ratio"] = s.orbit_damping_ratio;
   if (s.free_flight) j["simulation"]["free_flight"] = true;
+  if (s.pair_search != PairChoice::automatic) {
+    const char* names[] = {"auto", "none", "brute", "list"};
+    j["simulation"]["pair_search"] = names[static_cast<int>(s.pair_search)];
+  }
+  if (!s.skip_walls) j["simulation"]["skip_walls"] = false;
+  if (!s.skip_rotation) j["simulation"]["skip_rotation"] = false;
   return j;
 }
 

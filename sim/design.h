@@ -73,6 +73,11 @@ enum class Integrator { verlet, rk4 };
 // decays slowly from above, so on the baseline it needs 30-40 periods for 1 % (docs/benchmarks.md).
 enum class Start { rest, orbit };
 
+// Which particle pairs the step tests for contact. auto: none for one particle per cavity (no
+// pair can touch), every pair for 2 to 4, a neighbour list beyond. The others force a search, to
+// measure what the automatic choice buys; none is refused where particles can touch.
+enum class PairChoice { automatic, none, brute, list };
+
 struct SimulationSpec {
   double periods = 250;           // total duration, in excitation periods
   double transient_periods = 50;  // discarded before the measurement window
@@ -98,6 +103,12 @@ struct SimulationSpec {
   // it is ignored.
   bool free_flight = false;
   int points = 21;                // frequency points of a sweep
+  // Skips of stages a scene does not need, on by default. Turning one off changes the cost, not
+  // the answer (the same numbers to the last bit where the stage only adds zeros): the bench's
+  // default-pairs-*, default-walls-all and default-rotation rows measure what each buys.
+  PairChoice pair_search = PairChoice::automatic;
+  bool skip_walls = true;     // box: no wall test for a particle that cannot reach a wall this step
+  bool skip_rotation = true;  // no tangential forces or spin where friction is zero
 };
 
 struct Design {

@@ -102,12 +102,28 @@ struct Kernel {
         gamma_scale(1.0 / (m.friction_steps * m.dt)),
         slots(wall_slots(m)),
         box(m.shape == ContainerShape::box),
-        wall_friction(m.friction && m.mu_wall > 0),
-        part_friction(m.friction && m.mu_part > 0),
-        dx(m.dx), dy(m.dy), dz(m.dz), X(c.x), V(c.v), V_damp(c.v_damp),
-        k_wall(m.k_wall), k_part(m.k_part), mu_wall(m.mu_wall), mu_part(m.mu_part), zeta_part(m.zeta_part),
-        radius(m.radius.data()), mass(m.mass.data()), wall_damping(m.wall_damping.data()),
-        p(c.p), vel(c.vel), spin(c.spin), vel_damp(c.vel_damp), spin_damp(c.spin_damp), force(out.force),
+        wall_friction(m.wall_friction),
+        part_friction(m.part_friction),
+        dx(m.dx),
+        dy(m.dy),
+        dz(m.dz),
+        X(c.x),
+        V(c.v),
+        V_damp(c.v_damp),
+        k_wall(m.k_wall),
+        k_part(m.k_part),
+        mu_wall(m.mu_wall),
+        mu_part(m.mu_part),
+        zeta_part(m.zeta_part),
+        radius(m.radius.data()),
+        mass(m.mass.data()),
+        wall_damping(m.wall_damping.data()),
+        p(c.p),
+        vel(c.vel),
+        spin(c.spin),
+        vel_damp(c.vel_damp),
+        spin_damp(c.spin_damp),
+        force(out.force),
         torque(out.torque) {}
 
   Tracker* track;
@@ -508,7 +524,7 @@ void compute_forces(const Model& m, const Config& c, ForceOut& out, GridScratch&
     out.torque[i].setZero();
   }
   Kernel k(m, c, out, track);
-  if (m.shape == ContainerShape::box) {
+  if (m.shape == ContainerShape::box && m.skip_walls) {
     // Most particles touch no wall, touched none a step ago (no dashpot tail is due) and have
     // no episode to close: a test on local copies (the kernel's members would be reloaded
     // after every store to the force arrays). `reach` adds the step's travel. The six plane

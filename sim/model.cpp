@@ -63,10 +63,27 @@ Model compile_model(const Design& d, double frequency_hz) {
   for (int i = 0; i < m.n; ++i) m.unit[i] = i / std::max(per_unit, 1);
   m.r_max = r;
 
-  m.friction = (m.mu_wall > 0 || m.mu_part > 0) && m.n > 0;
-  if (per_unit <= 1) m.pairs = PairSearch::none;
-  else if (per_unit <= 4) m.pairs = PairSearch::brute;
-  else m.pairs = PairSearch::list;
+  // A frictionless contact kind pays no tangential force and, with neither, no spin; with
+  // skip_rotation off both are computed anyway (friction_force(.., mu = 0, ..) adds zeros).
+  const bool always = !d.simulation.skip_rotation;
+  m.wall_friction = (m.mu_wall > 0 || always) && m.n > 0;
+  m.part_friction = (m.mu_part > 0 || always) && per_unit > 1;
+  m.friction = m.wall_friction || m.part_friction;
+  m.skip_walls = d.simulation.skip_walls;
+  switch (d.simulation.pair_search) {
+    case PairChoice::automatic:
+      m.pairs = per_unit <= 1 ? PairSearch::none : per_unit <= 4 ? PairSearch::brute : PairSearch::list;
+      break;
+    case PairChoice::none:
+      m.pairs = PairSearch::none;
+      break;  // the design reader allows it for one a cavity
+    case PairChoice::brute:
+      m.pairs = PairSearch::brute;
+      break;
+    case PairChoice::list:
+      m.pairs = PairSearch::list;
+      break;
+  }
   if (m.pairs == PairSearch::list) {
     // A skin of a fifth of the radius: particles rarely move that far relative to each other
     // in a few hundred steps, and the list stays short (a few candidates per particle).

@@ -61,7 +61,9 @@ struct Model {
 
   // Features, decided once: a stage that is off costs nothing.
   PairSearch pairs = PairSearch::none;
-  bool friction = false;  // tangential forces and rotation
+  bool friction = false;  // tangential forces and rotation: wall_friction || part_friction
+  bool wall_friction = false, part_friction = false;  // per contact kind
+  bool skip_walls = true;        // box: wall tests only for particles within reach of a wall
   bool onset_correction = true;  // damping weighted over the partial first/last step (Verlet)
   bool free_flight = false;      // SimulationSpec::free_flight where it applies (Verlet, box)
 

@@ -1,0 +1,150 @@
+// The skips of stages a scene does not need (simulation.pair_search, skip_walls, skip_rotation):
+// each is a switch so that the bench can measure what it buys, and turning it off must change the
+// cost only. Where the skipped stage adds nothing but zeros (a wall test of a particle out of
+// reach, a tangential force at zero friction) the run must be the same to the last bit; a pair
+// search of another kind sums the same forces in another order, so there the runs agree to
+// rounding over a horizon short enough that chaos has not yet amplified it.
+#include <gtest/gtest.h>
+
+#include <bit>
+#include <cmath>
+#include <string>
+
+#include "sim/design.h"
+#include "sim/model.h"
+#include "sim/run.h"
+
+namespace pdamp {
+namespace {
+
+using nlohmann::json;
+
+// Steel balls in the paper's cavity on a structure driven near fn; `patch` merges on top.
+Design scene(const json& patch) {
+  json j = json::parse(R"({
+    "structure":  { "mass": 0.573, "natural_frequency": 11.4, "damping_ratio": 0.02 },
+    "excitation": { "amplitude": 5.0e-4 },
+    "container":  { "length": 0.04, "width": 0.0476, "height": 0.1 },
+    "particles":  { "count": 16, "diameter": 0.0062, "density": 7800 },
+    "contact":    { "restitution": 0.75, "friction": 0.05,
+                    "wall_stiffness": 1.3e5, "particle_stiffness": 1.0e5 },
+    "simulation": { "periods": 6, "transient_periods": 2, "seed": 3, "batches": 2 }
+  })");
+  if (!patch.is_null()) j.merge_patch(patch);  // {} in a call is null, the scene as it is
+  return design_from_json(j, "<skips scene>");
+}
+
+RunResult run(const json& patch, double f = 11.4) {
+  const Design d = scene(patch);
+  return run_one(compile_model(d, f), d.simulation.seed);
+}
+
+void expect_same_bits(const RunResult& a, const RunResult& b) {
+  EXPECT_EQ(std::bit_cast<std::uint64_t>(a.sigma_x), std::bit_cast<std::uint64_t>(b.sigma_x))
+      << a.sigma_x << " vs " << b.sigma_x;
+  EXPECT_EQ(std::bit_cast<std::uint64_t>(a.energy.contact_damping),
+            std::bit_cast<std::uint64_t>(b.energy.contact_damping));
+  EXPECT_EQ(a.impacts.total(), b.impacts.total());
+}
+
+TEST(Skips, TheModelSkipsWhatTheSceneDoesNotNeed) {
+  const Model one = compile_model(scene({{"particles", {{"count", 1}, {"diameter", 0.015}}}}), 11.4);
+  EXPECT_EQ(one.pairs, PairSearch::none);
+  const Model few = compile_model(scene({{"particles", {{"count", 3}}}}), 11.4);
+  EXPECT_EQ(few.pairs, PairSearch::brute);
+  const Model many = compile_model(scene({}), 11.4);
+  EXPECT_EQ(many.pairs, PairSearch::list);
+  EXPECT_TRUE(many.friction && many.wall_friction && many.part_friction && many.skip_walls);
+  const Model smooth = compile_model(scene({{"contact", {{"friction", 0.0}}}}), 11.4);
+  EXPECT_FALSE(smooth.friction || smooth.wall_friction || smooth.part_friction);
+  // Each forced on.
+  const Model spun = compile_model(
+      scene({{"contact", {{"friction", 0.0}}}, {"simulation", {{"skip_rotation", false}}}}), 11.4);
+  EXPECT_TRUE(spun.friction && spun.wall_friction && spun.part_friction);
+  EXPECT_EQ(compile_model(scene({{"simulation", {{"pair_search", "brute"}}}}), 11.4).pairs,
+            PairSearch::brute);
+  EXPECT_EQ(compile_model(scene({{"particles", {{"count", 1}, {"diameter", 0.015}}},
+                                 {"simulation", {{"pair_search", "list"}}}}),
+                          11.4)
+                .pairs,
+            PairSearch::list);
+  EXPECT_FALSE(compile_model(scene({{"simulation", {{"skip_walls", false}}}}), 11.4).skip_walls);
+}
+
+TEST(Skips, WallTestsOfParticlesOutOfReachAddNothing) {
+  // 16 balls with friction: floor, side walls and the x walls all in play, and the early-out
+  // taken by every particle in flight.
+  const RunResult culled = run({});
+  const RunResult all = run({{"simulation", {{"skip_walls", false}}}});
+  ASSERT_GT(culled.impacts.total(), 100);
+  expect_same_bits(culled, all);
+}
+
+TEST(Skips, RotationAtZeroFrictionAddsNothing) {
+  const json smooth = {{"contact", {{"friction", 0.0}}}};
+  json spun = smooth;
+  spun["simulation"] = {{"skip_rotation", false}};
+  const RunResult skipped = run(smooth), computed = run(spun);
+  ASSERT_GT(skipped.impacts.total(), 100);
+  expect_same_bits(skipped, computed);
+  EXPECT_EQ(computed.energy.friction, 0.0);
+  // With friction the stage is not a no-op: the same switch then changes nothing either, as the
+  // model computes it in both.
+  expect_same_bits(run({}), run({{"simulation", {{"skip_rotation", false}}}}));
+}
+
+TEST(Skips, EveryPairSearchFindsTheSameContacts) {
+  // One period from rest (the balls fall, land and meet): brute force and the neighbour list sum
+  // the same pair forces in another order, so sigma_x agrees to rounding grown over 4e4 steps,
+  // far below a seed's spread (a few %), and the episodes are the same.
+  const json shortrun = {{"simulation", {{"periods", 1.5}, {"transient_periods", 0.5}}}};
+  json brute = shortrun, list = shortrun;
+  brute["simulation"]["pair_search"] = "brute";
+  list["simulation"]["pair_search"] = "list";
+  const RunResult a = run(brute), b = run(list), c = run(shortrun);
+  ASSERT_GT(a.impacts.total(), 20);
+  EXPECT_NEAR(a.sigma_x / b.sigma_x, 1.0, 1e-9);
+  EXPECT_EQ(a.impacts.total(), b.impacts.total());
+  expect_same_bits(b, c);  // 16 a cavity: the automatic choice is the list
+  // One particle a cavity: no pair exists, and a forced search finds none.
+  const json one = {{"particles", {{"count", 1}, {"diameter", 0.015}}}};
+  json one_list = one;
+  one_list["simulation"] = {{"pair_search", "list"}};
+  expect_same_bits(run(one), run(one_list));
+}
+
+TEST(Skips, NoPairSearchIsRefusedWhereParticlesCanTouch) {
+  try {
+    scene({{"simulation", {{"pair_search", "none"}}}});
+    FAIL() << "accepted";
+  } catch (const DesignError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("simulation.pair_search"), std::string::npos) << what;
+    EXPECT_NE(what.find("one particle per cavity"), std::string::npos) << what;
+  }
+  try {
+    scene({{"simulation", {{"pair_search", "grid"}}}});
+    FAIL() << "accepted";
+  } catch (const DesignError& e) {
+    EXPECT_NE(std::string(e.what()).find("\"grid\""), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW(
+      scene({{"particles", {{"count", 1}, {"diameter", 0.015}}}, {"simulation", {{"pair_search", "none"}}}}));
+}
+
+TEST(Skips, TheSwitchesRoundTripThroughTheDesignsJson) {
+  const Design d =
+      scene({{"simulation", {{"pair_search", "brute"}, {"skip_walls", false}, {"skip_rotation", false}}}});
+  const Design back = design_from_json(design_to_json(d), "<round trip>");
+  EXPECT_EQ(back.simulation.pair_search, PairChoice::brute);
+  EXPECT_FALSE(back.simulation.skip_walls);
+  EXPECT_FALSE(back.simulation.skip_rotation);
+  // The defaults are not written, so the identities of designs from before stay what they were.
+  const json plain = design_to_json(scene({}));
+  EXPECT_FALSE(plain["simulation"].contains("pair_search"));
+  EXPECT_FALSE(plain["simulation"].contains("skip_walls"));
+  EXPECT_FALSE(plain["simulation"].contains("skip_rotation"));
+}
+
+}  // namespace
+}  // namespace pdamp
