@@ -104,27 +104,13 @@ struct Kernel {
         box(m.shape == ContainerShape::box),
         wall_friction(m.wall_friction),
         part_friction(m.part_friction),
-        dx(m.dx),
-        dy(m.dy),
-        dz(m.dz),
-        X(c.x),
-        V(c.v),
-        V_damp(c.v_damp),
-        k_wall(m.k_wall),
-        k_part(m.k_part),
-        mu_wall(m.mu_wall),
-        mu_part(m.mu_part),
-        zeta_part(m.zeta_part),
-        radius(m.radius.data()),
-        mass(m.mass.data()),
-        wall_damping(m.wall_damping.data()),
-        p(c.p),
-        vel(c.vel),
-        spin(c.spin),
-        vel_damp(c.vel_damp),
-        spin_damp(c.spin_damp),
-        force(out.force),
+        // clang-format off
+        dx(m.dx), dy(m.dy), dz(m.dz), X(c.x), V(c.v), V_damp(c.v_damp),
+        k_wall(m.k_wall), k_part(m.k_part), mu_wall(m.mu_wall), mu_part(m.mu_part), zeta_part(m.zeta_part),
+        radius(m.radius.data()), mass(m.mass.data()), wall_damping(m.wall_damping.data()),
+        p(c.p), vel(c.vel), spin(c.spin), vel_damp(c.vel_damp), spin_damp(c.spin_damp), force(out.force),
         torque(out.torque) {}
+  // clang-format on
 
   Tracker* track;
   const double dt_weight;    // 0: no onset correction
