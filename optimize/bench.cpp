@@ -142,7 +142,9 @@ const std::vector<Solver>& solvers() {
   //   default -> default-early: a large bed's vertex warm and early-stopped, as before session 11;
   //   default -> default-flank0: a large bed's vertex placed from the first top three, as in session 11;
   //   default -> default-screen1: a large bed's vertex placed from one seed a sample, as in session 15;
-  //   default-s7: all three off, the default before session 8.
+  //   default-s7: all three off, the default before session 8;
+  //   default -> default-pairs-brute, default-pairs-list, default-walls-all, default-rotation: a
+  //   skip forced off, the answer unchanged (tests/skips_test.cpp), so the time is what it buys.
   static const std::vector<Solver> s = {
       {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
        Integrator::rk4, 0, 250, 50, 0, Method::sweep, 21},
@@ -205,6 +207,60 @@ const std::vector<Solver>& solvers() {
        "(peak.vertex_screen 1): session 15's placement, screened from rest",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
        1},
+      {"default-pairs-brute",
+       "default with every pair of a cavity tested each step (simulation.pair_search brute): what the "
+       "neighbour list buys a bed of 5 or more; one particle a cavity has no pairs to test",
+       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
+       -1, "brute"},
+      {"default-pairs-list",
+       "default with the neighbour list kept even where no pair exists or few do (simulation.pair_search "
+       "list): what skipping the search buys one particle a cavity, and brute force 2 to 4",
+       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
+       -1, "list"},
+      {"default-walls-all",
+       "default with every wall of a box tested for every particle each step (simulation.skip_walls "
+       "false): what the early-out for particles out of a wall's reach buys",
+       Integrator::verlet,
+       0,
+       250,
+       50,
+       0.01,
+       Method::peak,
+       0,
+       false,
+       1,
+       false,
+       false,
+       false,
+       false,
+       -1,
+       -1,
+       -1,
+       "",
+       true},
+      {"default-rotation",
+       "default with tangential forces and spin computed even where friction is zero "
+       "(simulation.skip_rotation false): what skipping them buys a frictionless scene (--set "
+       "contact.friction=0); with friction it is the default",
+       Integrator::verlet,
+       0,
+       250,
+       50,
+       0.01,
+       Method::peak,
+       0,
+       false,
+       1,
+       false,
+       false,
+       false,
+       false,
+       -1,
+       -1,
+       -1,
+       "",
+       false,
+       true},
   };
   return s;
 }
@@ -227,6 +283,9 @@ json solver_settings(const Solver& s) {
   // Only where a row sets it (session 12): the other rows' settings read as the files before.
   if (s.vertex_flank >= 0) j["vertex_flank"] = s.vertex_flank;
   if (s.vertex_screen >= 0) j["vertex_screen"] = s.vertex_screen;  // the same, session 16
+  if (!s.pair_search.empty()) j["pair_search"] = s.pair_search;    // the same, session 18
+  if (s.all_walls) j["all_walls"] = true;
+  if (s.rotation) j["rotation"] = true;
   return j;
 }
 
@@ -307,6 +366,9 @@ Design configure(const Design& scene, const Solver& s, std::uint64_t seed) {
   if (s.points > 0) sim["points"] = s.points;
   if (s.target_stderr > 0 && early_stop_available()) sim["target_stderr"] = s.target_stderr;
   sim["free_flight"] = s.free_flight;
+  if (!s.pair_search.empty()) sim["pair_search"] = s.pair_search;
+  if (s.all_walls) sim["skip_walls"] = false;
+  if (s.rotation) sim["skip_rotation"] = false;
   j.erase("search");
   return design_from_json(j, scene.source);
 }
@@ -336,11 +398,13 @@ ErrorStat error_of(const Stat& s, double ref, double ref_stderr, double target) 
   if (!std::isfinite(s.mean) || !std::isfinite(ref) || ref == 0) return e;
   e.error = s.mean / ref - 1;
   // One seed has no spread of its own: its floor is the reference's alone, and says so by
-  // being small; the verdict below then rests on the reference's noise only.
+  // being small. Such a floor cannot show the error to be within the target, so one seed reads
+  // ok? at best (bed-1000, session 17: one seed -0.08 % "ok", the next seed with it +0.23 % +-
+  // 0.49 %, ok?).
   const double se = std::isfinite(s.stderr_) ? s.stderr_ : 0.0;
   e.floor = std::hypot(se, std::isfinite(ref_stderr) ? ref_stderr : 0.0) / std::fabs(ref);
   const double a = std::fabs(e.error);
-  if (a + 2 * e.floor <= target)
+  if (a + 2 * e.floor <= target && s.n >= 2)
     e.verdict = "ok";
   else if (a - 2 * e.floor <= target)
     e.verdict = "ok?";
@@ -359,9 +423,9 @@ json scene_fingerprint(const Design& d) {
   j.erase("search");
   // The bench sets these itself; a scene differing only in them is the same physics.
   if (j.contains("simulation") && j["simulation"].is_object())
-    for (const char* k :
-         {"periods", "transient_periods", "seed", "replicates", "points", "integrator", "steps_per_contact",
-          "time_step", "batches", "target_stderr", "batch_periods", "min_batches", "free_flight"})
+    for (const char* k : {"periods", "transient_periods", "seed", "replicates", "points", "integrator",
+                          "steps_per_contact", "time_step", "batches", "target_stderr", "batch_periods",
+                          "min_batches", "free_flight", "pair_search", "skip_walls", "skip_rotation"})
       j["simulation"].erase(k);
   return j;
 }
@@ -1600,10 +1664,27 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
             row = it->rows.end() - 1;
           }
           const std::string status = jr.at("status").get<std::string>();
-          if (status != "ok") {  // scaled or skipped: nothing to pool
+          if (status != "ok") {  // scaled or skipped: no seeds to pool
             if (row->evals.empty()) {
               row->status = status;
               row->note = jr.value("note", "");
+              // A scaled row's cost is its measurement: kept, so that the pooled table, the
+              // speed factors and the picture have it. Its wall time only on the pool's threads.
+              if (status == "scaled") {
+                row->work = number_or_nan(jr, "particle_steps");
+                row->cpu_seconds = number_or_nan(jr, "cpu_seconds");
+                row->window_periods = number_or_nan(jr, "window_periods");
+                const int ran_on = f.json.value("threads", 0);
+                if (opt.threads <= 0 || ran_on == opt.threads) {
+                  row->seconds = number_or_nan(jr, "seconds");
+                  row->seconds_mean = number_or_nan(jr, "seconds_mean");
+                  row->rate = number_or_nan(jr, "particle_steps_per_second");
+                } else {
+                  row->seconds = row->seconds_mean = row->rate = nan;
+                  row->note +=
+                      fmt::format("; no wall time: measured on {} thread(s), not {}", ran_on, opt.threads);
+                }
+              }
             }
             continue;
           }
@@ -1776,7 +1857,8 @@ std::string table(const std::vector<SceneResult>& results, const Options& opt) {
       "floor = "
       "combined standard error (seeds of the configuration and of the reference); verdict against {} %: ok = "
       "|err| + 2 "
-      "floor <= target, ok? = within 2 floors of it, FAIL = beyond; sx = sigma_x at the reference's "
+      "floor <= target (two seeds or more), ok? = within 2 floors of it, FAIL = beyond; sx = sigma_x at the "
+      "reference's "
       "resonance (an "
       "extra run per seed, not timed); ledger = worst energy closing error.\n",
       opt.seeds, opt.threads > 0 ? opt.threads : default_threads(), 100 * opt.target);

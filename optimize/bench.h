@@ -66,6 +66,11 @@ struct Solver {
   // peak only: such a bed places its vertex from a step either side with this many seeds each
   // (peak.vertex_screen); 1: from the top three as found, one seed each; -1: the default's
   int vertex_screen = -1;
+  // The skips, forced off (simulation.pair_search, skip_walls, skip_rotation): the cost of a
+  // stage the scene does not need, with the answer unchanged. Empty: the automatic pair search.
+  std::string pair_search{};
+  bool all_walls = false;  // every wall tested for every particle, every step
+  bool rotation = false;   // tangential forces and spin even where friction is zero
 };
 
 // The built-in configurations: "paper", "default" and the ablations between them.
@@ -253,8 +258,9 @@ struct Stat {
 Stat stat_of(const std::vector<double>& x);
 
 // Relative error of a mean against the reference, with its noise floor, and the verdict against
-// the accuracy target: "ok" (|error| + 2 floor <= target), "ok?" (consistent with the target,
-// but the noise does not resolve it: |error| - 2 floor <= target < |error| + 2 floor),
+// the accuracy target: "ok" (|error| + 2 floor <= target, over two seeds or more), "ok?"
+// (consistent with the target, but the noise does not resolve it: |error| - 2 floor <= target
+// < |error| + 2 floor, or one seed, whose own spread is unknown),
 // "FAIL" (|error| - 2 floor > target), "" (not measured).
 struct ErrorStat {
   double error = nan, floor = nan;

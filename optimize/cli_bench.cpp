@@ -219,9 +219,9 @@ int run_bench(BenchArgs& a) {
         throw UsageError(fmt::format("--pool: {}: {}", f, one_line(e.what())));
       }
     }
-    // Wall times on different thread counts do not average: the first file's count times the
-    // rows (bench::pool notes where seeds on another count were left out of the times).
-    const int threads = files.front().json.value("threads", 0);
+    // Wall times on different thread counts do not average: --threads, or else the first file's
+    // count, times the rows (bench::pool notes where seeds on another count were left out).
+    const int threads = a.threads > 0 ? a.threads : files.front().json.value("threads", 0);
     bench::Options o;
     o.target = a.target;
     o.threads = threads;
@@ -254,6 +254,8 @@ int run_bench(BenchArgs& a) {
       std::cout << j.dump(2) << "\n";
     } else {
       fmt::print("{}", bench::table(r, o));
+      const std::string f = bench::speed_factors(r, "default", "paper");
+      if (!f.empty()) fmt::print("\nspeed factors:\n{}", f);
     }
     return 0;
   }
@@ -401,7 +403,10 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
       ->check(CLI::Range(1, 1000));
   b->add_option("--seed-base", a->seed_base, "First seed (default 1)")
       ->check(CLI::Range(std::int64_t{0}, std::int64_t{1} << 40));
-  b->add_option("--threads", a->threads, "Worker threads (default: all cores)")->check(CLI::Range(0, 4096));
+  b->add_option("--threads", a->threads,
+                "Worker threads (default: all cores); with --pool, the count whose wall times the rows "
+                "take (default: the first file's)")
+      ->check(CLI::Range(0, 4096));
   b->add_option(
        "--max-seconds", a->max_seconds,
        "Longest estimated evaluation run in full; beyond it a fixed-work configuration is scaled, another "

@@ -463,6 +463,102 @@ TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
   EXPECT_NE(wrong.err.find("not the --json output of pdamp bench"), std::string::npos) << wrong.err;
 }
 
+// The verdict's rule. One seed has no spread of its own: however small its error against the
+// reference's floor, it cannot show the error within the target.
+TEST(BenchError, OneSeedReadsOkAtBestAndTwoCanReadOk) {
+  bench::Stat one;
+  one.n = 1;
+  one.mean = 1.001;  // +0.1 %
+  const bench::ErrorStat e1 = bench::error_of(one, 1.0, 0.001, 0.01);
+  EXPECT_NEAR(e1.error, 0.001, 1e-12);
+  EXPECT_NEAR(e1.floor, 0.001, 1e-12);  // the reference's alone
+  EXPECT_EQ(e1.verdict, "ok?");
+  bench::Stat two = one;
+  two.n = 2;
+  two.stderr_ = 0.001;
+  const bench::ErrorStat e2 = bench::error_of(two, 1.0, 0.001, 0.01);
+  EXPECT_NEAR(e2.floor, std::sqrt(2.0) * 0.001, 1e-12);
+  EXPECT_EQ(e2.verdict, "ok");  // 0.1 % + 2 x 0.14 % <= 1 %
+  two.stderr_ = 0.005;
+  EXPECT_EQ(bench::error_of(two, 1.0, 0.001, 0.01).verdict, "ok?");  // 0.1 % + 2 x 0.51 % > 1 %
+  // Far outside, one seed still fails: its error is beyond the reference's noise and the target.
+  one.mean = 1.05;
+  EXPECT_EQ(bench::error_of(one, 1.0, 0.001, 0.01).verdict, "FAIL");
+}
+
+// A row that forces a skip off (simulation.pair_search, skip_walls, skip_rotation) must cost
+// more or less, never answer otherwise: on one particle without gravity the list finds no
+// pair, every wall test of a particle out of reach adds nothing, and with friction the rotation
+// row is the default. The same seed gives the same R and sigma_x to the last bit.
+TEST(BenchSkips, ARowWithASkipOffGivesTheDefaultsNumbers) {
+  const auto r = testing::run_cli(
+      "bench --scene single-nograv --solver default --solver default-walls-all --solver default-pairs-list "
+      "--solver default-rotation --seeds 1 --threads 2 --json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const json rows = json::parse(r.out).at("scenes").at(0).at("rows");
+  ASSERT_EQ(rows.size(), 4u);
+  const json& d = rows.at(0).at("evaluations").at(0);
+  for (size_t k = 1; k < rows.size(); ++k) {
+    const json& e = rows.at(k).at("evaluations").at(0);
+    EXPECT_EQ(e.at("ratio").get<double>(), d.at("ratio").get<double>()) << rows.at(k).at("solver");
+    EXPECT_EQ(e.at("sigma_res").get<double>(), d.at("sigma_res").get<double>()) << rows.at(k).at("solver");
+    EXPECT_EQ(e.at("runs").get<int>(), d.at("runs").get<int>());
+    EXPECT_EQ(e.at("particle_steps").get<double>(), d.at("particle_steps").get<double>());
+  }
+  // Recorded as settings, so that --pool keeps them apart from the default.
+  EXPECT_EQ(rows.at(1).at("settings").at("all_walls"), true);
+  EXPECT_EQ(rows.at(2).at("settings").at("pair_search"), "list");
+  EXPECT_EQ(rows.at(3).at("settings").at("rotation"), true);
+  EXPECT_FALSE(rows.at(0).at("settings").contains("pair_search"));
+}
+
+// A scaled row (the paper's way on a large scene) has no seeds to pool, but its cost is its
+// measurement: the pooled table, the speed factors and the picture keep it, with its wall time
+// only where it ran on the pool's thread count.
+TEST(BenchPool, AScaledRowKeepsItsCost) {
+  testing::ScratchDir dir("bench_pool_scaled");
+  const auto run =
+      testing::run_cli("bench --scene single-nograv --solver default --seeds 2 --threads 1 --json");
+  ASSERT_EQ(run.code, 0) << run.err;
+  json j = json::parse(run.out);
+  json scaled = j["scenes"][0]["rows"][0];
+  scaled["solver"] = "paper";
+  scaled["summary"] = bench::find_solver("paper")->summary;
+  scaled["settings"] = bench::solver_settings(*bench::find_solver("paper"));
+  scaled["status"] = "scaled";
+  scaled["note"] = "scaled: measured on 1 frequencies x 5 periods";
+  scaled["evaluations"] = json::array();
+  scaled["seconds"] = scaled["seconds_mean"] = 300.0;
+  scaled["cpu_seconds"] = 290.0;
+  scaled["particle_steps"] = 3e9;
+  scaled["particle_steps_per_second"] = 1e7;
+  j["scenes"][0]["rows"].push_back(scaled);
+  const std::filesystem::path p = dir.path() / "with-paper.json";
+  std::ofstream(p) << j.dump();
+  const auto pooled = testing::run_cli(fmt::format("bench --pool {} --json", p.string()));
+  ASSERT_EQ(pooled.code, 0) << pooled.err;
+  const json rows = json::parse(pooled.out).at("scenes").at(0).at("rows");
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[1].at("status"), "scaled");
+  EXPECT_DOUBLE_EQ(rows[1].at("seconds").get<double>(), 300.0);
+  EXPECT_DOUBLE_EQ(rows[1].at("cpu_seconds").get<double>(), 290.0);
+  EXPECT_DOUBLE_EQ(rows[1].at("particle_steps").get<double>(), 3e9);
+  const auto table = testing::run_cli(fmt::format("bench --pool {}", p.string()));
+  ASSERT_EQ(table.code, 0) << table.err;
+  EXPECT_NE(table.out.find("single-nograv: default is"), std::string::npos) << table.out;
+  EXPECT_NE(table.out.find("faster than paper"), std::string::npos) << table.out;
+  EXPECT_NE(table.out.find("the latter scaled"), std::string::npos) << table.out;
+  // On another thread count its wall time does not compare: CPU seconds only, and the note says so.
+  const auto two = testing::run_cli(fmt::format("bench --pool {} --threads 2 --json", p.string()));
+  ASSERT_EQ(two.code, 0) << two.err;
+  const json row2 = json::parse(two.out).at("scenes").at(0).at("rows").at(1);
+  EXPECT_TRUE(row2.at("seconds").is_null());
+  EXPECT_DOUBLE_EQ(row2.at("cpu_seconds").get<double>(), 290.0);
+  EXPECT_NE(row2.at("note").get<std::string>().find("no wall time: measured on 1 thread(s), not 2"),
+            std::string::npos)
+      << row2.at("note");
+}
+
 // The stop tests' options: the shipped scenes' references, two threads, the stop flag.
 std::string shipped_scenes() {
   return (std::filesystem::path(PDAMP_SOURCE_DIR) / "bench").string();

@@ -1,7 +1,9 @@
 // One leapfrog step of a settled bench scene, with impact tracking on (as in the measurement
 // window). Each scene is first run from rest for `settle` periods at its resonance, so the
 // contacts are those of a working damper, not of particles still falling. Items per second are
-// particle-steps per second.
+// particle-steps per second. The `_pairs_brute`, `_pairs_list`, `_walls_all` and `_rotation`
+// variants force a skip off (simulation.pair_search, skip_walls, skip_rotation): beside the
+// plain one they time what the skip buys on that scene, in one run.
 //
 //   cmake -S . -B build-micro -DCMAKE_BUILD_TYPE=Release -DPDAMP_BUILD_BENCH=ON
 //   cmake --build build-micro --target pdamp_micro && build-micro/bench/pdamp_micro
@@ -29,34 +31,42 @@ struct Scene {
   Powers last;
 };
 
-std::unique_ptr<Scene> settled(const std::string& name, double frequency, double periods, double friction) {
+// `physics`: a JSON merge patch on the scene (the contact's friction). `skip_off`: one more, a
+// skip turned off; the scene is settled without it and only the timed steps take it, so the
+// plain and the switched benchmark time the same kind of state.
+std::unique_ptr<Scene> settled(const std::string& name, double frequency, double periods, const char* physics,
+                               const char* skip_off) {
   std::ifstream in(std::string(PDAMP_SCENE_DIR) + "/" + name + ".json");
   nlohmann::json j = nlohmann::json::parse(in);
-  if (friction >= 0) j["contact"]["friction"] = friction;
+  j.merge_patch(nlohmann::json::parse(physics));
   const Design d = design_from_json(j, name);
   auto sc = std::make_unique<Scene>();
   sc->m = compile_model(d, frequency);
   sc->s = initial_state(sc->m, 1);
   State& s = sc->s;
-  const Model& m = sc->m;
-  s.force.assign(m.n, Vec3::Zero());
-  s.torque.assign(m.n, Vec3::Zero());
-  s.wall.assign(m.n * wall_slots(m), WallEpisode{});
-  s.wall_active.assign(m.n, 0);
-  prepare(m, s, sc->scratch);
+  s.force.assign(sc->m.n, Vec3::Zero());
+  s.torque.assign(sc->m.n, Vec3::Zero());
+  s.wall.assign(sc->m.n * wall_slots(sc->m), WallEpisode{});
+  s.wall_active.assign(sc->m.n, 0);
+  prepare(sc->m, s, sc->scratch);
   sc->track.wall = s.wall.data();
   sc->track.state = &s;
   sc->track.tally = &sc->tally;
-  sc->track.dt = m.dt;
+  sc->track.dt = sc->m.dt;
   sc->track.in_window = true;
-  leapfrog_begin(m, s);
-  const auto steps = static_cast<std::int64_t>(periods * m.steps_per_period);
-  for (std::int64_t k = 0; k < steps; ++k) leapfrog_step(m, s, sc->scratch, &sc->track, sc->last, k == 0);
+  leapfrog_begin(sc->m, s);
+  const auto steps = static_cast<std::int64_t>(periods * sc->m.steps_per_period);
+  for (std::int64_t k = 0; k < steps; ++k) leapfrog_step(sc->m, s, sc->scratch, &sc->track, sc->last, k == 0);
+  j.merge_patch(nlohmann::json::parse(skip_off));
+  sc->m = compile_model(design_from_json(j, name), frequency);  // the same physics and step
+  sc->scratch = Scratch{};
+  prepare(sc->m, s, sc->scratch);  // the switched model's own pair list
   return sc;
 }
 
-void step_bench(benchmark::State& st, const char* name, double frequency, double periods, double friction) {
-  auto sc = settled(name, frequency, periods, friction);
+void step_bench(benchmark::State& st, const char* name, double frequency, double periods, const char* physics,
+                const char* skip_off) {
+  auto sc = settled(name, frequency, periods, physics, skip_off);
   for (auto _ : st) {
     leapfrog_step(sc->m, sc->s, sc->scratch, &sc->track, sc->last, false);
     benchmark::DoNotOptimize(sc->s.x);
@@ -66,12 +76,29 @@ void step_bench(benchmark::State& st, const char* name, double frequency, double
 }
 
 // Resonances from the bench references (baseline-16: 11.4 Hz) or near the damped peak.
-BENCHMARK_CAPTURE(step_bench, single_nograv, "single-nograv", 11.24, 20, -1);
-BENCHMARK_CAPTURE(step_bench, baseline_16, "baseline-16", 11.4, 20, -1);
-BENCHMARK_CAPTURE(step_bench, baseline_16_frictionless, "baseline-16", 11.4, 20, 0);
-BENCHMARK_CAPTURE(step_bench, baseline_128, "baseline-128", 11.4, 5, -1);
-BENCHMARK_CAPTURE(step_bench, fig9_200, "fig9-200", 9.6, 5, -1);
-BENCHMARK_CAPTURE(step_bench, bed_1000, "bed-1000", 9.6, 1, -1);
+constexpr const char* as_is = "{}";
+constexpr const char* frictionless = R"({"contact": {"friction": 0}})";
+constexpr const char* pairs_brute = R"({"simulation": {"pair_search": "brute"}})";
+constexpr const char* pairs_list = R"({"simulation": {"pair_search": "list"}})";
+constexpr const char* walls_all = R"({"simulation": {"skip_walls": false}})";
+constexpr const char* rotation = R"({"simulation": {"skip_rotation": false}})";
+BENCHMARK_CAPTURE(step_bench, single_nograv, "single-nograv", 11.24, 20, as_is, as_is);
+BENCHMARK_CAPTURE(step_bench, single_nograv_pairs_list, "single-nograv", 11.24, 20, as_is, pairs_list);
+BENCHMARK_CAPTURE(step_bench, single_nograv_walls_all, "single-nograv", 11.24, 20, as_is, walls_all);
+BENCHMARK_CAPTURE(step_bench, baseline_16, "baseline-16", 11.4, 20, as_is, as_is);
+BENCHMARK_CAPTURE(step_bench, baseline_16_pairs_brute, "baseline-16", 11.4, 20, as_is, pairs_brute);
+BENCHMARK_CAPTURE(step_bench, baseline_16_walls_all, "baseline-16", 11.4, 20, as_is, walls_all);
+BENCHMARK_CAPTURE(step_bench, baseline_16_frictionless, "baseline-16", 11.4, 20, frictionless, as_is);
+BENCHMARK_CAPTURE(step_bench, baseline_16_frictionless_rotation, "baseline-16", 11.4, 20, frictionless,
+                  rotation);
+BENCHMARK_CAPTURE(step_bench, baseline_128, "baseline-128", 11.4, 5, as_is, as_is);
+BENCHMARK_CAPTURE(step_bench, baseline_128_pairs_brute, "baseline-128", 11.4, 5, as_is, pairs_brute);
+BENCHMARK_CAPTURE(step_bench, baseline_128_walls_all, "baseline-128", 11.4, 5, as_is, walls_all);
+BENCHMARK_CAPTURE(step_bench, fig9_200, "fig9-200", 9.6, 5, as_is, as_is);
+BENCHMARK_CAPTURE(step_bench, fig9_200_pairs_brute, "fig9-200", 9.6, 5, as_is, pairs_brute);
+BENCHMARK_CAPTURE(step_bench, fig9_200_walls_all, "fig9-200", 9.6, 5, as_is, walls_all);
+BENCHMARK_CAPTURE(step_bench, bed_1000, "bed-1000", 9.6, 1, as_is, as_is);
+BENCHMARK_CAPTURE(step_bench, bed_1000_walls_all, "bed-1000", 9.6, 1, as_is, walls_all);
 
 }  // namespace
 }  // namespace pdamp
