@@ -143,8 +143,9 @@ const std::vector<Solver>& solvers() {
   //   default -> default-flank0: a large bed's vertex placed from the first top three, as in session 11;
   //   default -> default-screen1: a large bed's vertex placed from one seed a sample, as in session 15;
   //   default-s7: all three off, the default before session 8;
-  //   default -> default-pairs-brute, default-pairs-list, default-walls-all, default-rotation: a
-  //   skip forced off, the answer unchanged (tests/skips_test.cpp), so the time is what it buys.
+  //   default -> default-pairs-brute, default-pairs-list, default-walls-all, default-walls-cull,
+  //   default-rotation: a skip forced, the answer unchanged (tests/skips_test.cpp), so the time is what it
+  //   buys.
   static const std::vector<Solver> s = {
       {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
        Integrator::rk4, 0, 250, 50, 0, Method::sweep, 21},
@@ -219,7 +220,7 @@ const std::vector<Solver>& solvers() {
        -1, "list"},
       {"default-walls-all",
        "default with every wall of a box tested for every particle each step (simulation.skip_walls "
-       "false): what the early-out for particles out of a wall's reach buys",
+       "false): the automatic choice below one floor's worth of balls",
        Integrator::verlet,
        0,
        250,
@@ -237,7 +238,28 @@ const std::vector<Solver>& solvers() {
        -1,
        -1,
        "",
-       true},
+       "all"},
+      {"default-walls-cull",
+       "default with the wall tests of a particle out of every wall's reach skipped (simulation.skip_walls "
+       "true): the automatic choice from one floor's worth of balls",
+       Integrator::verlet,
+       0,
+       250,
+       50,
+       0.01,
+       Method::peak,
+       0,
+       false,
+       1,
+       false,
+       false,
+       false,
+       false,
+       -1,
+       -1,
+       -1,
+       "",
+       "cull"},
       {"default-rotation",
        "default with tangential forces and spin computed even where friction is zero "
        "(simulation.skip_rotation false): what skipping them buys a frictionless scene (--set "
@@ -284,7 +306,7 @@ json solver_settings(const Solver& s) {
   if (s.vertex_flank >= 0) j["vertex_flank"] = s.vertex_flank;
   if (s.vertex_screen >= 0) j["vertex_screen"] = s.vertex_screen;  // the same, session 16
   if (!s.pair_search.empty()) j["pair_search"] = s.pair_search;    // the same, session 18
-  if (s.all_walls) j["all_walls"] = true;
+  if (!s.walls.empty()) j["walls"] = s.walls;
   if (s.rotation) j["rotation"] = true;
   return j;
 }
@@ -367,7 +389,7 @@ Design configure(const Design& scene, const Solver& s, std::uint64_t seed) {
   if (s.target_stderr > 0 && early_stop_available()) sim["target_stderr"] = s.target_stderr;
   sim["free_flight"] = s.free_flight;
   if (!s.pair_search.empty()) sim["pair_search"] = s.pair_search;
-  if (s.all_walls) sim["skip_walls"] = false;
+  if (!s.walls.empty()) sim["skip_walls"] = s.walls == "cull";
   if (s.rotation) sim["skip_rotation"] = false;
   j.erase("search");
   return design_from_json(j, scene.source);

@@ -66,10 +66,10 @@ struct Solver {
   // peak only: such a bed places its vertex from a step either side with this many seeds each
   // (peak.vertex_screen); 1: from the top three as found, one seed each; -1: the default's
   int vertex_screen = -1;
-  // The skips, forced off (simulation.pair_search, skip_walls, skip_rotation): the cost of a
-  // stage the scene does not need, with the answer unchanged. Empty: the automatic pair search.
+  // The skips, forced (simulation.pair_search, skip_walls, skip_rotation): the cost of a stage
+  // the scene does not need, with the answer unchanged. Empty: the automatic choice.
   std::string pair_search{};
-  bool all_walls = false;  // every wall tested for every particle, every step
+  std::string walls{};     // "all": every wall for every particle each step; "cull": the early-out
   bool rotation = false;   // tangential forces and spin even where friction is zero
 };
 

@@ -123,6 +123,13 @@ class Section {
     if (!v->is_boolean()) fail(at(key), "must be true or false", *v);
     return v->get<bool>();
   }
+  // "auto" (or absent), true or false.
+  WallSkip choice_or_boolean(const std::string& key) {
+    const json* v = find(key);
+    if (!v || (v->is_string() && v->get<std::string>() == "auto")) return WallSkip::automatic;
+    if (!v->is_boolean()) fail(at(key), "must be \"auto\", true or false", *v);
+    return v->get<bool>() ? WallSkip::on : WallSkip::off;
+  }
   std::string text(const std::string& key, const std::string& fallback) {
     const json* v = find(key);
     if (!v) return fallback;
@@ -342,7 +349,7 @@ Design design_from_json(const json& j, const std::string& source) {
              fmt::format("\"none\" needs one particle per cavity (particles.count is {}: they can touch)",
                          d.particles.count),
              json(pairs));
-    d.simulation.skip_walls = s.boolean("skip_walls", true);
+    d.simulation.skip_walls = s.choice_or_boolean("skip_walls");
     d.simulation.skip_rotation = s.boolean("skip_rotation", true);
     s.finish();
   }
@@ -481,7 +488,7 @@ json design_to_json(const Design& d) {
     const char* names[] = {"auto", "none", "brute", "list"};
     j["simulation"]["pair_search"] = names[static_cast<int>(s.pair_search)];
   }
-  if (!s.skip_walls) j["simulation"]["skip_walls"] = false;
+  if (s.skip_walls != WallSkip::automatic) j["simulation"]["skip_walls"] = s.skip_walls == WallSkip::on;
   if (!s.skip_rotation) j["simulation"]["skip_rotation"] = false;
   return j;
 }

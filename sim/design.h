@@ -77,6 +77,7 @@ enum class Start { rest, orbit };
 // pair can touch), every pair for 2 to 4, a neighbour list beyond. The others force a search, to
 // measure what the automatic choice buys; none is refused where particles can touch.
 enum class PairChoice { automatic, none, brute, list };
+enum class WallSkip { automatic, on, off };
 
 struct SimulationSpec {
   double periods = 250;           // total duration, in excitation periods
@@ -107,7 +108,10 @@ struct SimulationSpec {
   // the answer (the same numbers to the last bit where the stage only adds zeros): the bench's
   // default-pairs-*, default-walls-all and default-rotation rows measure what each buys.
   PairChoice pair_search = PairChoice::automatic;
-  bool skip_walls = true;     // box: no wall test for a particle that cannot reach a wall this step
+  // box: no wall test for a particle that cannot reach a wall this step. The test costs about
+  // what it saves a particle, so it pays only where a bed has particles clear of every wall:
+  // automatic (the default) keeps it where the balls would cover the floor once or more.
+  WallSkip skip_walls = WallSkip::automatic;
   bool skip_rotation = true;  // no tangential forces or spin where friction is zero
 };
 

@@ -69,7 +69,23 @@ Model compile_model(const Design& d, double frequency_hz) {
   m.wall_friction = (m.mu_wall > 0 || always) && m.n > 0;
   m.part_friction = (m.mu_part > 0 || always) && per_unit > 1;
   m.friction = m.wall_friction || m.part_friction;
-  m.skip_walls = d.simulation.skip_walls;
+  // The early-out for particles clear of every wall costs a test a particle a step, about what
+  // the wall tests it saves cost (bench/micro: 5-11 % slower a step on single-nograv, baseline-16
+  // and baseline-128, whose balls cover 0.2-0.5 of the floor; 3-10 % faster on fig9-200 and
+  // bed-1000, 2.7 and 5.4 floors deep). A bed has particles clear of the walls once it is more
+  // than a layer deep: the automatic choice keeps the test from one floor's worth of balls.
+  const double floor_layers = m.n * std::numbers::pi * r * r / (m.units * m.dx * m.dy);
+  switch (d.simulation.skip_walls) {
+    case WallSkip::automatic:
+      m.skip_walls = floor_layers >= 1;
+      break;
+    case WallSkip::on:
+      m.skip_walls = true;
+      break;
+    case WallSkip::off:
+      m.skip_walls = false;
+      break;
+  }
   switch (d.simulation.pair_search) {
     case PairChoice::automatic:
       m.pairs = per_unit <= 1 ? PairSearch::none : per_unit <= 4 ? PairSearch::brute : PairSearch::list;

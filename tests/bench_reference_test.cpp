@@ -488,11 +488,11 @@ TEST(BenchError, OneSeedReadsOkAtBestAndTwoCanReadOk) {
 
 // A row that forces a skip off (simulation.pair_search, skip_walls, skip_rotation) must cost
 // more or less, never answer otherwise: on one particle without gravity the list finds no
-// pair, every wall test of a particle out of reach adds nothing, and with friction the rotation
+// pair, skipping the wall tests of a particle out of reach changes nothing, and with friction the rotation
 // row is the default. The same seed gives the same R and sigma_x to the last bit.
 TEST(BenchSkips, ARowWithASkipOffGivesTheDefaultsNumbers) {
   const auto r = testing::run_cli(
-      "bench --scene single-nograv --solver default --solver default-walls-all --solver default-pairs-list "
+      "bench --scene single-nograv --solver default --solver default-walls-cull --solver default-pairs-list "
       "--solver default-rotation --seeds 1 --threads 2 --json");
   ASSERT_EQ(r.code, 0) << r.err;
   const json rows = json::parse(r.out).at("scenes").at(0).at("rows");
@@ -506,7 +506,7 @@ TEST(BenchSkips, ARowWithASkipOffGivesTheDefaultsNumbers) {
     EXPECT_EQ(e.at("particle_steps").get<double>(), d.at("particle_steps").get<double>());
   }
   // Recorded as settings, so that --pool keeps them apart from the default.
-  EXPECT_EQ(rows.at(1).at("settings").at("all_walls"), true);
+  EXPECT_EQ(rows.at(1).at("settings").at("walls"), "cull");
   EXPECT_EQ(rows.at(2).at("settings").at("pair_search"), "list");
   EXPECT_EQ(rows.at(3).at("settings").at("rotation"), true);
   EXPECT_FALSE(rows.at(0).at("settings").contains("pair_search"));

@@ -1,6 +1,6 @@
 // The skips of stages a scene does not need (simulation.pair_search, skip_walls, skip_rotation):
-// each is a switch so that the bench can measure what it buys, and turning it off must change the
-// cost only. Where the skipped stage adds nothing but zeros (a wall test of a particle out of
+// each is a switch so that the bench can measure what it buys, and turning it either way must
+// change the cost only. Where the skipped stage adds nothing but zeros (a wall test of a particle out of
 // reach, a tangential force at zero friction) the run must be the same to the last bit; a pair
 // search of another kind sums the same forces in another order, so there the runs agree to
 // rounding over a horizon short enough that chaos has not yet amplified it.
@@ -54,7 +54,15 @@ TEST(Skips, TheModelSkipsWhatTheSceneDoesNotNeed) {
   EXPECT_EQ(few.pairs, PairSearch::brute);
   const Model many = compile_model(scene({}), 11.4);
   EXPECT_EQ(many.pairs, PairSearch::list);
-  EXPECT_TRUE(many.friction && many.wall_friction && many.part_friction && many.skip_walls);
+  EXPECT_TRUE(many.friction && many.wall_friction && many.part_friction);
+  // 16 balls of 6.2 mm cover a quarter of the 40 x 47.6 mm floor: no ball is clear of every
+  // wall at rest, and the early-out would cost more than it saves; 200 cover it 3 times over.
+  EXPECT_FALSE(many.skip_walls);
+  EXPECT_TRUE(compile_model(scene({{"particles", {{"count", 200}}}}), 11.4).skip_walls);
+  EXPECT_TRUE(compile_model(scene({{"simulation", {{"skip_walls", true}}}}), 11.4).skip_walls);
+  EXPECT_FALSE(
+      compile_model(scene({{"particles", {{"count", 200}}}, {"simulation", {{"skip_walls", false}}}}), 11.4)
+          .skip_walls);
   const Model smooth = compile_model(scene({{"contact", {{"friction", 0.0}}}}), 11.4);
   EXPECT_FALSE(smooth.friction || smooth.wall_friction || smooth.part_friction);
   // Each forced on.
@@ -68,13 +76,12 @@ TEST(Skips, TheModelSkipsWhatTheSceneDoesNotNeed) {
                           11.4)
                 .pairs,
             PairSearch::list);
-  EXPECT_FALSE(compile_model(scene({{"simulation", {{"skip_walls", false}}}}), 11.4).skip_walls);
 }
 
 TEST(Skips, WallTestsOfParticlesOutOfReachAddNothing) {
   // 16 balls with friction: floor, side walls and the x walls all in play, and the early-out
   // taken by every particle in flight.
-  const RunResult culled = run({});
+  const RunResult culled = run({{"simulation", {{"skip_walls", true}}}});
   const RunResult all = run({{"simulation", {{"skip_walls", false}}}});
   ASSERT_GT(culled.impacts.total(), 100);
   expect_same_bits(culled, all);
@@ -128,6 +135,14 @@ TEST(Skips, NoPairSearchIsRefusedWhereParticlesCanTouch) {
   } catch (const DesignError& e) {
     EXPECT_NE(std::string(e.what()).find("\"grid\""), std::string::npos) << e.what();
   }
+  try {
+    scene({{"simulation", {{"skip_walls", "yes"}}}});
+    FAIL() << "accepted";
+  } catch (const DesignError& e) {
+    EXPECT_NE(std::string(e.what()).find("simulation.skip_walls: must be \"auto\", true or false"),
+              std::string::npos)
+        << e.what();
+  }
   EXPECT_NO_THROW(
       scene({{"particles", {{"count", 1}, {"diameter", 0.015}}}, {"simulation", {{"pair_search", "none"}}}}));
 }
@@ -137,7 +152,7 @@ TEST(Skips, TheSwitchesRoundTripThroughTheDesignsJson) {
       scene({{"simulation", {{"pair_search", "brute"}, {"skip_walls", false}, {"skip_rotation", false}}}});
   const Design back = design_from_json(design_to_json(d), "<round trip>");
   EXPECT_EQ(back.simulation.pair_search, PairChoice::brute);
-  EXPECT_FALSE(back.simulation.skip_walls);
+  EXPECT_EQ(back.simulation.skip_walls, WallSkip::off);
   EXPECT_FALSE(back.simulation.skip_rotation);
   // The defaults are not written, so the identities of designs from before stay what they were.
   const json plain = design_to_json(scene({}));

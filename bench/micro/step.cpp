@@ -1,9 +1,9 @@
 // One leapfrog step of a settled bench scene, with impact tracking on (as in the measurement
 // window). Each scene is first run from rest for `settle` periods at its resonance, so the
 // contacts are those of a working damper, not of particles still falling. Items per second are
-// particle-steps per second. The `_pairs_brute`, `_pairs_list`, `_walls_all` and `_rotation`
-// variants force a skip off (simulation.pair_search, skip_walls, skip_rotation): beside the
-// plain one they time what the skip buys on that scene, in one run.
+// particle-steps per second. The `_pairs_brute`, `_pairs_list`, `_walls_all`, `_walls_cull` and
+// `_rotation` variants force a skip (simulation.pair_search, skip_walls, skip_rotation) one way:
+// beside the plain one (the automatic choice) they time what the choice buys on that scene.
 //
 //   cmake -S . -B build-micro -DCMAKE_BUILD_TYPE=Release -DPDAMP_BUILD_BENCH=ON
 //   cmake --build build-micro --target pdamp_micro && build-micro/bench/pdamp_micro
@@ -81,19 +81,20 @@ constexpr const char* frictionless = R"({"contact": {"friction": 0}})";
 constexpr const char* pairs_brute = R"({"simulation": {"pair_search": "brute"}})";
 constexpr const char* pairs_list = R"({"simulation": {"pair_search": "list"}})";
 constexpr const char* walls_all = R"({"simulation": {"skip_walls": false}})";
+constexpr const char* walls_cull = R"({"simulation": {"skip_walls": true}})";
 constexpr const char* rotation = R"({"simulation": {"skip_rotation": false}})";
 BENCHMARK_CAPTURE(step_bench, single_nograv, "single-nograv", 11.24, 20, as_is, as_is);
 BENCHMARK_CAPTURE(step_bench, single_nograv_pairs_list, "single-nograv", 11.24, 20, as_is, pairs_list);
-BENCHMARK_CAPTURE(step_bench, single_nograv_walls_all, "single-nograv", 11.24, 20, as_is, walls_all);
+BENCHMARK_CAPTURE(step_bench, single_nograv_walls_cull, "single-nograv", 11.24, 20, as_is, walls_cull);
 BENCHMARK_CAPTURE(step_bench, baseline_16, "baseline-16", 11.4, 20, as_is, as_is);
 BENCHMARK_CAPTURE(step_bench, baseline_16_pairs_brute, "baseline-16", 11.4, 20, as_is, pairs_brute);
-BENCHMARK_CAPTURE(step_bench, baseline_16_walls_all, "baseline-16", 11.4, 20, as_is, walls_all);
+BENCHMARK_CAPTURE(step_bench, baseline_16_walls_cull, "baseline-16", 11.4, 20, as_is, walls_cull);
 BENCHMARK_CAPTURE(step_bench, baseline_16_frictionless, "baseline-16", 11.4, 20, frictionless, as_is);
 BENCHMARK_CAPTURE(step_bench, baseline_16_frictionless_rotation, "baseline-16", 11.4, 20, frictionless,
                   rotation);
 BENCHMARK_CAPTURE(step_bench, baseline_128, "baseline-128", 11.4, 5, as_is, as_is);
 BENCHMARK_CAPTURE(step_bench, baseline_128_pairs_brute, "baseline-128", 11.4, 5, as_is, pairs_brute);
-BENCHMARK_CAPTURE(step_bench, baseline_128_walls_all, "baseline-128", 11.4, 5, as_is, walls_all);
+BENCHMARK_CAPTURE(step_bench, baseline_128_walls_cull, "baseline-128", 11.4, 5, as_is, walls_cull);
 BENCHMARK_CAPTURE(step_bench, fig9_200, "fig9-200", 9.6, 5, as_is, as_is);
 BENCHMARK_CAPTURE(step_bench, fig9_200_pairs_brute, "fig9-200", 9.6, 5, as_is, pairs_brute);
 BENCHMARK_CAPTURE(step_bench, fig9_200_walls_all, "fig9-200", 9.6, 5, as_is, walls_all);
