@@ -69,8 +69,8 @@ struct Solver {
   // The skips, forced (simulation.pair_search, skip_walls, skip_rotation): the cost of a stage
   // the scene does not need, with the answer unchanged. Empty: the automatic choice.
   std::string pair_search{};
-  std::string walls{};     // "all": every wall for every particle each step; "cull": the early-out
-  bool rotation = false;   // tangential forces and spin even where friction is zero
+  std::string walls{};    // "all": every wall for every particle each step; "cull": the early-out
+  bool rotation = false;  // tangential forces and spin even where friction is zero
 };
 
 // The built-in configurations: "paper", "default" and the ablations between them.
