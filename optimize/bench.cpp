@@ -374,18 +374,19 @@ ErrorStat error_of(const Stat& s, double ref, double ref_stderr, double target) 
   if (!std::isfinite(s.mean) || !std::isfinite(ref) || ref == 0) return e;
   e.error = s.mean / ref - 1;
   // One seed has no spread of its own: its floor is the reference's alone, and says so by
-  // being small. Such a floor cannot show the error to be within the target, so one seed reads
-  // ok? at best (bed-1000, session 17: one seed -0.08 % "ok", the next seed with it +0.23 % +-
-  // 0.49 %, ok?).
+  // being small. Such a floor resolves neither way, so one seed reads ok? or FAIL? (bed-1000,
+  // session 17: one seed -0.08 %, "ok", the next with it +0.23 % +- 0.49 %, ok?; fig9-200,
+  // session 18: one seed +2.44 %, "FAIL", where 21 read +0.52 % +- 0.63 % and a seed spreads 2.2 %).
   const double se = std::isfinite(s.stderr_) ? s.stderr_ : 0.0;
   e.floor = std::hypot(se, std::isfinite(ref_stderr) ? ref_stderr : 0.0) / std::fabs(ref);
   const double a = std::fabs(e.error);
-  if (a + 2 * e.floor <= target && s.n >= 2)
+  const bool one = s.n < 2;
+  if (a + 2 * e.floor <= target && !one)
     e.verdict = "ok";
   else if (a - 2 * e.floor <= target)
     e.verdict = "ok?";
   else
-    e.verdict = "FAIL";
+    e.verdict = one ? "FAIL?" : "FAIL";
   return e;
 }
 
@@ -1833,7 +1834,7 @@ std::string table(const std::vector<SceneResult>& results, const Options& opt) {
       "floor = "
       "combined standard error (seeds of the configuration and of the reference); verdict against {} %: ok = "
       "|err| + 2 "
-      "floor <= target (two seeds or more), ok? = within 2 floors of it, FAIL = beyond; sx = sigma_x at the "
+      "floor <= target, ok? = within 2 floors of it, FAIL = beyond; one seed: ok? or FAIL? (its own spread unknown); sx = sigma_x at the "
       "reference's "
       "resonance (an "
       "extra run per seed, not timed); ledger = worst energy closing error.\n",

@@ -258,10 +258,10 @@ struct Stat {
 Stat stat_of(const std::vector<double>& x);
 
 // Relative error of a mean against the reference, with its noise floor, and the verdict against
-// the accuracy target: "ok" (|error| + 2 floor <= target, over two seeds or more), "ok?"
-// (consistent with the target, but the noise does not resolve it: |error| - 2 floor <= target
-// < |error| + 2 floor, or one seed, whose own spread is unknown),
-// "FAIL" (|error| - 2 floor > target), "" (not measured).
+// the accuracy target: "ok" (|error| + 2 floor <= target), "ok?" (consistent with the target,
+// but the noise does not resolve it: |error| - 2 floor <= target < |error| + 2 floor), "FAIL"
+// (|error| - 2 floor > target), "" (not measured). One seed, whose own spread is unknown, reads
+// "ok?" or "FAIL?".
 struct ErrorStat {
   double error = nan, floor = nan;
   std::string verdict;

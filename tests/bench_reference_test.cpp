@@ -463,9 +463,9 @@ TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
   EXPECT_NE(wrong.err.find("not the --json output of pdamp bench"), std::string::npos) << wrong.err;
 }
 
-// The verdict's rule. One seed has no spread of its own: however small its error against the
-// reference's floor, it cannot show the error within the target.
-TEST(BenchError, OneSeedReadsOkAtBestAndTwoCanReadOk) {
+// The verdict's rule. One seed has no spread of its own: however small or large its error
+// against the reference's floor, it cannot show the error within the target or beyond it.
+TEST(BenchError, OneSeedResolvesNeitherWayAndTwoCan) {
   bench::Stat one;
   one.n = 1;
   one.mean = 1.001;  // +0.1 %
@@ -481,9 +481,12 @@ TEST(BenchError, OneSeedReadsOkAtBestAndTwoCanReadOk) {
   EXPECT_EQ(e2.verdict, "ok");  // 0.1 % + 2 x 0.14 % <= 1 %
   two.stderr_ = 0.005;
   EXPECT_EQ(bench::error_of(two, 1.0, 0.001, 0.01).verdict, "ok?");  // 0.1 % + 2 x 0.51 % > 1 %
-  // Far outside, one seed still fails: its error is beyond the reference's noise and the target.
+  // Beyond the target by more than the reference's noise: not resolved either, a seed may spread
+  // that far (fig9-200: 2.2 % a seed).
   one.mean = 1.05;
-  EXPECT_EQ(bench::error_of(one, 1.0, 0.001, 0.01).verdict, "FAIL");
+  EXPECT_EQ(bench::error_of(one, 1.0, 0.001, 0.01).verdict, "FAIL?");
+  two.mean = 1.05;
+  EXPECT_EQ(bench::error_of(two, 1.0, 0.001, 0.01).verdict, "FAIL");  // 5 % - 2 x 0.51 % > 1 %
 }
 
 // A row that forces a skip off (simulation.pair_search, skip_walls, skip_rotation) must cost
