@@ -1834,7 +1834,8 @@ std::string table(const std::vector<SceneResult>& results, const Options& opt) {
       "floor = "
       "combined standard error (seeds of the configuration and of the reference); verdict against {} %: ok = "
       "|err| + 2 "
-      "floor <= target, ok? = within 2 floors of it, FAIL = beyond; one seed: ok? or FAIL? (its own spread unknown); sx = sigma_x at the "
+      "floor <= target, ok? = within 2 floors of it, FAIL = beyond; one seed: ok? or FAIL? (its own spread "
+      "unknown); sx = sigma_x at the "
       "reference's "
       "resonance (an "
       "extra run per seed, not timed); ledger = worst energy closing error.\n",
