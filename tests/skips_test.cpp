@@ -8,6 +8,8 @@
 
 #include <bit>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <string>
 
 #include "sim/design.h"
@@ -19,17 +21,16 @@ namespace {
 
 using nlohmann::json;
 
-// Steel balls in the paper's cavity on a structure driven near fn; `patch` merges on top.
+// The bench's baseline-16 (16 steel balls in the paper's cavity), driven ten times harder so
+// that the balls meet the x walls within the first periods, over a short window; `patch` merges
+// on top.
 Design scene(const json& patch) {
-  json j = json::parse(R"({
-    "structure":  { "mass": 0.573, "natural_frequency": 11.4, "damping_ratio": 0.02 },
+  std::ifstream in(std::filesystem::path(PDAMP_SOURCE_DIR) / "bench/baseline-16.json");
+  json j = json::parse(in);
+  j.merge_patch(json::parse(R"({
     "excitation": { "amplitude": 5.0e-4 },
-    "container":  { "length": 0.04, "width": 0.0476, "height": 0.1 },
-    "particles":  { "count": 16, "diameter": 0.0062, "density": 7800 },
-    "contact":    { "restitution": 0.75, "friction": 0.05,
-                    "wall_stiffness": 1.3e5, "particle_stiffness": 1.0e5 },
     "simulation": { "periods": 6, "transient_periods": 2, "seed": 3, "batches": 2 }
-  })");
+  })"));
   if (!patch.is_null()) j.merge_patch(patch);  // {} in a call is null, the scene as it is
   return design_from_json(j, "<skips scene>");
 }
@@ -55,7 +56,7 @@ TEST(Skips, TheModelSkipsWhatTheSceneDoesNotNeed) {
   const Model many = compile_model(scene({}), 11.4);
   EXPECT_EQ(many.pairs, PairSearch::list);
   EXPECT_TRUE(many.friction && many.wall_friction && many.part_friction);
-  // 16 balls of 6.2 mm cover a quarter of the 40 x 47.6 mm floor: no ball is clear of every
+  // 16 balls of 6.19 mm cover a quarter of the 40 x 47.6 mm floor: no ball is clear of every
   // wall at rest, and the early-out would cost more than it saves; 200 cover it 3 times over.
   EXPECT_FALSE(many.skip_walls);
   EXPECT_TRUE(compile_model(scene({{"particles", {{"count", 200}}}}), 11.4).skip_walls);
