@@ -214,28 +214,28 @@ const std::vector<Solver>& solvers() {
        "default with every pair of a cavity tested each step (simulation.pair_search brute): what the "
        "neighbour list buys a bed of 5 or more; one particle a cavity has no pairs to test",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
-       -1, "brute"},
+       -1, "brute", "", false, true},
       {"default-pairs-list",
        "default with the neighbour list kept even where no pair exists or few do (simulation.pair_search "
        "list): what skipping the search buys one particle a cavity, and brute force 2 to 4",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
-       -1, "list"},
+       -1, "list", "", false, true},
       {"default-walls-all",
        "default with every wall of a box tested for every particle each step (simulation.skip_walls "
        "false): the automatic choice below one floor's worth of balls",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
-       -1, "", "all"},
+       -1, "", "all", false, true},
       {"default-walls-cull",
        "default with the wall tests of a particle out of every wall's reach skipped (simulation.skip_walls "
        "true): the automatic choice from one floor's worth of balls",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
-       -1, "", "cull"},
+       -1, "", "cull", false, true},
       {"default-rotation",
        "default with tangential forces and spin computed even where friction is zero "
        "(simulation.skip_rotation false): what skipping them buys a frictionless scene (--set "
        "contact.friction=0); with friction it is the default",
        Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
-       -1, "", "", true},
+       -1, "", "", true, true},
       // clang-format on
   };
   return s;
@@ -342,6 +342,8 @@ Design configure(const Design& scene, const Solver& s, std::uint64_t seed) {
   if (s.points > 0) sim["points"] = s.points;
   if (s.target_stderr > 0 && early_stop_available()) sim["target_stderr"] = s.target_stderr;
   sim["free_flight"] = s.free_flight;
+  // The skips are the row's, as the fingerprint says: a scene's own are dropped.
+  for (const char* k : {"pair_search", "skip_walls", "skip_rotation"}) sim.erase(k);
   if (!s.pair_search.empty()) sim["pair_search"] = s.pair_search;
   if (!s.walls.empty()) sim["skip_walls"] = s.walls == "cull";
   if (s.rotation) sim["skip_rotation"] = false;
@@ -398,7 +400,8 @@ json scene_fingerprint(const Design& d) {
   j.erase("name");
   j.erase("description");
   j.erase("search");
-  // The bench sets these itself; a scene differing only in them is the same physics.
+  // The bench sets these itself (the skips per row, in configure()); a scene differing only in
+  // them is the same physics.
   if (j.contains("simulation") && j["simulation"].is_object())
     for (const char* k : {"periods", "transient_periods", "seed", "replicates", "points", "integrator",
                           "steps_per_contact", "time_step", "batches", "target_stderr", "batch_periods",
@@ -1256,8 +1259,14 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
     std::vector<std::uint64_t> seeds;
     for (int k = 0; k < opt.seeds; ++k) seeds.push_back(opt.seed_base + static_cast<std::uint64_t>(k));
     std::vector<std::vector<Design>> designs(list.size());
-    std::map<std::pair<int, double>, double>
-        sps;  // (integrator, dt) -> seconds per particle-step, one thread
+    // (integrator, dt, pair search, wall early-out, rotation) -> seconds per particle-step, one
+    // thread: the skip rows run the same step at another cost.
+    using CostKey = std::tuple<int, double, int, bool, bool>;
+    std::map<CostKey, double> sps;
+    const auto cost_key = [](const Solver& s, const Model& m) {
+      return CostKey(static_cast<int>(s.integrator), m.dt, static_cast<int>(m.pairs), m.skip_walls,
+                     m.friction);
+    };
     for (size_t c = 0; c < list.size(); ++c) {
       const Solver& s = *list[c];
       Row row;
@@ -1272,7 +1281,7 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
             "fixed window";
       const Design& d0 = designs[c][0];
       const Model m0 = compile_model(d0, f_res);
-      const auto key = std::pair(static_cast<int>(s.integrator), m0.dt);
+      const CostKey key = cost_key(s, m0);
       if (!sps.count(key)) sps[key] = seconds_per_particle_step(d0, f_res);
       const int parallel = std::min(threads, s.method == Method::sweep ? d0.simulation.points : 2);
       const double est = planned_work(d0, s, f_res) * sps[key] / parallel;
@@ -1304,7 +1313,7 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
         const Model m0 = compile_model(full, f_res);
         const double per_period =
             static_cast<double>(m0.steps_per_period) * m0.n;  // particle-steps per period, one run
-        const double sp = sps[std::pair(static_cast<int>(s.integrator), m0.dt)];
+        const double sp = sps[cost_key(s, m0)];
         // About a minute of measurement (at most max_seconds / 4) on `threads` frequencies at once.
         const double periods = std::clamp(std::floor(std::min(60.0, opt.max_seconds / 4) / (sp * per_period)),
                                           1.0, s.periods / 2);
@@ -1642,11 +1651,17 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
           }
           const std::string status = jr.at("status").get<std::string>();
           if (status != "ok") {  // scaled or skipped: no seeds to pool
-            if (row->evals.empty()) {
+            // A scaled row's cost is its measurement: kept, so that the pooled table, the speed
+            // factors and the picture have it, its wall time only from the pool's thread count.
+            // The first scaled row with such a time stands; a skipped one never replaces it.
+            const bool have_scaled = row->status == "scaled";
+            const bool timed_scaled = have_scaled && std::isfinite(row->seconds);
+            const bool take = row->evals.empty() && !timed_scaled && !(have_scaled && status != "scaled");
+            if (take) {
               row->status = status;
               row->note = jr.value("note", "");
-              // A scaled row's cost is its measurement: kept, so that the pooled table, the
-              // speed factors and the picture have it. Its wall time only on the pool's threads.
+              row->work = row->seconds = row->seconds_mean = row->cpu_seconds = row->rate = nan;
+              row->window_periods = nan;
               if (status == "scaled") {
                 row->work = number_or_nan(jr, "particle_steps");
                 row->cpu_seconds = number_or_nan(jr, "cpu_seconds");

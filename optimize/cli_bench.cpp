@@ -172,7 +172,8 @@ int run_bench(BenchArgs& a) {
     fmt::print("solvers:\n");
     size_t w = 0;
     for (const bench::Solver& s : bench::solvers()) w = std::max(w, s.name.size());
-    for (const bench::Solver& s : bench::solvers()) fmt::print("  {:<{}} {}\n", s.name, w, s.summary);
+    for (const bench::Solver& s : bench::solvers())
+      fmt::print("  {:<{}} {}{}\n", s.name, w, s.summary, s.on_request ? " (run only when named)" : "");
     fmt::print("early stop (simulation.target_stderr) in this build: {}\n",
                bench::early_stop_available() ? "yes" : "no");
     return 0;
@@ -329,7 +330,8 @@ int run_bench(BenchArgs& a) {
   if (!peer_only) {
     std::vector<const bench::Solver*> list;
     if (a.solvers.empty())
-      for (const bench::Solver& s : bench::solvers()) list.push_back(&s);
+      for (const bench::Solver& s : bench::solvers())
+        if (!s.on_request) list.push_back(&s);
     for (const std::string& n : a.solvers) {
       const bench::Solver* s = bench::find_solver(n);
       if (!s) {

@@ -484,9 +484,18 @@ json design_to_json(const Design& d) {
   if (s.start == Start::orbit) j["simulation"]["start"] = "orbit";
   if (s.orbit_damping_ratio != 0) j["simulation"]["orbit_damping_ratio"] = s.orbit_damping_ratio;
   if (s.free_flight) j["simulation"]["free_flight"] = true;
-  if (s.pair_search != PairChoice::automatic) {
-    const char* names[] = {"auto", "none", "brute", "list"};
-    j["simulation"]["pair_search"] = names[static_cast<int>(s.pair_search)];
+  switch (s.pair_search) {
+    case PairChoice::automatic:
+      break;
+    case PairChoice::none:
+      j["simulation"]["pair_search"] = "none";
+      break;
+    case PairChoice::brute:
+      j["simulation"]["pair_search"] = "brute";
+      break;
+    case PairChoice::list:
+      j["simulation"]["pair_search"] = "list";
+      break;
   }
   if (s.skip_walls != WallSkip::automatic) j["simulation"]["skip_walls"] = s.skip_walls == WallSkip::on;
   if (!s.skip_rotation) j["simulation"]["skip_rotation"] = false;

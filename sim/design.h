@@ -77,6 +77,8 @@ enum class Start { rest, orbit };
 // pair can touch), every pair for 2 to 4, a neighbour list beyond. The others force a search, to
 // measure what the automatic choice buys; none is refused where particles can touch.
 enum class PairChoice { automatic, none, brute, list };
+// The wall early-out: automatic (the scene decides, see compile_model), or forced on or off. Three
+// values because neither fixed choice is the cheaper one everywhere.
 enum class WallSkip { automatic, on, off };
 
 struct SimulationSpec {
@@ -106,7 +108,8 @@ struct SimulationSpec {
   int points = 21;                // frequency points of a sweep
   // Skips of stages a scene does not need, on by default. Turning one off changes the cost, not
   // the answer (the same numbers to the last bit where the stage only adds zeros): the bench's
-  // default-pairs-*, default-walls-all and default-rotation rows measure what each buys.
+  // default-pairs-*, default-walls-all, default-walls-cull and default-rotation rows measure what
+  // each buys.
   PairChoice pair_search = PairChoice::automatic;
   // box: no wall test for a particle that cannot reach a wall this step. The test costs about
   // what it saves a particle, so it pays only where a bed has particles clear of every wall:

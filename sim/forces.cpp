@@ -515,7 +515,9 @@ void compute_forces(const Model& m, const Config& c, ForceOut& out, GridScratch&
     // no episode to close: a test on local copies (the kernel's members would be reloaded
     // after every store to the force arrays). `reach` adds the step's travel. The six plane
     // tests are folded into one min and one max, which decide the same (the sign of a rounded
-    // difference is that of the exact one), and a particle out of reach pays for no more. A
+    // difference is that of the exact one; at a high plane, z < fl(dz - reach) against the
+    // contact's fl(z + r) - dz, they could differ only where fl(z + r) == dz exactly at a
+    // relative speed below about 1e-14 m/s), and a particle out of reach pays for no more. A
     // plane out of reach with no episode open is not visited: a particle of a bed's bottom
     // layer pays for the floor alone (bench/bed-1000).
     const double X = c.x, V = c.v, dx = m.dx, dy = m.dy, dz = m.dz, dt = m.dt;

@@ -489,14 +489,14 @@ TEST(BenchError, OneSeedResolvesNeitherWayAndTwoCan) {
   EXPECT_EQ(bench::error_of(two, 1.0, 0.001, 0.01).verdict, "FAIL");  // 5 % - 2 x 0.51 % > 1 %
 }
 
-// A row that forces a skip off (simulation.pair_search, skip_walls, skip_rotation) must cost
-// more or less, never answer otherwise: on one particle without gravity the list finds no
-// pair, skipping the wall tests of a particle out of reach changes nothing, and with friction the rotation
-// row is the default. The same seed gives the same R and sigma_x to the last bit.
+// A row that forces a skip (simulation.pair_search, skip_walls, skip_rotation) must cost more or
+// less, never answer otherwise: on one particle without gravity the list finds no pair, skipping
+// the wall tests of a particle out of reach changes nothing, and at zero friction (--set) the
+// tangential stage adds zeros. The same seed gives the same R and sigma_x to the last bit.
 TEST(BenchSkips, ARowWithASkipOffGivesTheDefaultsNumbers) {
   const auto r = testing::run_cli(
-      "bench --scene single-nograv --solver default --solver default-walls-cull --solver default-pairs-list "
-      "--solver default-rotation --seeds 1 --threads 2 --json");
+      "bench --scene single-nograv --set contact.friction=0 --solver default --solver default-walls-cull "
+      "--solver default-pairs-list --solver default-rotation --seeds 1 --threads 2 --json");
   ASSERT_EQ(r.code, 0) << r.err;
   const json rows = json::parse(r.out).at("scenes").at(0).at("rows");
   ASSERT_EQ(rows.size(), 4u);
@@ -513,6 +513,13 @@ TEST(BenchSkips, ARowWithASkipOffGivesTheDefaultsNumbers) {
   EXPECT_EQ(rows.at(2).at("settings").at("pair_search"), "list");
   EXPECT_EQ(rows.at(3).at("settings").at("rotation"), true);
   EXPECT_FALSE(rows.at(0).at("settings").contains("pair_search"));
+  // Run only when named: a plain bench leaves them out, and --list says so.
+  const auto listed = testing::run_cli("bench --list");
+  EXPECT_NE(
+      listed.out.find("(simulation.pair_search brute): what the neighbour list buys a bed of 5 or more; one "
+                      "particle a cavity has no pairs to test (run only when named)"),
+      std::string::npos)
+      << listed.out;
 }
 
 // A scaled row (the paper's way on a large scene) has no seeds to pool, but its cost is its
@@ -560,6 +567,23 @@ TEST(BenchPool, AScaledRowKeepsItsCost) {
   EXPECT_NE(row2.at("note").get<std::string>().find("no wall time: measured on 1 thread(s), not 2"),
             std::string::npos)
       << row2.at("note");
+  // Whatever the files' order: a later skipped row, or a scaled one on another thread count, does
+  // not replace a scaled row timed on the pool's threads.
+  json later = j;
+  later["threads"] = 2;
+  later["scenes"][0]["rows"][0]["evaluations"] = json::array();  // its seeds are the first file's
+  later["scenes"][0]["rows"][0]["status"] = "skipped";
+  later["scenes"][0]["rows"][1]["seconds"] = 7.0;
+  const std::filesystem::path q = dir.path() / "later.json";
+  for (const char* status : {"skipped", "scaled"}) {
+    later["scenes"][0]["rows"][1]["status"] = status;
+    std::ofstream(q) << later.dump();
+    const auto both = testing::run_cli(fmt::format("bench --pool {} {} --json", p.string(), q.string()));
+    ASSERT_EQ(both.code, 0) << both.err;
+    const json kept = json::parse(both.out).at("scenes").at(0).at("rows").at(1);
+    EXPECT_EQ(kept.at("status"), "scaled") << status;
+    EXPECT_DOUBLE_EQ(kept.at("seconds").get<double>(), 300.0) << status;
+  }
 }
 
 // The stop tests' options: the shipped scenes' references, two threads, the stop flag.

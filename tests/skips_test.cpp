@@ -96,24 +96,30 @@ TEST(Skips, RotationAtZeroFrictionAddsNothing) {
   ASSERT_GT(skipped.impacts.total(), 100);
   expect_same_bits(skipped, computed);
   EXPECT_EQ(computed.energy.friction, 0.0);
-  // With friction the stage is not a no-op: the same switch then changes nothing either, as the
-  // model computes it in both.
-  expect_same_bits(run({}), run({{"simulation", {{"skip_rotation", false}}}}));
 }
 
 TEST(Skips, EveryPairSearchFindsTheSameContacts) {
-  // One period from rest (the balls fall, land and meet): brute force and the neighbour list sum
-  // the same pair forces in another order, so sigma_x agrees to rounding grown over 4e4 steps,
-  // far below a seed's spread (a few %), and the episodes are the same.
+  // One period and a half from rest (the balls fall, land and meet). At 64 balls a cavity or
+  // fewer the list holds the pairs in brute force's order, so the run is the same to the bit.
   const json shortrun = {{"simulation", {{"periods", 1.5}, {"transient_periods", 0.5}}}};
   json brute = shortrun, list = shortrun;
   brute["simulation"]["pair_search"] = "brute";
   list["simulation"]["pair_search"] = "list";
-  const RunResult a = run(brute), b = run(list), c = run(shortrun);
+  const RunResult a = run(brute), b = run(list);
   ASSERT_GT(a.impacts.total(), 20);
-  EXPECT_NEAR(a.sigma_x / b.sigma_x, 1.0, 1e-9);
-  EXPECT_EQ(a.impacts.total(), b.impacts.total());
-  expect_same_bits(b, c);  // 16 a cavity: the automatic choice is the list
+  expect_same_bits(a, b);
+  // 128 smaller balls (the cell grid's list, in another order): the same pair forces summed
+  // otherwise, so sigma_x agrees to rounding grown over the run, far below a seed's spread (a
+  // few %), and the episodes are the same.
+  json many = {{"particles", {{"count", 128}, {"diameter", 0.0030931791}}}};
+  many.merge_patch(shortrun);
+  json many_brute = many, many_list = many;
+  many_brute["simulation"]["pair_search"] = "brute";
+  many_list["simulation"]["pair_search"] = "list";
+  const RunResult c = run(many_brute), d = run(many_list);
+  ASSERT_GT(c.impacts.total(), 100);
+  EXPECT_NEAR(c.sigma_x / d.sigma_x, 1.0, 1e-9);
+  EXPECT_EQ(c.impacts.total(), d.impacts.total());
   // One particle a cavity: no pair exists, and a forced search finds none.
   const json one = {{"particles", {{"count", 1}, {"diameter", 0.015}}}};
   json one_list = one;

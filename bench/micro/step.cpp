@@ -60,7 +60,9 @@ std::unique_ptr<Scene> settled(const std::string& name, double frequency, double
   j.merge_patch(nlohmann::json::parse(skip_off));
   sc->m = compile_model(design_from_json(j, name), frequency);  // the same physics and step
   sc->scratch = Scratch{};
-  prepare(sc->m, s, sc->scratch);  // the switched model's own pair list
+  // The switched model's own pair list. prepare() takes the leapfrog's half-step velocities for
+  // the step's: the forces of one step off, harmless for a timing.
+  prepare(sc->m, s, sc->scratch);
   return sc;
 }
 
