@@ -146,98 +146,107 @@ const std::vector<Solver>& solvers() {
   //   default -> default-pairs-brute, default-pairs-list, default-walls-all, default-walls-cull,
   //   default-rotation: a skip forced, the answer unchanged (tests/skips_test.cpp), so the time is what it
   //   buys.
-  static const std::vector<Solver> s = {
-      {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
-       Integrator::rk4, 0, 250, 50, 0, Method::sweep, 21},
-      {"rk4-peak", "paper with the peak search instead of the dense sweep", Integrator::rk4, 0, 250, 50, 0,
-       Method::peak, 0},
-      {"verlet-fixed", "paper with velocity Verlet instead of RK4", Integrator::verlet, 0, 250, 50, 0,
-       Method::sweep, 21},
-      {"verlet-peak", "Verlet, fixed 250 periods, peak search", Integrator::verlet, 0, 250, 50, 0,
-       Method::peak, 0},
-      {"verlet-early", "Verlet, early stop (target_stderr 0.01), dense 21-point sweep", Integrator::verlet, 0,
-       250, 50, 0.01, Method::sweep, 21},
-      {"default",
-       "the default: Verlet, early stop (target_stderr 0.01), peak search; a bed of 100 balls or more read "
-       "at its vertex from rest over the whole window (since session 11), placed from flanks at 0.85 of "
-       "the centre or more (since session 12), screened from rest and placed from a step either side with 6 "
-       "seeds each (since session 16)",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0},
-      {"default-25", "default at 25 steps per contact instead of 50: the step's cost against its error",
-       Integrator::verlet, 25, 250, 50, 0.01, Method::peak, 0},
-      {"default-fit", "default with R from a parabola through the top samples instead of the largest sample",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, true},
-      {"settled",
-       "default with a 100-period transient and 4 seeds at the samples near the top: what a dense bed's slow "
-       "settling and seed spread ask for (session 5)",
-       Integrator::verlet, 0, 250, 100, 0.01, Method::peak, 0, false, 4},
-      {"free-flight",
-       "default with free flight: while no contact is in reach the particles jump along their parabolas "
-       "and the structure steps alone (simulation.free_flight)",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, true},
-      {"window",
-       "verlet-peak with 4 seeds at the samples near the top: the paper's whole window (model.md) for a bed "
-       "that settles for longer than an early stop looks (session 7)",
-       Integrator::verlet, 0, 250, 50, 0, Method::peak, 0, false, 4},
-      {"default-cold",
-       "default with every run from rest: no warm starts on the equivalent linear orbit after the first "
-       "round (peak.warm_transient 0); a bed of 100 balls or more screens from rest in the default too "
-       "(since session 16)",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true},
-      {"default-max",
-       "default with R the largest sample: no last sample at the vertex with fresh seeds "
-       "(peak.vertex_replicates 0)",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, true},
-      {"default-fine",
-       "default with a bed's screening runs (guards, flanks) at the scene's step, not 25 steps per contact "
-       "(peak.screen_steps_per_contact 0)",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, true},
-      {"default-s7", "default-cold, default-max and default-fine at once: the default before session 8",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true, true, true, 0},
-      {"default-early",
-       "default with a bed of 100 balls or more read at its vertex warm and early-stopped like its "
-       "neighbours "
-       "(peak.window_particles 0): the default before session 11",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, 0},
-      {"default-flank0",
-       "default with a large bed's vertex placed from the first top three close enough, whatever their "
-       "flanks (peak.vertex_flank 0): the default of session 11",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, 0},
-      {"default-screen1",
-       "default with a large bed's vertex placed from the top three as found, one seed each "
-       "(peak.vertex_screen 1): session 15's placement, screened from rest",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
-       1},
-      // clang-format would put every field of a row with two strings on a line of its own.
-      // clang-format off
-      {"default-pairs-brute",
-       "default with every pair of a cavity tested each step (simulation.pair_search brute): what the "
-       "neighbour list buys a bed of 5 or more; one particle a cavity has no pairs to test",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
-       -1, "brute", "", false, true},
-      {"default-pairs-list",
-       "default with the neighbour list kept even where no pair exists or few do (simulation.pair_search "
-       "list): what skipping the search buys one particle a cavity, and brute force 2 to 4",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
-       -1, "list", "", false, true},
-      {"default-walls-all",
-       "default with every wall of a box tested for every particle each step (simulation.skip_walls "
-       "false): the automatic choice below one floor's worth of balls",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
-       -1, "", "all", false, true},
-      {"default-walls-cull",
-       "default with the wall tests of a particle out of every wall's reach skipped (simulation.skip_walls "
-       "true): the automatic choice from one floor's worth of balls",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
-       -1, "", "cull", false, true},
-      {"default-rotation",
-       "default with tangential forces and spin computed even where friction is zero "
-       "(simulation.skip_rotation false): what skipping them buys a frictionless scene (--set "
-       "contact.friction=0); with friction it is the default",
-       Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
-       -1, "", "", true, true},
-      // clang-format on
-  };
+  static const std::vector<Solver> s = [] {
+    std::vector<Solver> v = {
+        {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
+         Integrator::rk4, 0, 250, 50, 0, Method::sweep, 21},
+        {"rk4-peak", "paper with the peak search instead of the dense sweep", Integrator::rk4, 0, 250, 50, 0,
+         Method::peak, 0},
+        {"verlet-fixed", "paper with velocity Verlet instead of RK4", Integrator::verlet, 0, 250, 50, 0,
+         Method::sweep, 21},
+        {"verlet-peak", "Verlet, fixed 250 periods, peak search", Integrator::verlet, 0, 250, 50, 0,
+         Method::peak, 0},
+        {"verlet-early", "Verlet, early stop (target_stderr 0.01), dense 21-point sweep", Integrator::verlet,
+         0, 250, 50, 0.01, Method::sweep, 21},
+        {"default",
+         "the default: Verlet, early stop (target_stderr 0.01), peak search; a bed of 100 balls or more read "
+         "at its vertex from rest over the whole window (since session 11), placed from flanks at 0.85 of "
+         "the centre or more (since session 12), screened from rest and placed from a step either side with "
+         "6 "
+         "seeds each (since session 16)",
+         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0},
+        {"default-25", "default at 25 steps per contact instead of 50: the step's cost against its error",
+         Integrator::verlet, 25, 250, 50, 0.01, Method::peak, 0},
+        {"default-fit",
+         "default with R from a parabola through the top samples instead of the largest sample",
+         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, true},
+        {"settled",
+         "default with a 100-period transient and 4 seeds at the samples near the top: what a dense bed's "
+         "slow "
+         "settling and seed spread ask for (session 5)",
+         Integrator::verlet, 0, 250, 100, 0.01, Method::peak, 0, false, 4},
+        {"free-flight",
+         "default with free flight: while no contact is in reach the particles jump along their parabolas "
+         "and the structure steps alone (simulation.free_flight)",
+         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, true},
+        {"window",
+         "verlet-peak with 4 seeds at the samples near the top: the paper's whole window (model.md) for a "
+         "bed "
+         "that settles for longer than an early stop looks (session 7)",
+         Integrator::verlet, 0, 250, 50, 0, Method::peak, 0, false, 4},
+        {"default-cold",
+         "default with every run from rest: no warm starts on the equivalent linear orbit after the first "
+         "round (peak.warm_transient 0); a bed of 100 balls or more screens from rest in the default too "
+         "(since session 16)",
+         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true},
+        {"default-max",
+         "default with R the largest sample: no last sample at the vertex with fresh seeds "
+         "(peak.vertex_replicates 0)",
+         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, true},
+        {"default-fine",
+         "default with a bed's screening runs (guards, flanks) at the scene's step, not 25 steps per contact "
+         "(peak.screen_steps_per_contact 0)",
+         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, true},
+        {"default-s7", "default-cold, default-max and default-fine at once: the default before session 8",
+         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true, true, true, 0},
+        {"default-early",
+         "default with a bed of 100 balls or more read at its vertex warm and early-stopped like its "
+         "neighbours "
+         "(peak.window_particles 0): the default before session 11",
+         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, 0},
+        {"default-flank0",
+         "default with a large bed's vertex placed from the first top three close enough, whatever their "
+         "flanks (peak.vertex_flank 0): the default of session 11",
+         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, 0},
+        {"default-screen1",
+         "default with a large bed's vertex placed from the top three as found, one seed each "
+         "(peak.vertex_screen 1): session 15's placement, screened from rest",
+         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
+         1},
+    };
+    // The skip rows: the default with one skip forced, run only when named.
+    const Solver def = *std::find_if(v.begin(), v.end(), [](const Solver& r) { return r.name == "default"; });
+    const auto skip = [&](const char* name, const char* summary, auto force) {
+      Solver r = def;
+      r.name = name;
+      r.summary = summary;
+      r.on_request = true;
+      force(r);
+      v.push_back(r);
+    };
+    skip("default-pairs-brute",
+         "default with every pair of a cavity tested each step (simulation.pair_search brute): what the "
+         "neighbour list buys a bed of 5 or more; one particle a cavity has no pairs to test",
+         [](Solver& r) { r.pair_search = "brute"; });
+    skip("default-pairs-list",
+         "default with the neighbour list kept even where no pair exists or few do (simulation.pair_search "
+         "list): what skipping the search buys one particle a cavity, and brute force 2 to 4",
+         [](Solver& r) { r.pair_search = "list"; });
+    skip("default-walls-all",
+         "default with every wall of a box tested for every particle each step (simulation.skip_walls "
+         "false): the automatic choice below one floor's worth of balls",
+         [](Solver& r) { r.walls = "all"; });
+    skip("default-walls-cull",
+         "default with the wall tests of a particle out of every wall's reach skipped (simulation.skip_walls "
+         "true): the automatic choice from one floor's worth of balls",
+         [](Solver& r) { r.walls = "cull"; });
+    skip("default-rotation",
+         "default with tangential forces and spin computed even where friction is zero "
+         "(simulation.skip_rotation false): what skipping them buys a frictionless scene (--set "
+         "contact.friction=0); with friction it is the default",
+         [](Solver& r) { r.rotation = true; });
+    return v;
+  }();
   return s;
 }
 
@@ -1672,7 +1681,6 @@ std::vector<SceneResult> pool(const std::vector<PooledFile>& files, const std::s
                   row->seconds_mean = number_or_nan(jr, "seconds_mean");
                   row->rate = number_or_nan(jr, "particle_steps_per_second");
                 } else {
-                  row->seconds = row->seconds_mean = row->rate = nan;
                   row->note +=
                       fmt::format("; no wall time: measured on {} thread(s), not {}", ran_on, opt.threads);
                 }

@@ -2,9 +2,11 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <numbers>
 #include <set>
 #include <sstream>
@@ -39,6 +41,12 @@ bool valid_utf8(const std::string& s) {
 std::string join(const std::string& path, const std::string& key) { return path.empty() ? key : path + "." + key; }
 
 // Reads one JSON object; every key must be taken, or finish() reports it as unknown.
+// simulation.pair_search's names, for reading and writing a design.
+constexpr std::pair<const char*, PairChoice> kPairChoices[] = {{"auto", PairChoice::automatic},
+                                                               {"none", PairChoice::none},
+                                                               {"brute", PairChoice::brute},
+                                                               {"list", PairChoice::list}};
+
 class Section {
  public:
   Section(const json& j, std::string path, const std::string& source)
@@ -333,16 +341,11 @@ Design design_from_json(const json& j, const std::string& source) {
     d.simulation.min_batches = static_cast<int>(s.integer("min_batches", false, 8, 2, 10000));
     d.simulation.free_flight = s.boolean("free_flight", false);
     const std::string pairs = s.text("pair_search", "auto");
-    if (pairs == "auto")
-      d.simulation.pair_search = PairChoice::automatic;
-    else if (pairs == "none")
-      d.simulation.pair_search = PairChoice::none;
-    else if (pairs == "brute")
-      d.simulation.pair_search = PairChoice::brute;
-    else if (pairs == "list")
-      d.simulation.pair_search = PairChoice::list;
-    else
+    const auto named = std::find_if(std::begin(kPairChoices), std::end(kPairChoices),
+                                    [&](const auto& c) { return pairs == c.first; });
+    if (named == std::end(kPairChoices))
       s.fail(s.at("pair_search"), "must be \"auto\", \"none\", \"brute\" or \"list\"", json(pairs));
+    d.simulation.pair_search = named->second;
     // Without a pair search two particles of a cavity would pass through each other.
     if (d.simulation.pair_search == PairChoice::none && d.particles.count > 1)
       s.fail(s.at("pair_search"),
@@ -484,19 +487,9 @@ json design_to_json(const Design& d) {
   if (s.start == Start::orbit) j["simulation"]["start"] = "orbit";
   if (s.orbit_damping_ratio != 0) j["simulation"]["orbit_damping_ratio"] = s.orbit_damping_ratio;
   if (s.free_flight) j["simulation"]["free_flight"] = true;
-  switch (s.pair_search) {
-    case PairChoice::automatic:
-      break;
-    case PairChoice::none:
-      j["simulation"]["pair_search"] = "none";
-      break;
-    case PairChoice::brute:
-      j["simulation"]["pair_search"] = "brute";
-      break;
-    case PairChoice::list:
-      j["simulation"]["pair_search"] = "list";
-      break;
-  }
+  if (s.pair_search != PairChoice::automatic)
+    for (const auto& [name, choice] : kPairChoices)
+      if (choice == s.pair_search) j["simulation"]["pair_search"] = name;
   if (s.skip_walls != WallSkip::automatic) j["simulation"]["skip_walls"] = s.skip_walls == WallSkip::on;
   if (!s.skip_rotation) j["simulation"]["skip_rotation"] = false;
   return j;

@@ -75,24 +75,16 @@ Model compile_model(const Design& d, double frequency_hz) {
   // bed-1000, 2.7 and 5.4 floors deep). A bed has particles clear of the walls once it is more
   // than a layer deep: the automatic choice keeps the test from one floor's worth of balls.
   const double floor_layers = m.n * std::numbers::pi * r * r / (m.units * m.dx * m.dy);
-  switch (d.simulation.skip_walls) {
-    case WallSkip::automatic:
-      m.skip_walls = floor_layers >= 1;
-      break;
-    case WallSkip::on:
-      m.skip_walls = true;
-      break;
-    case WallSkip::off:
-      m.skip_walls = false;
-      break;
-  }
+  m.skip_walls = d.simulation.skip_walls == WallSkip::automatic ? floor_layers >= 1
+                                                                : d.simulation.skip_walls == WallSkip::on;
+  // A forced search is taken as it is (the design reader refuses none where particles can touch).
   switch (d.simulation.pair_search) {
     case PairChoice::automatic:
       m.pairs = per_unit <= 1 ? PairSearch::none : per_unit <= 4 ? PairSearch::brute : PairSearch::list;
       break;
     case PairChoice::none:
       m.pairs = PairSearch::none;
-      break;  // the design reader allows it for one a cavity
+      break;
     case PairChoice::brute:
       m.pairs = PairSearch::brute;
       break;
