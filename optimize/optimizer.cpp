@@ -247,14 +247,23 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
         res.notes.push_back("confirmation cut short by the time limit");
         break;
       }
+      Confirmation c{e->point, e->ratio, e->ratio_stderr, e->replicates};
       if (!guarded([&] { obj.top_up(e->point, s.confirm_replicates); })) break;
+      // top_up pools the new replicates into the cached evaluation that e points to.
+      c.ratio = e->ratio;
+      c.ratio_stderr = e->ratio_stderr;
+      c.peak_frequency = e->peak_frequency;
+      c.replicates = e->replicates;
+      res.confirmations.push_back(c);
       ++confirmed;
     }
     // A candidate that was not topped up competes on fewer seeds: only the confirmed ones may win.
     if (confirmed > 0) {
-      best = cand[0];
+      int chosen = 0;
       for (int i = 1; i < confirmed; ++i)
-        if (cand[i]->ratio < best->ratio) best = cand[i];
+        if (cand[i]->ratio < cand[chosen]->ratio) chosen = i;
+      best = cand[chosen];
+      res.confirmations[chosen].chosen = true;
     }
   }
   const DesignPoint opt_point = best->point;

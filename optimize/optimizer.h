@@ -62,6 +62,18 @@ struct Optimum {
   std::vector<std::string> violations;  // empty when feasible
 };
 
+// A candidate of the confirmation step: its R as the search read it, and on the pooled seeds after
+// the extra replicates. The optimum is the confirmed candidate with the lowest pooled R, which
+// need not be the search's lowest reading (a reading low on its own seeds' noise).
+struct Confirmation {
+  DesignPoint point;
+  double ratio_before = 0, ratio_stderr_before = 0;
+  int replicates_before = 0;
+  double ratio = 0, ratio_stderr = 0, peak_frequency = 0;
+  int replicates = 0;
+  bool chosen = false;
+};
+
 struct OptimizeResult {
   SearchSpec spec;
   Design design;  // as evaluated: search.simulation applied
@@ -74,6 +86,7 @@ struct OptimizeResult {
   double response_max_ratio = 0;          // largest sample of the response curve / sigma_x0 max
   std::vector<Evaluation> line;            // evaluations on the optimum's clearance line, ascending
   std::vector<HistoryEntry> history;
+  std::vector<Confirmation> confirmations;  // in the order confirmed (lowest search reading first)
   std::vector<std::uint64_t> seeds;  // replicates 0 .. replicates + confirm_replicates - 1
   int evaluations = 0, simulations = 0, cache_hits = 0;
   double sigma_x0_max = 0;

@@ -129,6 +129,18 @@ std::string convergence_script(const OptimizeResult& r) {
 
 std::string fmt_mm(double m) { return fmt::format("{:.3f}", 1e3 * m); }
 
+// Why the search stopped. With several counts each ran its own search on a share of
+// search.max_evals, so each count's reason is given: the last count's alone ("max_evals (4)
+// reached" under a max_evals of 8) reads as if the setting had been ignored.
+std::string search_summary(const OptimizeResult& r) {
+  std::vector<std::string> per;
+  for (const CountSearch& cs : r.counts)
+    if (cs.feasible) per.push_back(fmt::format("N = {}: {}", cs.count, cs.outcome.stop_reason));
+  if (per.size() < 2) return r.stop_reason;
+  return fmt::format("search.max_evals {} shared over {} counts; {}", r.spec.max_evals, per.size(),
+                     fmt::join(per, "; "));
+}
+
 }  // namespace
 
 std::string run_gnuplot(const std::string& body, const std::string& out) {
@@ -243,6 +255,20 @@ nlohmann::json result_json(const OptimizeResult& r, const std::string& reproduce
     hist.push_back(x);
   }
   j["history"] = hist;
+  json conf = json::array();
+  for (const Confirmation& c : r.confirmations) {
+    json x = point_json(c.point);
+    x.update({{"ratio_before", c.ratio_before},
+              {"ratio_stderr_before", c.ratio_stderr_before},
+              {"replicates_before", c.replicates_before},
+              {"ratio", c.ratio},
+              {"ratio_stderr", c.ratio_stderr},
+              {"replicates", c.replicates},
+              {"peak_frequency_hz", c.peak_frequency},
+              {"chosen", c.chosen}});
+    conf.push_back(x);
+  }
+  j["confirmation"] = conf;
   json resp = json::array();
   for (const FrequencyResult& f : r.response)
     resp.push_back({{"frequency_hz", f.frequency},
@@ -296,7 +322,12 @@ std::string text_report(const OptimizeResult& r, const std::string& reproduce) {
                      p.amplitude, edge_note(a, true, false).empty() ? "" : "; " + edge_note(a, true, false),
                      edge_note(a, false, false).empty() ? "" : "; " + edge_note(a, false, false));
   }
-  s += fmt::format("  search      {}\n", r.stop_reason);
+  s += fmt::format("  search      {}\n", search_summary(r));
+  for (const Confirmation& c : r.confirmations)
+    s += fmt::format(
+        "  confirmed   N = {}, dx = {} mm: R {:.4f} +- {:.4f} ({} replicates) -> {:.4f} +- {:.4f} ({}){}\n",
+        c.point.count, fmt_mm(c.point.length), c.ratio_before, c.ratio_stderr_before, c.replicates_before,
+        c.ratio, c.ratio_stderr, c.replicates, c.chosen ? ": the optimum" : "");
   for (const std::string& n : r.notes) s += fmt::format("  note        {}\n", n);
   if (!r.best.feasible)
     for (const std::string& v : r.best.violations) s += fmt::format("  VIOLATION   {}\n", v);
@@ -355,6 +386,40 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
     m += fmt::format("| peak frequency | {:.3f} Hz (bare: {:.3f} mm r.m.s. at the band maximum) |\n", e.peak_frequency,
                      1e3 * s0);
     m += fmt::format("| constraints | {} |\n\n", r.best.feasible ? "all satisfied" : "VIOLATED");
+    if (!r.confirmations.empty()) {
+      m += "## How the optimum was chosen\n\n";
+      m += fmt::format(
+          "The search's designs within {:g} standard errors of its lowest R were run again on {} more "
+          "replicates (further seeds, at the samples that decide their maximum), and the optimum is "
+          "the lowest R on the pooled seeds:\n\n",
+          2 * r.spec.noise_factor, r.spec.confirm_replicates);
+      m += "| N | dx [mm] | d [mm] | R as searched | +- | replicates | R pooled | +- | replicates | |\n"
+           "|---|---|---|---|---|---|---|---|---|---|\n";
+      for (const Confirmation& c : r.confirmations)
+        m += fmt::format("| {} | {} | {} | {:.4f} | {:.4f} | {} | {:.4f} | {:.4f} | {} | {} |\n",
+                         c.point.count, fmt_mm(c.point.length), fmt_mm(c.point.diameter), c.ratio_before,
+                         c.ratio_stderr_before, c.replicates_before, c.ratio, c.ratio_stderr, c.replicates,
+                         c.chosen ? "**optimum**" : "");
+      const Confirmation& first = r.confirmations.front();
+      if (!first.chosen)
+        m += fmt::format(
+            "\nThe search's lowest reading, N = {} at dx = {} mm (R {:.4f} +- {:.4f} on {} replicates), "
+            "did not hold on the pooled seeds ({:.4f} +- {:.4f} on {}).\n",
+            first.point.count, fmt_mm(first.point.length), first.ratio_before, first.ratio_stderr_before,
+            first.replicates_before, first.ratio, first.ratio_stderr, first.replicates);
+      // A runner-up within the noise is as good a design on this evidence; the client may prefer it.
+      const auto chosen =
+          std::find_if(r.confirmations.begin(), r.confirmations.end(), [](auto& c) { return c.chosen; });
+      for (const Confirmation& c : r.confirmations)
+        if (!c.chosen && chosen != r.confirmations.end() &&
+            c.ratio - chosen->ratio <= 2 * std::hypot(c.ratio_stderr, chosen->ratio_stderr))
+          m += fmt::format(
+              "\nN = {} at dx = {} mm is within the noise of the optimum (R higher by {:.4f} +- {:.4f}): "
+              "on this evidence as good a design.\n",
+              c.point.count, fmt_mm(c.point.length), c.ratio - chosen->ratio,
+              std::hypot(c.ratio_stderr, chosen->ratio_stderr));
+      m += "\n";
+    }
     const Margin& c = r.clearance;
     m += "## Robustness\n\n";
     m += fmt::format("With N, d and the density held, R stays within R_opt (1 + {}) = {:.4f} for gap clearances from "
@@ -413,6 +478,9 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
                    r.spec.peak.screen > 0 ? std::min(r.spec.peak.screen, r.design.simulation.replicates)
                                           : r.design.simulation.replicates,
                    r.design.simulation.replicates, r.spec.confirm_replicates, r.design.simulation.seed);
+  std::string seeds;
+  for (std::uint64_t x : r.seeds) seeds += fmt::format("{} ", x);
+  m += fmt::format("    {}\n\n", seeds);
   {
     // A bed's settings, those that are on.
     const PeakSpec& pk = r.spec.peak;
@@ -445,9 +513,6 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
       m += fmt::format("A bed (at least {} particles per cavity) differs: {}.\n\n", pk.bed_particles,
                        fmt::join(bed, "; "));
   }
-  std::string seeds;
-  for (std::uint64_t x : r.seeds) seeds += fmt::format("{} ", x);
-  m += fmt::format("    {}\n\n", seeds);
   m += "Search settings:\n\n```json\n" + to_json(r.spec).dump(2) + "\n```\n";
   write_file_atomic(path, m);
   written.push_back(path);

@@ -927,6 +927,88 @@ TEST(Optimize, SameSeedsGiveTheSameReport) {
   EXPECT_NE(strip(result_json(a, "x")), strip(result_json(c, "x")));
 }
 
+TEST(Optimize, TheConfirmationIsRecordedAndDecides) {
+  // Two counts and the chaotic side of the single ball's clearance line, so that readings are
+  // noisy and the search's lowest need not survive its extra seeds.
+  const Design d = single({{"simulation.replicates", 2},
+                           {"search.counts", json::array({1, 2})},
+                           {"container.width", 0.030},
+                           {"search.length", json::array({0.040, 0.052})}});
+  SearchSpec s = read_search_spec(d);
+  s.max_evals = 8;
+  s.confirm_replicates = 2;
+  s.confirm_candidates = 3;
+  s.robustness.max_evals = 0;
+  RunOptions ro;
+  ro.threads = 2;
+  ro.amplitude = false;
+  ro.curve = false;
+  const OptimizeResult r = optimize_design(d, s, ro);
+  ASSERT_TRUE(r.found);
+  ASSERT_GE(r.confirmations.size(), 1u);
+  ASSERT_LE(r.confirmations.size(), 3u);
+  int chosen = 0;
+  double lowest_before = 1e9;
+  for (const HistoryEntry& h : r.history)
+    if (h.phase == "search") lowest_before = std::min(lowest_before, h.ratio);
+  // The first candidate is the search's lowest reading, and every candidate's "before" is what
+  // the search read: the history holds it as evaluated.
+  EXPECT_EQ(r.confirmations.front().ratio_before, lowest_before);
+  for (const Confirmation& c : r.confirmations) {
+    const auto h = std::find_if(r.history.begin(), r.history.end(),
+                                [&](const HistoryEntry& e) { return e.point == c.point; });
+    ASSERT_NE(h, r.history.end());
+    EXPECT_EQ(c.ratio_before, h->ratio);
+    EXPECT_EQ(c.ratio_stderr_before, h->ratio_stderr);
+    EXPECT_LE(c.ratio_before,
+              lowest_before +
+                  2 * std::hypot(c.ratio_stderr_before, r.confirmations.front().ratio_stderr_before) + 1e-15);
+    EXPECT_GT(c.replicates, c.replicates_before) << "no replicate was added at the deciding sample";
+    EXPECT_GE(c.ratio, r.best.eval.ratio) << "a confirmed candidate pooled below the optimum";
+    if (c.chosen) {
+      ++chosen;
+      EXPECT_EQ(c.point, r.best.eval.point);
+      EXPECT_EQ(c.ratio, r.best.eval.ratio);
+      EXPECT_EQ(c.replicates, r.best.eval.replicates);
+    }
+  }
+  EXPECT_EQ(chosen, 1);
+  // Reported everywhere.
+  const json j = result_json(r, "x");
+  ASSERT_EQ(j["confirmation"].size(), r.confirmations.size());
+  EXPECT_EQ(j["confirmation"][0]["ratio_before"].get<double>(), lowest_before);
+  const std::string text = text_report(r, "x");
+  EXPECT_NE(text.find(": the optimum"), std::string::npos) << text;
+  EXPECT_NE(text.find("shared over 2 counts; N = 1: "), std::string::npos) << text;
+  const fs::path md = fs::temp_directory_path() / fmt::format("pdamp-confirm-{}.md", getpid());
+  write_markdown_report(r, md.string(), "x");
+  std::stringstream ss;
+  ss << std::ifstream(md).rdbuf();
+  EXPECT_NE(ss.str().find("## How the optimum was chosen"), std::string::npos);
+  EXPECT_NE(ss.str().find("**optimum**"), std::string::npos);
+  // Where the lowest reading did not hold, the report says so, and names a runner-up within the noise.
+  if (r.confirmations.size() >= 2) {
+    OptimizeResult o = r;
+    o.confirmations[0].chosen = false;
+    o.confirmations[1].chosen = true;
+    o.confirmations[0].ratio = o.confirmations[1].ratio + o.confirmations[1].ratio_stderr;
+    write_markdown_report(o, md.string(), "x");
+    std::stringstream so;
+    so << std::ifstream(md).rdbuf();
+    EXPECT_NE(
+        so.str().find("The search's lowest reading, N = " + std::to_string(o.confirmations[0].point.count)),
+        std::string::npos);
+    EXPECT_NE(so.str().find("is within the noise of the optimum"), std::string::npos);
+  }
+  for (const char* pic : {"-response.svg", "-clearance.svg", "-convergence.svg", ".md"})
+    fs::remove(fs::temp_directory_path() / fmt::format("pdamp-confirm-{}{}", getpid(), pic));
+  // Without a confirmation step there is nothing to report.
+  s.confirm_replicates = 0;
+  const OptimizeResult n = optimize_design(d, s, ro);
+  EXPECT_TRUE(n.confirmations.empty());
+  EXPECT_TRUE(result_json(n, "x")["confirmation"].empty());
+}
+
 TEST(Report, MarkdownWithPictures) {
   const Design d = single();
   SearchSpec s = read_search_spec(d);
