@@ -792,21 +792,31 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
   else
     horizons = {0.5, 1, 2, 4, 8, 16};
   Trial best;
-  bool have = false;
+  bool have = false, converged = false;
   for (double h : horizons) {
     check_stop(log);
     Trial t = run_trial(h);
     const bool ok = converges(t);
     say(log, fmt::format("{}: step check over {} period(s): {}", scene.name, h,
-                         ok ? "converges" : "does not converge (chaos)"));
+                         res.size() < 3 ? "two resolutions: the change is measured, its shrinking cannot be"
+                         : ok           ? "converges"
+                                        : "does not converge (chaos)"));
     if (ok || !have) {
       best = std::move(t);
       have = true;
     }
+    converged |= ok;
     if (!ok) break;
   }
   ref.check_periods = best.horizon;
-  // The reference resolution: the coarsest whose halving changes sigma_x by < 0.1 % for every seed.
+  // The check separates the step's error from chaos only where the changes on halving shrink
+  // as the step falls: a change that does not shrink is the trajectories parting (or an impact's
+  // onset moving between steps), and on a short horizon it is small at any step. A bed parts
+  // from the first tenth of a period (fig9-200: changes of 1e-4 to 6e-4 from 25 to 200 steps
+  // per contact, none shrinking), and two resolutions cannot show a shrink at all. The choice
+  // below is the same either way (the rule: halving changes sigma_x by < 0.1 %); the
+  // text says whether the check could tell, and that the half-step measurement is the test.
+  const bool established = converged && res.size() >= 3;
   int chosen = static_cast<int>(res.size()) - 1;
   for (int i = 0; i + 1 < static_cast<int>(res.size()); ++i) {
     double worst = 0;
@@ -817,6 +827,7 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
       break;
     }
   }
+  const bool within = ref.check_spread > 0 || chosen + 1 < static_cast<int>(res.size());
   const std::vector<double>& v0 = best.rk4[0];
   const double finest = v0.back();
   for (size_t i = 0; i < res.size(); ++i) {
@@ -864,28 +875,50 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
   }
   ref.integrator = integ;
   ref.steps_per_contact = spc;
+  const std::string verlet_note =
+      "; Verlet at this resolution is within 0.1 % of the finest RK4 on the check where the table says so";
+  const std::string untested = plan.stat_check
+                                   ? " (the half-step measurement below is the test)"
+                                   : " (the half-step measurement, which is the test, was skipped)";
+  const std::string change =
+      within
+          ? fmt::format(
+                "RK4 at {} steps per contact changes sigma_x by {:.2g} at most on halving the step (< 0.1 %)",
+                spc_rk4, ref.check_spread)
+          : fmt::format(
+                "no halving changed sigma_x by less than 0.1 % for every start, so the finest, RK4 at {} "
+                "steps per contact, is used",
+                spc_rk4);
+  const std::string verdict =
+      established
+          ? fmt::format(
+                "this is the longest horizon of those tried on which the change on halving the step "
+                "shrinks as the step falls for every start (further out the trajectories part, chaos, "
+                "and a change measures that, not the step). {}",
+                change)
+      : res.size() < 3
+          ? fmt::format(
+                "{}; but with two resolutions the check cannot see the change shrink as the step falls, "
+                "so it cannot tell the step's error from the trajectories parting (chaos): it does not "
+                "establish the step's convergence{}",
+                change, untested)
+          : fmt::format(
+                "on no horizon tried did the change on halving shrink as the step fell for every "
+                "start (the trajectories part from the first horizon, chaos, or an impact's onset "
+                "moves between steps). {}; but the check does not establish the step's convergence{}",
+                change, untested);
   ref.how = fmt::format(
       "From {} start(s) at {:.4g} Hz ({}), sigma_x over the first {} period(s) with RK4 at "
-      "{} steps per "
-      "contact: this is the longest horizon of those tried on which the change on halving the step shrinks "
-      "as the step "
-      "falls for every start (further out the trajectories part, chaos, and a change measures that, not the "
-      "step). RK4 "
-      "at {} steps per contact changes sigma_x by {:.2g} at most on halving the step (< 0.1 %). The "
-      "measurement uses {} "
-      "at {} steps per contact{}.",
+      "{} steps per contact: {}. The measurement uses {} at {} steps per contact{}.",
       ref.check_seeds.size(), f_c,
       plan.frequencies.empty() ? "the coarse maximum" : "the middle given frequency", best.horizon,
-      fmt::join(res, ", "), spc_rk4, ref.check_spread, integ, spc,
+      fmt::join(res, ", "), verdict, integ, spc,
       integ == "rk4" ? ""
       : plan.integrator == "verlet"
-          ? fmt::format(" (Verlet as asked, --ref-integrator verlet; RK4 was estimated at {:.0f} CPU s; "
-                        "Verlet at this "
-                        "resolution is within 0.1 % of the finest RK4 on the check where the table says so)",
-                        est)
-          : fmt::format(" (RK4 was estimated at {:.0f} CPU s, over the budget of {:.0f} s; Verlet at this "
-                        "resolution is within 0.1 % of the finest RK4 on the check where the table says so)",
-                        est, plan.budget_seconds));
+          ? fmt::format(" (Verlet as asked, --ref-integrator verlet; RK4 was estimated at {:.0f} CPU s{})",
+                        est, verlet_note)
+          : fmt::format(" (RK4 was estimated at {:.0f} CPU s, over the budget of {:.0f} s{})", est,
+                        plan.budget_seconds, verlet_note));
   say(log, fmt::format("{}: reference integrator {} at {} steps per contact", scene.name, integ, spc));
 
   // 4. Measure around the coarse maximum; extend while the largest fine point is at an end.

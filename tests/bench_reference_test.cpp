@@ -745,4 +745,48 @@ TEST(BenchTable, SaysWhereRowsReadRAndWhenTheReferencesTopIsAtTheEdgeOfItsPoints
 }
 
 }  // namespace
+TEST(BenchReference, TheStepCheckSaysWhetherItSawTheChangeShrink) {
+  // The check tells the step's error from chaos only where the change on halving shrinks as the
+  // step falls. One ball at 11.4 Hz: it does over the first period (as in
+  // bench/reference/single-nograv.json), and the text says so.
+  const std::string plan =
+      "--scene single-nograv --ref-frequencies 11.4 --ref-seeds 2 --ref-periods 20 --ref-transient 10 "
+      "--ref-no-half-step --threads 2";
+  const std::string shrinks = "shrinks as the step falls for every start";
+  testing::ScratchDir four("bench_reference_step_four"), two("bench_reference_step_two");
+  ASSERT_EQ(testing::run_cli(fmt::format("bench --make-reference {} --ref-integrator rk4 --reference-dir {}",
+                                         plan, four.path().string()))
+                .code,
+            0);
+  const json a = json::parse(testing::slurp_file(four.path() / "single-nograv.json"));
+  const json& rows = a.at("convergence").at("rows");
+  for (int i = 0; i + 2 < 4; ++i)  // the rule the text claims, on the first start's column
+    EXPECT_LE(rows[i + 1].at("change_on_halving_the_step").get<double>(),
+              0.75 * rows[i].at("change_on_halving_the_step").get<double>());
+  EXPECT_NE(a.at("convergence").at("how").get<std::string>().find(shrinks), std::string::npos);
+  EXPECT_EQ(a.at("steps_per_contact").get<double>(), 50);
+  // Two resolutions measure a change but cannot show it shrink (the beds' references were made
+  // so; a bed parts within a tenth of a period, and its change is then chaos at any step). The
+  // choice is the same rule, the coarsest whose halving changes sigma_x by < 0.1 %, and the text
+  // says the check did not establish it and that the half-step measurement, the test, was skipped.
+  ASSERT_EQ(
+      testing::run_cli(fmt::format("bench --make-reference {} --ref-resolutions 50 100 --ref-integrator rk4 "
+                                   "--reference-dir {}",
+                                   plan, two.path().string()))
+          .code,
+      0);
+  const json b = json::parse(testing::slurp_file(two.path() / "single-nograv.json"));
+  const std::string how = b.at("convergence").at("how").get<std::string>();
+  EXPECT_EQ(how.find(shrinks), std::string::npos) << how;
+  EXPECT_NE(how.find("with two resolutions the check cannot see the change shrink"), std::string::npos)
+      << how;
+  EXPECT_NE(
+      how.find("does not establish the step's convergence (the half-step measurement, which is the test, "
+               "was skipped)"),
+      std::string::npos)
+      << how;
+  EXPECT_LT(b.at("convergence").at("rows")[0].at("change_on_halving_the_step").get<double>(), 1e-3);
+  EXPECT_EQ(b.at("steps_per_contact").get<double>(), 50);
+}
+
 }  // namespace pdamp
