@@ -695,6 +695,13 @@ std::vector<FrequencyResult> Objective::at_frequencies(const DesignPoint& p0, co
   return out;
 }
 
+const FrequencyResult* deciding_sample(const Evaluation& e) {
+  const FrequencyResult* top = nullptr;
+  for (const FrequencyResult& f : e.samples)
+    if (f.frequency == e.peak_frequency && (!top || f.replicates.size() > top->replicates.size())) top = &f;
+  return top;
+}
+
 std::vector<std::uint64_t> Objective::seeds(int n) const {
   std::vector<std::uint64_t> s;
   for (int r = 0; r < n; ++r) s.push_back(replicate_seed(base_.simulation.seed, r));

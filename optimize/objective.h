@@ -80,6 +80,11 @@ struct Evaluation {
   int index = -1;                      // order of first evaluation in this Objective
 };
 
+// The sample that decides R: the one at the peak frequency, the one with the most replicates
+// where several share it (a screening run and a full one). Null where none does (R read from a
+// fitted parabola's top).
+const FrequencyResult* deciding_sample(const Evaluation& e);
+
 struct ObjectiveOptions {
   PeakSpec peak;
   int threads = 0;                          // 0: all cores

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 
 #include "optimize/output.h"
 #include "sim/response.h"
@@ -129,6 +130,43 @@ std::string convergence_script(const OptimizeResult& r) {
 
 std::string fmt_mm(double m) { return fmt::format("{:.3f}", 1e3 * m); }
 
+// What the particles do at the optimum's deciding sample, over its replicates: the impacts in
+// the measurement window (model.md section 4's kinds and EME) and where the energy went over
+// each run (from rest, transient included: the ledger is kept over the whole run).
+struct PeakPhysics {
+  double frequency = 0;
+  int replicates = 0;
+  double window_periods = 0;  // summed over the replicates
+  ImpactTally impacts;
+  double eme = 0;
+  double contact = 0, friction = 0, structure = 0;  // dissipated [J], summed
+  double dissipated() const { return contact + friction + structure; }
+  double share(std::int64_t n) const {
+    return impacts.total() > 0 ? static_cast<double>(n) / impacts.total() : 0;
+  }
+};
+
+std::optional<PeakPhysics> peak_physics(const Evaluation& e) {
+  const FrequencyResult* top = deciding_sample(e);
+  if (!top || top->replicates.empty()) return std::nullopt;
+  PeakPhysics p;
+  p.frequency = top->frequency;
+  p.replicates = static_cast<int>(top->replicates.size());
+  p.impacts = top->impacts;
+  p.eme = top->eme;
+  for (const RunResult& r : top->replicates) {
+    p.window_periods += r.window_periods;
+    p.contact += r.energy.contact_damping;
+    p.friction += r.energy.friction;
+    p.structure += r.energy.structure_damping;
+  }
+  return p;
+}
+
+std::string percent(double x) {
+  return x > 0 && x < 0.1 ? fmt::format("{:.1f} %", 100 * x) : fmt::format("{:.0f} %", 100 * x);
+}
+
 // Why the search stopped. With several counts each ran its own search on a share of
 // search.max_evals, so each count's reason is given: the last count's alone ("max_evals (4)
 // reached" under a max_evals of 8) reads as if the setting had been ignored.
@@ -200,6 +238,26 @@ nlohmann::json result_json(const OptimizeResult& r, const std::string& reproduce
                {"grid_fallback", e.grid_fallback},
                {"feasible", r.best.feasible},
                {"violations", r.best.violations}};
+  if (const auto pk = peak_physics(e)) {
+    const ImpactTally& t = pk->impacts;
+    j["best"]["at_peak"] = {{"frequency_hz", pk->frequency},
+                            {"replicates", pk->replicates},
+                            {"window_periods", pk->window_periods},
+                            {"impacts",
+                             {{"useful", t.useful},
+                              {"harmful", t.harmful},
+                              {"other_wall", t.other_wall},
+                              {"particle", t.particle},
+                              {"j_useful", t.j_useful},
+                              {"j_harmful", t.j_harmful}}},
+                            {"useful_ratio", pk->share(t.useful)},
+                            {"harmful_ratio", pk->share(t.harmful)},
+                            {"eme", pk->eme},
+                            {"dissipated",
+                             {{"contact_damping", pk->contact},
+                              {"friction", pk->friction},
+                              {"structure_damping", pk->structure}}}};
+  }
   const Margin& c = r.clearance;
   j["robustness"] = {{"tolerance", c.tolerance},
                      {"threshold", c.threshold},
@@ -310,6 +368,21 @@ std::string text_report(const OptimizeResult& r, const std::string& reproduce) {
                    e.ratio_stderr, e.peak_frequency, e.replicates, 1e3 * s0);
   s += fmt::format("  clearance   dx - d = {} mm = {:.2f} sigma_x0\n", fmt_mm(r.best.gap_clearance),
                    r.best.gap_clearance_normalized);
+  if (const auto pk = peak_physics(e)) {
+    const ImpactTally& t = pk->impacts;
+    s += fmt::format(
+        "  impacts     at {:.3f} Hz: {:.1f} a period; useful {}, harmful {} of all (other walls {}, between "
+        "particles {}); EME {:.3f}\n",
+        pk->frequency, pk->window_periods > 0 ? t.total() / pk->window_periods : 0.0,
+        percent(pk->share(t.useful)), percent(pk->share(t.harmful)), percent(pk->share(t.other_wall)),
+        percent(pk->share(t.particle)), pk->eme);
+    if (pk->dissipated() > 0)
+      s += fmt::format(
+          "  dissipated  contact dashpots {}, friction {}, the structure's own damping {} (each run, from "
+          "rest)\n",
+          percent(pk->contact / pk->dissipated()), percent(pk->friction / pk->dissipated()),
+          percent(pk->structure / pk->dissipated()));
+  }
   const Margin& c = r.clearance;
   s += fmt::format("  robustness  R <= {:.4f} (R_opt (1 + {})) for clearance in [{}, {}] mm: margin {} mm = {:.2f} sigma_x0",
                    c.threshold, c.tolerance, fmt_mm(c.low), fmt_mm(c.high), fmt_mm(margin_of(c)), margin_of(c) / s0);
@@ -386,6 +459,30 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
     m += fmt::format("| peak frequency | {:.3f} Hz (bare: {:.3f} mm r.m.s. at the band maximum) |\n", e.peak_frequency,
                      1e3 * s0);
     m += fmt::format("| constraints | {} |\n\n", r.best.feasible ? "all satisfied" : "VIOLATED");
+    if (const auto pk = peak_physics(e)) {
+      const ImpactTally& t = pk->impacts;
+      m += "## What the particles do at the peak\n\n";
+      m += fmt::format(
+          "At {:.3f} Hz, where R is read, over its {} replicate(s) ({:.0f} measured periods in all). "
+          "An impact is one contact episode; on a wall across x it is useful when its force opposes "
+          "the container's velocity, harmful otherwise (model.md section 4).\n\n",
+          pk->frequency, pk->replicates, pk->window_periods);
+      m += "| quantity | value |\n|---|---|\n";
+      m += fmt::format("| impacts a period | {:.1f} |\n",
+                       pk->window_periods > 0 ? t.total() / pk->window_periods : 0.0);
+      m += fmt::format("| useful / harmful, of all impacts | {} / {} |\n", percent(pk->share(t.useful)),
+                       percent(pk->share(t.harmful)));
+      m += fmt::format("| on the other walls / between particles | {} / {} |\n",
+                       percent(pk->share(t.other_wall)), percent(pk->share(t.particle)));
+      m += fmt::format("| effective momentum exchange EME | {:.3f} |\n", pk->eme);
+      if (pk->dissipated() > 0)
+        m += fmt::format(
+            "| energy dissipated (each run from rest): contact dashpots / friction / the structure's own "
+            "damping | {} / {} / {} |\n",
+            percent(pk->contact / pk->dissipated()), percent(pk->friction / pk->dissipated()),
+            percent(pk->structure / pk->dissipated()));
+      m += "\n";
+    }
     if (!r.confirmations.empty()) {
       m += "## How the optimum was chosen\n\n";
       m += fmt::format(

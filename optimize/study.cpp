@@ -531,10 +531,7 @@ PointResult evaluate_point(const Study& s, const std::vector<double>& values, in
   const DesignPoint p{d.container.length, d.particles.count, d.particles.diameter, d.particles.density,
                       d.excitation.amplitude};
   const Evaluation& e = obj.evaluate(p);
-  // The sample that decides R: the largest among those with the most replicates (objective.cpp).
-  const FrequencyResult* top = nullptr;
-  for (const FrequencyResult& f : e.samples)
-    if (f.frequency == e.peak_frequency && (!top || f.replicates.size() > top->replicates.size())) top = &f;
+  const FrequencyResult* top = deciding_sample(e);
   Design at = obj.design_at(e.point);
   r.ratio = e.ratio;
   r.ratio_stderr = e.ratio_stderr;

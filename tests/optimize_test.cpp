@@ -1038,6 +1038,31 @@ TEST(Report, MarkdownWithPictures) {
       EXPECT_NE(text.find(std::string("](") + pic + ")"), std::string::npos) << pic;
     }
   }
+  // What the particles do at the peak, from the sample that decides R: one ball without gravity
+  // or friction has no partner and dissipates nothing by friction; its impacts are those of its
+  // replicates' windows, and the three sinks share the whole dissipation.
+  EXPECT_NE(text.find("## What the particles do at the peak"), std::string::npos);
+  const FrequencyResult* top = deciding_sample(r.best.eval);
+  ASSERT_NE(top, nullptr);
+  const json at = result_json(r, "x")["best"]["at_peak"];
+  EXPECT_EQ(at["frequency_hz"].get<double>(), r.best.eval.peak_frequency);
+  EXPECT_EQ(at["replicates"].get<int>(), r.best.eval.replicates);
+  EXPECT_EQ(at["window_periods"].get<double>(),
+            r.best.eval.replicates * (d.simulation.periods - d.simulation.transient_periods));
+  EXPECT_EQ(at["impacts"]["particle"].get<std::int64_t>(), 0);
+  EXPECT_GT(at["impacts"]["useful"].get<std::int64_t>(), 0);
+  std::int64_t useful = 0;
+  for (const RunResult& run : top->replicates) useful += run.impacts.useful;
+  EXPECT_EQ(at["impacts"]["useful"].get<std::int64_t>(), useful);
+  EXPECT_EQ(at["dissipated"]["friction"].get<double>(), 0.0);
+  EXPECT_GT(at["dissipated"]["contact_damping"].get<double>(), 0.0);
+  EXPECT_GT(at["dissipated"]["structure_damping"].get<double>(), 0.0);
+  EXPECT_NEAR(at["useful_ratio"].get<double>() + at["harmful_ratio"].get<double>() +
+                  static_cast<double>(at["impacts"]["other_wall"].get<std::int64_t>()) /
+                      (useful + at["impacts"]["harmful"].get<std::int64_t>() +
+                       at["impacts"]["other_wall"].get<std::int64_t>()),
+              1.0, 1e-12);
+  EXPECT_EQ(at["eme"].get<double>(), top->eme);
   // Nothing half-written is left behind.
   for (const auto& f : fs::directory_iterator(dir)) EXPECT_EQ(f.path().string().find(".tmp"), std::string::npos);
   fs::remove_all(dir);
