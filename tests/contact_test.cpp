@@ -1,6 +1,7 @@
 // Contact laws against closed forms (model.md section 2): head-on restitution at several
 // onset phases, contact duration, the damping ratio from restitution, the regularised Coulomb
-// friction (sliding to rolling, sticking on a moving floor), and the step-size guard.
+// friction (sliding to rolling, sticking on a moving floor, an oblique impact against its closed
+// form), and the step-size guard.
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
@@ -388,6 +389,92 @@ TEST(Friction, ObliqueImpactAtTheLargestAcceptedStepStaysCoulomb) {
   EXPECT_LT(energy(), e_in);
   // Slip or roll: the contact point never reverses (friction can stop a slip, not reverse it).
   EXPECT_GE(st.s.vel[0].x() - st.s.spin[0].y() * r, -1e-6);
+}
+
+// An oblique impact on the floor at fig9-200's contact (acrylic, d = 6 mm, e = 0.72925,
+// mu = 0.52, k2 = 1.3e5 N/m), no gravity, no spin before. While the contact point slides
+// throughout, friction is mu |F_n| all along (paper Eq. 5), so the contact point's x velocity
+// after is vt - 3.5 mu int |F_n| dt / m (the rim gets J/m + r^2 J/I = 3.5 J/m): the integral
+// includes the dashpot's tensile tail (F_n < 0 near the end, kept as in Eq. 4), 1.7 % above
+// J_n = (1 + e) m vn here. From vt / vn below 3.5 mu int |F_n| dt / (m vn) = 3.20 the slip stops
+// and the sphere leaves rolling: contact-point velocity zero.
+//
+// The step's error on an impact's outcome is what a bed's statistics inherit at the scene's
+// step (a chaotic bed's trajectories part within a tenth of a period, so a step check on sigma_x
+// cannot show it, docs/benchmarks.md "Session 19"). Asserted: the normal and the sliding outcome
+// within a tenth of the 1 % accuracy target of the closed form at 50 steps per contact, the
+// default, and falling about as the step squared (halving the step divides the error by more
+// than 3; measured 4.0 for e_n and 3.4 for the slip, 25 -> 50 -> 100). Below about 2e-5 of the
+// slip the error stops falling until 3200 steps per contact (1.8e-5 at 400-1600, 4e-7 at 3200);
+// not understood, and a thousandth of the target.
+struct Oblique {
+  double e_n = 0, slip = 0;  // vz after / vn; contact-point vx after / vt
+};
+Oblique oblique_impact(double steps_per_contact, double vn, double vt, double phase) {
+  const Design d = test::scene(json{{"particles", {{"diameter", 0.006}, {"density", 1190}}},
+                                    {"contact",
+                                     {{"restitution", 0.72925},
+                                      {"friction", 0.52},
+                                      {"wall_stiffness", 1.3e5},
+                                      {"particle_stiffness", 1.0e5}}},
+                                    {"simulation", {{"steps_per_contact", steps_per_contact}}}});
+  Stepper st(compile_model(d, 10.0));
+  const double r = st.m.radius[0];
+  st.s.p[0] = Vec3(0.05, 0.05, r + (10 + phase) * vn * st.m.dt);
+  st.s.vel[0] = Vec3(vt, 0, -vn);
+  st.start();
+  contact_times(
+      st, [&] { return r - st.s.p[0].z(); }, 100000);
+  st.advance();
+  const Vec3 rim = st.s.vel[0] + st.s.spin[0].cross(Vec3(0, 0, -r));
+  return {st.s.vel[0].z() / vn, rim.x() / vt};
+}
+
+TEST(Friction, ObliqueImpactMatchesTheClosedFormAndConvergesWithTheStep) {
+  const double e = 0.72925, mu = 0.52, vn = 0.3;
+  // int |F_n| dt / (m vn) for the linear spring-dashpot, by the midpoint rule on the closed-form
+  // overlap delta = vn / w_d exp(-zeta w t) sin(w_d t) over half a damped period (w = 1).
+  const double L = std::log(e), zeta = -L / std::sqrt(pi * pi + L * L), wd = std::sqrt(1 - zeta * zeta);
+  const int n = 200000;
+  double impulse = 0, abs_impulse = 0;
+  for (int i = 0; i < n; ++i) {
+    const double t = (i + 0.5) * pi / wd / n;
+    const double decay = std::exp(-zeta * t);
+    const double f =
+        decay * std::sin(wd * t) / wd + 2 * zeta * decay * (std::cos(wd * t) - zeta * std::sin(wd * t) / wd);
+    impulse += f * pi / wd / n;
+    abs_impulse += std::fabs(f) * pi / wd / n;
+  }
+  ASSERT_NEAR(impulse, 1 + e, 1e-9);  // the quadrature: J_n = (1 + e) m vn
+  auto mean = [&](double spc, double ratio) {
+    Oblique o;
+    for (double ph : kPhases) {
+      const Oblique x = oblique_impact(spc, vn, ratio * vn, ph);
+      o.e_n += x.e_n / kPhases.size();
+      o.slip += x.slip / kPhases.size();
+    }
+    return o;
+  };
+  for (double ratio : {5.0, 10.0}) {  // sliding throughout
+    const double slip = 1 - 3.5 * mu * abs_impulse / ratio;
+    const Oblique at50 = mean(50, ratio), at100 = mean(100, ratio);
+    const double en50 = std::fabs(at50.e_n / e - 1), en100 = std::fabs(at100.e_n / e - 1);
+    const double s50 = std::fabs(at50.slip / slip - 1), s100 = std::fabs(at100.slip / slip - 1);
+    fmt::print(
+        "  vt/vn = {}: e_n error {:.2e} (50) {:.2e} (100); slip {:.6f} against {:.6f}, error {:.2e} (50) "
+        "{:.2e} (100)\n",
+        ratio, en50, en100, at50.slip, slip, s50, s100);
+    EXPECT_LT(en50, 1e-3);
+    EXPECT_LT(s50, 1e-3);
+    EXPECT_GT(en50 / en100, 3.0);
+    EXPECT_GT(s50 / s100, 3.0);
+  }
+  // Slip stops: the sphere leaves rolling, to the regularisation's few steps of creep.
+  const double ratio = 2.0;
+  ASSERT_LT(ratio, 3.5 * mu * abs_impulse);
+  const Oblique at50 = mean(50, ratio), at200 = mean(200, ratio);
+  EXPECT_LT(std::fabs(at50.slip), 1e-3);
+  EXPECT_LT(std::fabs(at200.slip), 1e-6);
 }
 
 // A step the contacts cannot keep stable is refused when the model is built, with a message,
