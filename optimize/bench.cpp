@@ -806,7 +806,9 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
       have = true;
     }
     converged |= ok;
-    if (!ok) break;
+    // Two resolutions always "converge" (there is no second change to compare): longer horizons
+    // would only be more chaotic.
+    if (!ok || res.size() < 3) break;
   }
   ref.check_periods = best.horizon;
   // The check separates the step's error from chaos only where the changes on halving shrink
@@ -886,8 +888,8 @@ Reference make_reference(const Scene& scene, const ReferencePlan& plan, int thre
                 "RK4 at {} steps per contact changes sigma_x by {:.2g} at most on halving the step (< 0.1 %)",
                 spc_rk4, ref.check_spread)
           : fmt::format(
-                "no halving changed sigma_x by less than 0.1 % for every start, so the finest, RK4 at {} "
-                "steps per contact, is used",
+                "No halving changed sigma_x by less than 0.1 % for every start, so RK4's resolution is the "
+                "finest, {} steps per contact",
                 spc_rk4);
   const std::string verdict =
       established

@@ -164,7 +164,8 @@ std::optional<PeakPhysics> peak_physics(const Evaluation& e) {
 }
 
 std::string percent(double x) {
-  return x > 0 && x < 0.1 ? fmt::format("{:.1f} %", 100 * x) : fmt::format("{:.0f} %", 100 * x);
+  if (x > 0 && x < 0.0005) return "< 0.1 %";
+  return x > 0 && x < 0.0995 ? fmt::format("{:.1f} %", 100 * x) : fmt::format("{:.0f} %", 100 * x);
 }
 
 // Why the search stopped. With several counts each ran its own search on a share of
@@ -253,7 +254,7 @@ nlohmann::json result_json(const OptimizeResult& r, const std::string& reproduce
                             {"useful_ratio", pk->share(t.useful)},
                             {"harmful_ratio", pk->share(t.harmful)},
                             {"eme", pk->eme},
-                            {"dissipated",
+                            {"dissipated_from_rest_j",
                              {{"contact_damping", pk->contact},
                               {"friction", pk->friction},
                               {"structure_damping", pk->structure}}}};
@@ -482,14 +483,23 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
             percent(pk->contact / pk->dissipated()), percent(pk->friction / pk->dissipated()),
             percent(pk->structure / pk->dissipated()));
       m += "\n";
+    } else if (e.peak_fitted) {
+      m += "## What the particles do at the peak\n\nR is the top of a parabola fitted through the samples "
+           "(search.peak.estimate = fit), so no one sample decides it, and no impact counts are given.\n\n";
     }
     if (!r.confirmations.empty()) {
       m += "## How the optimum was chosen\n\n";
       m += fmt::format(
-          "The search's designs within {:g} standard errors of its lowest R were run again on {} more "
-          "replicates (further seeds, at the samples that decide their maximum), and the optimum is "
-          "the lowest R on the pooled seeds:\n\n",
-          2 * r.spec.noise_factor, r.spec.confirm_replicates);
+          "Of the search's designs within {:g} standard errors of its lowest R, the lowest {} at most get {} "
+          "more "
+          "replicates (further seeds, at the samples that decide their maximum), and the optimum is the "
+          "lowest R on the pooled seeds of those confirmed ({} here{}):\n\n",
+          2 * r.spec.noise_factor, r.spec.confirm_candidates, r.spec.confirm_replicates,
+          r.confirmations.size(),
+          std::find(r.notes.begin(), r.notes.end(), "confirmation cut short by the time limit") !=
+                  r.notes.end()
+              ? ", cut short by the time limit"
+              : "");
       m += "| N | dx [mm] | d [mm] | R as searched | +- | replicates | R pooled | +- | replicates | |\n"
            "|---|---|---|---|---|---|---|---|---|---|\n";
       for (const Confirmation& c : r.confirmations)

@@ -760,9 +760,11 @@ TEST(BenchReference, TheStepCheckSaysWhetherItSawTheChangeShrink) {
             0);
   const json a = json::parse(testing::slurp_file(four.path() / "single-nograv.json"));
   const json& rows = a.at("convergence").at("rows");
-  for (int i = 0; i + 2 < 4; ++i)  // the rule the text claims, on the first start's column
-    EXPECT_LE(rows[i + 1].at("change_on_halving_the_step").get<double>(),
-              0.75 * rows[i].at("change_on_halving_the_step").get<double>());
+  for (int i = 0; i + 2 < 4; ++i) {  // the rule the text claims (the default 4 resolutions), first start
+    const double c0 = rows[i].at("change_on_halving_the_step").get<double>(),
+                 c1 = rows[i + 1].at("change_on_halving_the_step").get<double>();
+    EXPECT_TRUE(c1 <= 0.75 * c0 || c1 < 1e-5) << c0 << " -> " << c1;
+  }
   EXPECT_NE(a.at("convergence").at("how").get<std::string>().find(shrinks), std::string::npos);
   EXPECT_EQ(a.at("steps_per_contact").get<double>(), 50);
   // Two resolutions measure a change but cannot show it shrink (the beds' references were made

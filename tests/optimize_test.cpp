@@ -950,7 +950,8 @@ TEST(Optimize, TheConfirmationIsRecordedAndDecides) {
   int chosen = 0;
   double lowest_before = 1e9;
   for (const HistoryEntry& h : r.history)
-    if (h.phase == "search") lowest_before = std::min(lowest_before, h.ratio);
+    if (h.phase == "search" && violations(r.design, s, h.point).empty())
+      lowest_before = std::min(lowest_before, h.ratio);
   // The first candidate is the search's lowest reading, and every candidate's "before" is what
   // the search read: the history holds it as evaluated.
   EXPECT_EQ(r.confirmations.front().ratio_before, lowest_before);
@@ -1047,6 +1048,7 @@ TEST(Report, MarkdownWithPictures) {
   const json at = result_json(r, "x")["best"]["at_peak"];
   EXPECT_EQ(at["frequency_hz"].get<double>(), r.best.eval.peak_frequency);
   EXPECT_EQ(at["replicates"].get<int>(), r.best.eval.replicates);
+  // No early stop in this design: every replicate measures the whole window.
   EXPECT_EQ(at["window_periods"].get<double>(),
             r.best.eval.replicates * (d.simulation.periods - d.simulation.transient_periods));
   EXPECT_EQ(at["impacts"]["particle"].get<std::int64_t>(), 0);
@@ -1054,9 +1056,9 @@ TEST(Report, MarkdownWithPictures) {
   std::int64_t useful = 0;
   for (const RunResult& run : top->replicates) useful += run.impacts.useful;
   EXPECT_EQ(at["impacts"]["useful"].get<std::int64_t>(), useful);
-  EXPECT_EQ(at["dissipated"]["friction"].get<double>(), 0.0);
-  EXPECT_GT(at["dissipated"]["contact_damping"].get<double>(), 0.0);
-  EXPECT_GT(at["dissipated"]["structure_damping"].get<double>(), 0.0);
+  EXPECT_EQ(at["dissipated_from_rest_j"]["friction"].get<double>(), 0.0);
+  EXPECT_GT(at["dissipated_from_rest_j"]["contact_damping"].get<double>(), 0.0);
+  EXPECT_GT(at["dissipated_from_rest_j"]["structure_damping"].get<double>(), 0.0);
   EXPECT_NEAR(at["useful_ratio"].get<double>() + at["harmful_ratio"].get<double>() +
                   static_cast<double>(at["impacts"]["other_wall"].get<std::int64_t>()) /
                       (useful + at["impacts"]["harmful"].get<std::int64_t>() +
