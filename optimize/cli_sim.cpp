@@ -20,6 +20,7 @@
 #include "optimize/cli_common.h"
 #include "optimize/limits.h"
 #include "optimize/output.h"
+#include "optimize/runner.h"
 #include "sim/response.h"
 #include "sim/run.h"
 
@@ -267,13 +268,7 @@ json point_json(int index, const FrequencyResult& p) {
           {"sigma_x_stderr", p.sigma_x_stderr},
           {"sigma_x0", p.sigma_x0},
           {"eme", p.eme},
-          {"impacts",
-           {{"useful", t.useful},
-            {"harmful", t.harmful},
-            {"other_wall", t.other_wall},
-            {"particle", t.particle},
-            {"j_useful", t.j_useful},
-            {"j_harmful", t.j_harmful}}},
+          {"impacts", opt::tally_json(t)},
           {"energy_balance_error", p.energy_balance_error},
           {"max_overlap", p.max_overlap}};
 }

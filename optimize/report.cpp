@@ -11,6 +11,7 @@
 #include <optional>
 
 #include "optimize/output.h"
+#include "optimize/runner.h"
 #include "sim/response.h"
 
 namespace pdamp::opt {
@@ -244,13 +245,7 @@ nlohmann::json result_json(const OptimizeResult& r, const std::string& reproduce
     j["best"]["at_peak"] = {{"frequency_hz", pk->frequency},
                             {"replicates", pk->replicates},
                             {"window_periods", pk->window_periods},
-                            {"impacts",
-                             {{"useful", t.useful},
-                              {"harmful", t.harmful},
-                              {"other_wall", t.other_wall},
-                              {"particle", t.particle},
-                              {"j_useful", t.j_useful},
-                              {"j_harmful", t.j_harmful}}},
+                            {"impacts", tally_json(t)},
                             {"useful_ratio", pk->share(t.useful)},
                             {"harmful_ratio", pk->share(t.harmful)},
                             {"eme", pk->eme},

@@ -61,11 +61,6 @@ class LocalRunner final : public Runner {
   int threads_;
 };
 
-json tally_json(const ImpactTally& t) {
-  return {{"useful", t.useful},     {"harmful", t.harmful},     {"other_wall", t.other_wall},
-          {"particle", t.particle}, {"j_useful", t.j_useful}, {"j_harmful", t.j_harmful}};
-}
-
 class JournalRunner final : public Runner {
  public:
   JournalRunner(std::unique_ptr<Runner> inner, std::string path, const std::string& identity, bool resume,
@@ -179,6 +174,11 @@ std::string task_key(const RunTask& t) {
   std::uint64_t h = fnv1a(j.dump());
   h = fnv1a(fmt::format("|{:a}|{}", t.frequency, t.seed()), h);
   return fmt::format("{:016x}", h);
+}
+
+json tally_json(const ImpactTally& t) {
+  return {{"useful", t.useful},     {"harmful", t.harmful},   {"other_wall", t.other_wall},
+          {"particle", t.particle}, {"j_useful", t.j_useful}, {"j_harmful", t.j_harmful}};
 }
 
 json result_to_json(const RunResult& r) {

@@ -56,6 +56,8 @@ std::string task_key(const RunTask& t);
 
 // RunResult to and from JSON, exactly (doubles round-trip, so a result read back is the result).
 nlohmann::json result_to_json(const RunResult& r);
+// An impact tally's counts and impulses, as result_to_json writes them.
+nlohmann::json tally_json(const ImpactTally& t);
 RunResult result_from_json(const nlohmann::json& j);
 
 // A checkpoint of finished runs: a file of one JSON line per run (its task_key and result),
