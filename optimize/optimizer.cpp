@@ -245,6 +245,7 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
     for (const Evaluation* e : cand) {
       if (!fits(phase_end(0.85))) {
         res.notes.push_back("confirmation cut short by the time limit");
+        res.confirmation_cut = true;
         break;
       }
       Confirmation c{e->point, e->ratio, e->ratio_stderr, e->replicates};

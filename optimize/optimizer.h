@@ -87,6 +87,7 @@ struct OptimizeResult {
   std::vector<Evaluation> line;            // evaluations on the optimum's clearance line, ascending
   std::vector<HistoryEntry> history;
   std::vector<Confirmation> confirmations;  // in the order confirmed (lowest search reading first)
+  bool confirmation_cut = false;            // the time limit stopped it before every candidate
   std::vector<std::uint64_t> seeds;  // replicates 0 .. replicates + confirm_replicates - 1
   int evaluations = 0, simulations = 0, cache_hits = 0;
   double sigma_x0_max = 0;

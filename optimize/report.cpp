@@ -142,6 +142,7 @@ struct PeakPhysics {
   double eme = 0;
   double contact = 0, friction = 0, structure = 0;  // dissipated [J], summed
   double dissipated() const { return contact + friction + structure; }
+  double per_period() const { return window_periods > 0 ? impacts.total() / window_periods : 0.0; }
   double share(std::int64_t n) const {
     return impacts.total() > 0 ? static_cast<double>(n) / impacts.total() : 0;
   }
@@ -369,9 +370,8 @@ std::string text_report(const OptimizeResult& r, const std::string& reproduce) {
     s += fmt::format(
         "  impacts     at {:.3f} Hz: {:.1f} a period; useful {}, harmful {} of all (other walls {}, between "
         "particles {}); EME {:.3f}\n",
-        pk->frequency, pk->window_periods > 0 ? t.total() / pk->window_periods : 0.0,
-        percent(pk->share(t.useful)), percent(pk->share(t.harmful)), percent(pk->share(t.other_wall)),
-        percent(pk->share(t.particle)), pk->eme);
+        pk->frequency, pk->per_period(), percent(pk->share(t.useful)), percent(pk->share(t.harmful)),
+        percent(pk->share(t.other_wall)), percent(pk->share(t.particle)), pk->eme);
     if (pk->dissipated() > 0)
       s += fmt::format(
           "  dissipated  contact dashpots {}, friction {}, the structure's own damping {} (each run, from "
@@ -464,8 +464,7 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
           "the container's velocity, harmful otherwise (model.md section 4).\n\n",
           pk->frequency, pk->replicates, pk->window_periods);
       m += "| quantity | value |\n|---|---|\n";
-      m += fmt::format("| impacts a period | {:.1f} |\n",
-                       pk->window_periods > 0 ? t.total() / pk->window_periods : 0.0);
+      m += fmt::format("| impacts a period | {:.1f} |\n", pk->per_period());
       m += fmt::format("| useful / harmful, of all impacts | {} / {} |\n", percent(pk->share(t.useful)),
                        percent(pk->share(t.harmful)));
       m += fmt::format("| on the other walls / between particles | {} / {} |\n",
@@ -490,11 +489,7 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
           "replicates (further seeds, at the samples that decide their maximum), and the optimum is the "
           "lowest R on the pooled seeds of those confirmed ({} here{}):\n\n",
           2 * r.spec.noise_factor, r.spec.confirm_candidates, r.spec.confirm_replicates,
-          r.confirmations.size(),
-          std::find(r.notes.begin(), r.notes.end(), "confirmation cut short by the time limit") !=
-                  r.notes.end()
-              ? ", cut short by the time limit"
-              : "");
+          r.confirmations.size(), r.confirmation_cut ? ", cut short by the time limit" : "");
       m += "| N | dx [mm] | d [mm] | R as searched | +- | replicates | R pooled | +- | replicates | |\n"
            "|---|---|---|---|---|---|---|---|---|---|\n";
       for (const Confirmation& c : r.confirmations)
