@@ -143,6 +143,7 @@ const std::vector<Solver>& solvers() {
   //   default -> default-flank0: a large bed's vertex placed from the first top three, as in session 11;
   //   default -> default-screen1: a large bed's vertex placed from one seed a sample, as in session 15;
   //   default-s7: all three off, the default before session 8;
+  //   default -> default-sharp0: a few balls' sharp top refined past the budget, or cut by it;
   //   default -> default-pairs-brute, default-pairs-list, default-walls-all, default-walls-cull,
   //   default-rotation: a skip forced, the answer unchanged (tests/skips_test.cpp), so the time is what it
   //   buys.
@@ -214,7 +215,8 @@ const std::vector<Solver>& solvers() {
          Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
          1},
     };
-    // The skip rows: the default with one skip forced, run only when named.
+    // The skip rows: the default with one skip forced, run only when named; and default-sharp0, whose
+    // switch acts only on a few balls (a bed's search is the default's to the bit).
     const Solver def = *std::find_if(v.begin(), v.end(), [](const Solver& r) { return r.name == "default"; });
     const auto skip = [&](const char* name, const char* summary, auto force) {
       Solver r = def;
@@ -245,6 +247,10 @@ const std::vector<Solver>& solvers() {
          "(simulation.skip_rotation false): what skipping them buys a frictionless scene (--set "
          "contact.friction=0); with friction it is the default",
          [](Solver& r) { r.rotation = true; });
+    skip("default-sharp0",
+         "default with a few balls' refinement cut by peak.max_points even where its top is still sharp "
+         "(peak.sharp_points 0): the default before session 20; a bed of 8 balls or more searches alike",
+         [](Solver& r) { r.sharp_points = 0; });
     return v;
   }();
   return s;
@@ -268,6 +274,7 @@ json solver_settings(const Solver& s) {
   // Only where a row sets it (session 12): the other rows' settings read as the files before.
   if (s.vertex_flank >= 0) j["vertex_flank"] = s.vertex_flank;
   if (s.vertex_screen >= 0) j["vertex_screen"] = s.vertex_screen;  // the same, session 16
+  if (s.sharp_points >= 0) j["sharp_points"] = s.sharp_points;     // the same, session 20
   if (!s.pair_search.empty()) j["pair_search"] = s.pair_search;    // the same, session 18
   if (!s.walls.empty()) j["walls"] = s.walls;
   if (s.rotation) j["rotation"] = true;
@@ -1162,6 +1169,7 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     if (s.window_particles >= 0) oo.peak.window_particles = s.window_particles;
     if (s.vertex_flank >= 0) oo.peak.vertex_flank = s.vertex_flank;
     if (s.vertex_screen >= 0) oo.peak.vertex_screen = s.vertex_screen;
+    if (s.sharp_points >= 0) oo.peak.sharp_points = s.sharp_points;
     opt::Objective obj(d, oo);
     opt::DesignPoint p{d.container.length, d.particles.count, d.particles.diameter, d.particles.density,
                        d.excitation.amplitude};

@@ -66,6 +66,9 @@ struct Solver {
   // peak only: such a bed places its vertex from a step either side with this many seeds each
   // (peak.vertex_screen); 1: from the top three as found, one seed each; -1: the default's
   int vertex_screen = -1;
+  // peak only: a few balls' refinement past max_points while the top is sharp (peak.sharp_points);
+  // 0: cut by the budget, as before session 20; -1: the default's
+  int sharp_points = -1;
   // The skips, forced (simulation.pair_search, skip_walls, skip_rotation): the cost of a stage
   // the scene does not need, with the answer unchanged. Empty: the automatic choice.
   std::string pair_search{};

@@ -634,7 +634,22 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     sample(e, d, {v}, {}, !whole_window, ps.vertex_replicates);
     e.vertex = v;
   };
-  while (static_cast<int>(e.samples.size()) < limit) {
+  // A few balls' refinement is not cut by the budget while its top is sharp (PeakSpec::sharp_points):
+  // by the samples, a neighbour below the top beyond z of its errors or of a guard's (one chaotic
+  // run's batch error understates its spread over seeds); and by the equivalent linear structure
+  // (damping ratio zeta / R, the warm starts' model), whose top midway between the samples would
+  // lose more than kSharpLoss. A chaotic top's scatter is not chased: a broad top (zeta 0.05 and
+  // R 0.46 lose 0.4 % at 0.23 Hz spacing) is not sharp whatever its samples read.
+  const int cap = limit + (is_bed(d, ps) ? 0 : std::max(0, ps.sharp_points));
+  const auto sharp_top = [&](const FrequencyResult& L, const FrequencyResult& C, const FrequencyResult& R) {
+    const double se = std::hypot(C.sigma_x_stderr, std::max(L.sigma_x_stderr, R.sigma_x_stderr));
+    if (C.sigma_x - std::min(L.sigma_x, R.sigma_x) <= z * std::max(se, kGuardStderr * C.sigma_x))
+      return false;
+    const double width = 2 * d.structure.damping_ratio / std::max(C.sigma_x / e.sigma_x0_max, 1e-12) * fn;
+    const double offset = 0.25 * (R.frequency - L.frequency);  // midway between the top and a neighbour
+    return 1 - 1 / std::hypot(1.0, offset / (0.5 * width)) > kSharpLoss;
+  };
+  while (static_cast<int>(e.samples.size()) < cap) {
     const int i = argmax(e.samples), n = static_cast<int>(e.samples.size());
     if (i == 0 || i == n - 1) break;  // the maximum is at the band's edge
     const FrequencyResult &L = e.samples[i - 1], &C = e.samples[i], &R = e.samples[i + 1];
@@ -644,6 +659,7 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     }
     if (R.frequency - L.frequency <= 2 * ps.resolution * fn) break;
     const double se = std::hypot(C.sigma_x_stderr, std::max(L.sigma_x_stderr, R.sigma_x_stderr));
+    if (n >= limit && !sharp_top(L, C, R)) break;  // past the budget a few balls refine only a sharp top
     if (C.sigma_x - L.sigma_x <= ps.flat * se && C.sigma_x - R.sigma_x <= ps.flat * se) break;
     const double wl = C.frequency - L.frequency, wr = R.frequency - C.frequency;
     std::vector<double> next;

@@ -182,6 +182,10 @@ std::vector<PeakPoint> peak_points(const std::vector<FrequencyResult>& samples, 
 // batches at the soonest, whether or not the design stops its own windows early.
 inline constexpr double kGuardStderr = 0.05;
 inline constexpr int kGuardBatches = 4;
+// A top is sharp (PeakSpec::sharp_points) where the equivalent linear structure's top could lose
+// more than this between samples: half the 1 % target at worst (a top midway), a sixth on average.
+// A tenth would refine the broad, chaotic tops of zeta 0.05 at 0.2 Hz spacings (0.4 %).
+inline constexpr double kSharpLoss = 5e-3;
 Design guard_design(const Design& d);
 // The design screening runs (guards; a bed's flanks) use: guard_design's, and for a bed at
 // PeakSpec::screen_steps_per_contact.

@@ -609,6 +609,11 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
     if (!bed.empty())
       m += fmt::format("A bed (at least {} particles per cavity) differs: {}.\n\n", pk.bed_particles,
                        fmt::join(bed, "; "));
+    if (pk.sharp_points > 0)
+      m += fmt::format(
+          "With fewer particles per cavity, a sharp top (one the samples and the equivalent linear "
+          "structure agree is narrow) is refined past the {} frequencies by up to {} more.\n\n",
+          pk.max_points, pk.sharp_points);
   }
   m += "Search settings:\n\n```json\n" + to_json(r.spec).dump(2) + "\n```\n";
   write_file_atomic(path, m);

@@ -254,6 +254,7 @@ SearchSpec read_search_spec(const Design& d) {
     s.peak.window_particles = p.integer("window_particles", s.peak.window_particles, 0, 1000000000);
     s.peak.vertex_flank = p.number("vertex_flank", s.peak.vertex_flank, 0, 0.99);
     s.peak.vertex_screen = p.integer("vertex_screen", s.peak.vertex_screen, 0, 10000);
+    s.peak.sharp_points = p.integer("sharp_points", s.peak.sharp_points, 0, 1000);
     s.peak.screen_steps_per_contact =
         p.number("screen_steps_per_contact", s.peak.screen_steps_per_contact, 0, 1e6);
     if (s.peak.screen_steps_per_contact > 0 && s.peak.screen_steps_per_contact < std::numbers::pi)
@@ -336,6 +337,7 @@ nlohmann::json to_json(const SearchSpec& s) {
               {"window_particles", s.peak.window_particles},
               {"vertex_flank", s.peak.vertex_flank},
               {"vertex_screen", s.peak.vertex_screen},
+              {"sharp_points", s.peak.sharp_points},
               {"estimate", s.peak.estimate == PeakEstimate::fit ? "fit" : "max"}}},
             {"robustness",
              {{"tolerance", s.robustness.tolerance},

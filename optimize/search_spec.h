@@ -130,6 +130,16 @@ struct PeakSpec {
   int window_particles = 100;
   double vertex_flank = 0.85;
   int vertex_screen = 6;
+  // A design of fewer than bed_particles balls a cavity: max_points does not cut its refinement
+  // while the top is still sharp; up to sharp_points more frequencies finish it, to the
+  // resolution. Sharp by the samples (a neighbour of the largest below it by more than
+  // z = 2 max(1, flat) of their errors or of a guard's 5 %, kGuardStderr) and by the equivalent
+  // linear structure (zeta / R: its top midway between the samples would lose more than
+  // kSharpLoss, half the target), so that a chaotic top's scatter is not chased. One or a
+  // few balls can have a top far narrower than the first step and runs that cost little:
+  // single-nograv's falls 1 % within 0.006 Hz, and its search stopped with the top between
+  // samples 0.057 Hz apart, R 4.7 % below the window's maximum (session 20). 0: off.
+  int sharp_points = 6;
 };
 
 struct RobustnessSpec {

@@ -86,6 +86,7 @@ json peak_json(const PeakSpec& p) {
   // Only when on: with it off a study hashes as before the switch existed (session 11).
   if (p.window_particles > 0) j["window_particles"] = p.window_particles;
   if (p.window_particles > 0 && p.vertex_flank > 0) j["vertex_flank"] = p.vertex_flank;
+  if (p.sharp_points > 0) j["sharp_points"] = p.sharp_points;  // the same, session 20
   return j;
 }
 

@@ -754,6 +754,64 @@ TEST(Objective, ALargeBedPlacesItsVertexFromFlanksNearTheTop) {
   EXPECT_EQ(small_on_points, off_points);
 }
 
+// A few balls' sharp top is refined past the budget (PeakSpec::sharp_points). The linear scene of
+// the test above with one ball: sigma_x(f) is the bare structure's, half-power width
+// 2 zeta fn = 0.4 Hz, and the search starts 0.9 Hz above the peak with a first step of 0.4 Hz.
+// Bracketing takes 5 samples and leaves 2 refinements: the budget cuts the refinement with the
+// top between samples 0.4 Hz apart. Finished, it ends within a few hundredths of a hertz of the
+// peak. A bed of 8 searches as before, switch or not (its vertex off, so that it too ends at the
+// budget rather than at the vertex).
+TEST(Objective, AFewBallsSharpTopIsRefinedPastTheBudget) {
+  const auto scene = [](int count) {
+    return single({{"structure.natural_frequency", 10.0},
+                   {"structure.damping_ratio", 0.02},
+                   {"excitation.amplitude", 2e-6},
+                   {"particles.count", count},
+                   {"particles.diameter", 0.001},
+                   {"particles.density", 1000},
+                   {"contact.wall_stiffness", 1.0},
+                   {"contact.particle_stiffness", 1.0},
+                   {"simulation.periods", 140},  // the transient, e^(-2 pi zeta 100) = 4e-6
+                   {"simulation.transient_periods", 100}});
+  };
+  const auto read = [](const Design& d, int sharp_points,
+                       int vertex_replicates = PeakSpec{}.vertex_replicates) {
+    const BandPeak bare =
+        sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
+                          d.structure.damping_ratio, d.excitation.amplitude);
+    ObjectiveOptions o = one_thread();
+    o.peak.sharp_points = sharp_points;
+    o.peak.vertex_replicates = vertex_replicates;
+    o.peak.step = 0.04;
+    o.peak.guard = 0;
+    Objective obj(d, o);
+    const Evaluation e = obj.evaluate(point_at(d, 0.040), bare.frequency + 0.9);
+    // Nothing touches: R is the bare response's at the largest sample.
+    const FrequencyResult* top = deciding_sample(e);
+    EXPECT_NE(top, nullptr);
+    const double exact = sigma_x0(top->frequency, d.structure.natural_frequency, d.structure.damping_ratio,
+                                  d.excitation.amplitude) /
+                         bare.sigma;
+    EXPECT_NEAR(e.ratio, exact, 2e-3) << sharp_points;
+    return e;
+  };
+  const Design one = scene(1);
+  const Evaluation cut = read(one, 0), finished = read(one, PeakSpec{}.sharp_points);
+  EXPECT_LT(cut.ratio, 0.95);
+  EXPECT_GT(finished.ratio, 0.99);
+  EXPECT_EQ(static_cast<int>(cut.samples.size()), PeakSpec{}.max_points + 1);
+  EXPECT_GT(finished.samples.size(), cut.samples.size());
+  EXPECT_LE(static_cast<int>(finished.samples.size()),
+            static_cast<int>(cut.samples.size()) + PeakSpec{}.sharp_points);
+  fmt::print("  a sharp top refined past the budget: R = {:.5f} ({} samples); cut by it: {:.5f} ({})\n",
+             finished.ratio, finished.samples.size(), cut.ratio, cut.samples.size());
+  const Design bed = scene(PeakSpec{}.bed_particles);
+  const Evaluation bed_off = read(bed, 0, 0), bed_on = read(bed, PeakSpec{}.sharp_points, 0);
+  EXPECT_LT(bed_on.ratio, 0.95);
+  EXPECT_EQ(bed_on.ratio, bed_off.ratio);
+  EXPECT_EQ(bed_on.samples.size(), bed_off.samples.size());
+}
+
 TEST(Objective, PoolingReplicates) {
   FrequencyResult a, b;
   for (double s : {1.0, 2.0}) {
