@@ -164,7 +164,8 @@ const std::vector<Solver>& solvers() {
          "at its vertex from rest over the whole window (since session 11), placed from flanks at 0.85 of "
          "the centre or more (since session 12), screened from rest and placed from a step either side with "
          "6 "
-         "seeds each (since session 16)",
+         "seeds each (since session 16); fewer than 8 balls refine a sharp top past the budget (since "
+         "session 20)",
          Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0},
         {"default-25", "default at 25 steps per contact instead of 50: the step's cost against its error",
          Integrator::verlet, 25, 250, 50, 0.01, Method::peak, 0},
@@ -198,8 +199,11 @@ const std::vector<Solver>& solvers() {
          "default with a bed's screening runs (guards, flanks) at the scene's step, not 25 steps per contact "
          "(peak.screen_steps_per_contact 0)",
          Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, true},
-        {"default-s7", "default-cold, default-max and default-fine at once: the default before session 8",
-         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true, true, true, 0},
+        {"default-s7",
+         "default-cold, default-max and default-fine at once, and no sharp-top extension: the default before "
+         "session 8",
+         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true, true, true, 0, -1, -1,
+         0},
         {"default-early",
          "default with a bed of 100 balls or more read at its vertex warm and early-stopped like its "
          "neighbours "

@@ -635,19 +635,18 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     e.vertex = v;
   };
   // A few balls' refinement is not cut by the budget while its top is sharp (PeakSpec::sharp_points):
-  // by the samples, a neighbour below the top beyond z of its errors or of a guard's (one chaotic
-  // run's batch error understates its spread over seeds); and by the equivalent linear structure
-  // (damping ratio zeta / R, the warm starts' model), whose top midway between the samples would
-  // lose more than kSharpLoss. A chaotic top's scatter is not chased: a broad top (zeta 0.05 and
-  // R 0.46 lose 0.4 % at 0.23 Hz spacing) is not sharp whatever its samples read.
+  // by the samples, a neighbour below the top beyond z of their errors; and by the equivalent
+  // linear structure (damping ratio zeta / R, the warm starts' model), whose top midway across the
+  // wider side would lose more than kSharpLoss. The second keeps a chaotic top's scatter from
+  // being chased (a run's batch error understates its spread over seeds): a broad top (zeta 0.05
+  // and R 0.46 lose 0.4 % at 0.23 Hz spacing) is not sharp whatever its samples read.
   const int cap = limit + (is_bed(d, ps) ? 0 : std::max(0, ps.sharp_points));
   const auto sharp_top = [&](const FrequencyResult& L, const FrequencyResult& C, const FrequencyResult& R) {
     const double se = std::hypot(C.sigma_x_stderr, std::max(L.sigma_x_stderr, R.sigma_x_stderr));
-    if (C.sigma_x - std::min(L.sigma_x, R.sigma_x) <= z * std::max(se, kGuardStderr * C.sigma_x))
-      return false;
-    const double width = 2 * d.structure.damping_ratio / std::max(C.sigma_x / e.sigma_x0_max, 1e-12) * fn;
-    const double offset = 0.25 * (R.frequency - L.frequency);  // midway between the top and a neighbour
-    return 1 - 1 / std::hypot(1.0, offset / (0.5 * width)) > kSharpLoss;
+    if (C.sigma_x - std::min(L.sigma_x, R.sigma_x) <= z * se) return false;
+    const double half_width = d.structure.damping_ratio / std::max(C.sigma_x / e.sigma_x0_max, 1e-12) * fn;
+    const double offset = 0.5 * std::max(C.frequency - L.frequency, R.frequency - C.frequency);
+    return 1 - 1 / std::hypot(1.0, offset / half_width) > kSharpLoss;
   };
   while (static_cast<int>(e.samples.size()) < cap) {
     const int i = argmax(e.samples), n = static_cast<int>(e.samples.size());
@@ -657,15 +656,19 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
       read_at_vertex(i);
       break;
     }
-    if (R.frequency - L.frequency <= 2 * ps.resolution * fn) break;
+    // A sharp top goes on to a quarter of the resolution: at the resolution it can still lose more
+    // than kSharpLoss (single-nograv's, 1 % at 0.014 Hz spacing).
+    const bool sharp = cap > limit && sharp_top(L, C, R);
+    const double res = (sharp ? 0.25 : 1.0) * ps.resolution * fn;
+    if (R.frequency - L.frequency <= 2 * res) break;
     const double se = std::hypot(C.sigma_x_stderr, std::max(L.sigma_x_stderr, R.sigma_x_stderr));
-    if (n >= limit && !sharp_top(L, C, R)) break;  // past the budget a few balls refine only a sharp top
+    if (n >= limit && !sharp) break;  // past the budget a few balls refine only a sharp top
     if (C.sigma_x - L.sigma_x <= ps.flat * se && C.sigma_x - R.sigma_x <= ps.flat * se) break;
     const double wl = C.frequency - L.frequency, wr = R.frequency - C.frequency;
     std::vector<double> next;
-    if (two_at_once && n + 2 <= limit) {
-      if (wl > ps.resolution * fn) next.push_back(C.frequency - 0.5 * wl);
-      if (wr > ps.resolution * fn) next.push_back(C.frequency + 0.5 * wr);
+    if (two_at_once && n + 2 <= cap) {
+      if (wl > res) next.push_back(C.frequency - 0.5 * wl);
+      if (wr > res) next.push_back(C.frequency + 0.5 * wr);
     } else {
       next.push_back(parabolic_vertex(L, C, R));
     }

@@ -609,11 +609,14 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
     if (!bed.empty())
       m += fmt::format("A bed (at least {} particles per cavity) differs: {}.\n\n", pk.bed_particles,
                        fmt::join(bed, "; "));
-    if (pk.sharp_points > 0)
+    const bool few = r.spec.counts.empty() ? r.design.particles.count < pk.bed_particles
+                                           : r.spec.counts.front() < pk.bed_particles;
+    if (pk.sharp_points > 0 && few)
       m += fmt::format(
-          "With fewer particles per cavity, a sharp top (one the samples and the equivalent linear "
-          "structure agree is narrow) is refined past the {} frequencies by up to {} more.\n\n",
-          pk.max_points, pk.sharp_points);
+          "A design of fewer than {} particles per cavity refines a sharp top (narrow by its samples "
+          "and by the equivalent linear structure) past the search's budget, by up to {} more "
+          "frequencies, to a quarter of the resolution.\n\n",
+          pk.bed_particles, pk.sharp_points);
   }
   m += "Search settings:\n\n```json\n" + to_json(r.spec).dump(2) + "\n```\n";
   write_file_atomic(path, m);

@@ -131,14 +131,15 @@ struct PeakSpec {
   double vertex_flank = 0.85;
   int vertex_screen = 6;
   // A design of fewer than bed_particles balls a cavity: max_points does not cut its refinement
-  // while the top is still sharp; up to sharp_points more frequencies finish it, to the
-  // resolution. Sharp by the samples (a neighbour of the largest below it by more than
-  // z = 2 max(1, flat) of their errors or of a guard's 5 %, kGuardStderr) and by the equivalent
-  // linear structure (zeta / R: its top midway between the samples would lose more than
-  // kSharpLoss, half the target), so that a chaotic top's scatter is not chased. One or a
-  // few balls can have a top far narrower than the first step and runs that cost little:
-  // single-nograv's falls 1 % within 0.006 Hz, and its search stopped with the top between
-  // samples 0.057 Hz apart, R 4.7 % below the window's maximum (session 20). 0: off.
+  // while the top is still sharp; up to sharp_points more frequencies finish it, both midpoints
+  // a round (refine 2), down to a quarter of the resolution. Sharp by the samples (a neighbour of
+  // the largest below it by more than z = 2 max(1, flat) of their standard errors) and by the
+  // equivalent linear structure (zeta / R: its top midway across the wider side would lose more
+  // than kSharpLoss, half the target), so that a chaotic top's scatter is not chased (one run's
+  // batch error understates its spread over seeds). One or a few balls can have a top far
+  // narrower than the first step and runs that cost little: single-nograv's falls 1 % within
+  // 0.008 Hz, and its search stopped with the top between samples 0.057 Hz apart, R 4.7 % below
+  // the window's maximum (session 20). 0: off.
   int sharp_points = 6;
 };
 

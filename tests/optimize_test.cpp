@@ -404,8 +404,14 @@ TEST(Objective, GuardRunsScreenApartFromTheSamples) {
   // frequency simulates a full run rather than reusing the guard's. At a = 1e-5 m the structure
   // moves 0.1 mm and the ball, at rest in a 21 mm gap, never touches a wall: the top stays at
   // the bare peak, where the search starts, so the first round's guards are the ones used.
+  // The counts below are the budget's: the bare top (half-power half-width 0.57 Hz) is sharp
+  // enough at these spacings for a few balls' extension (PeakSpec::sharp_points, tested in
+  // AFewBallsSharpTopIsRefinedPastTheBudget) to add a sample, which the search cannot know is
+  // not needed (its top is where it starts), so it is off here.
   const Design d = single({{"excitation.amplitude", 1e-5}});
-  Objective obj(d, one_thread());
+  ObjectiveOptions o = one_thread();
+  o.peak.sharp_points = 0;
+  Objective obj(d, o);
   const DesignPoint p = point_at(d, 0.040);
   const Evaluation& e = obj.evaluate(p);
   const double fn = d.structure.natural_frequency, g = PeakSpec{}.guard * fn;
@@ -759,12 +765,12 @@ TEST(Objective, ALargeBedPlacesItsVertexFromFlanksNearTheTop) {
 // 2 zeta fn = 0.4 Hz, and the search starts 0.9 Hz above the peak with a first step of 0.4 Hz.
 // Bracketing takes 5 samples and leaves 2 refinements: the budget cuts the refinement with the
 // top between samples 0.4 Hz apart. Finished, it ends within a few hundredths of a hertz of the
-// peak. A bed of 8 searches as before, switch or not (its vertex off, so that it too ends at the
-// budget rather than at the vertex).
+// peak. A broad top searches as before, and so does a bed of 8, switch or not (its vertex off, so
+// that it too ends at the budget rather than at the vertex).
 TEST(Objective, AFewBallsSharpTopIsRefinedPastTheBudget) {
-  const auto scene = [](int count) {
+  const auto scene = [](int count, double zeta = 0.02) {
     return single({{"structure.natural_frequency", 10.0},
-                   {"structure.damping_ratio", 0.02},
+                   {"structure.damping_ratio", zeta},
                    {"excitation.amplitude", 2e-6},
                    {"particles.count", count},
                    {"particles.diameter", 0.001},
@@ -805,6 +811,14 @@ TEST(Objective, AFewBallsSharpTopIsRefinedPastTheBudget) {
             static_cast<int>(cut.samples.size()) + PeakSpec{}.sharp_points);
   fmt::print("  a sharp top refined past the budget: R = {:.5f} ({} samples); cut by it: {:.5f} ({})\n",
              finished.ratio, finished.samples.size(), cut.ratio, cut.samples.size());
+  // A broad top is not chased, whatever its samples read: at zeta 0.2 (half-power half-width
+  // 2 Hz) the cut reads 0.9988, and its top midway across the wider side would lose less than
+  // kSharpLoss. (Checked by mutation: with every top sharp it takes 13 samples, not 7.)
+  const Design broad = scene(1, 0.2);
+  const Evaluation broad_cut = read(broad, 0), broad_on = read(broad, PeakSpec{}.sharp_points);
+  EXPECT_EQ(broad_on.ratio, broad_cut.ratio);
+  EXPECT_EQ(broad_on.samples.size(), broad_cut.samples.size());
+  EXPECT_GT(broad_on.ratio, 0.995);
   const Design bed = scene(PeakSpec{}.bed_particles);
   const Evaluation bed_off = read(bed, 0, 0), bed_on = read(bed, PeakSpec{}.sharp_points, 0);
   EXPECT_LT(bed_on.ratio, 0.95);
