@@ -702,6 +702,21 @@ TEST(Objective, ALargeBedsVertexRunsFromRestOverTheWholeWindow) {
   }
 }
 
+// The linear scene of the two tests below: `count` 1 mm balls float (no gravity) and the walls,
+// 0.1 mm of travel away at most, never reach them, so sigma_x(f) is the bare structure's.
+Design floating(int count, double zeta = 0.02) {
+  return single({{"structure.natural_frequency", 10.0},
+                 {"structure.damping_ratio", zeta},
+                 {"excitation.amplitude", 2e-6},
+                 {"particles.count", count},
+                 {"particles.diameter", 0.001},
+                 {"particles.density", 1000},
+                 {"contact.wall_stiffness", 1.0},
+                 {"contact.particle_stiffness", 1.0},
+                 {"simulation.periods", 140},  // the transient at zeta 0.02, e^(-2 pi zeta 100) = 4e-6
+                 {"simulation.transient_periods", 100}});
+}
+
 // A large bed places its vertex from flanks near the top (PeakSpec::vertex_flank). The scene is
 // linear: eight 1 mm balls float (no gravity) and the walls, 0.1 mm of travel away at most, never
 // reach them, so sigma_x(f) is the bare structure's and the exact R at any frequency is
@@ -710,16 +725,7 @@ TEST(Objective, ALargeBedsVertexRunsFromRestOverTheWholeWindow) {
 // and 0.43 of the peak, whose parabola's vertex loses about 1.3 % by a Lorentzian estimate.
 // Halving the spacing until the flanks are 0.85 of the centre brings that under 0.1 %.
 TEST(Objective, ALargeBedPlacesItsVertexFromFlanksNearTheTop) {
-  const Design d = single({{"structure.natural_frequency", 10.0},
-                           {"structure.damping_ratio", 0.02},
-                           {"excitation.amplitude", 2e-6},
-                           {"particles.count", 8},
-                           {"particles.diameter", 0.001},
-                           {"particles.density", 1000},
-                           {"contact.wall_stiffness", 1.0},
-                           {"contact.particle_stiffness", 1.0},
-                           {"simulation.periods", 140},  // the transient, e^(-2 pi zeta 100) = 4e-6
-                           {"simulation.transient_periods", 100}});
+  const Design d = floating(8);
   const BandPeak bare =
       sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
                         d.structure.damping_ratio, d.excitation.amplitude);
@@ -768,18 +774,6 @@ TEST(Objective, ALargeBedPlacesItsVertexFromFlanksNearTheTop) {
 // peak. A broad top searches as before, and so does a bed of 8, switch or not (its vertex off, so
 // that it too ends at the budget rather than at the vertex).
 TEST(Objective, AFewBallsSharpTopIsRefinedPastTheBudget) {
-  const auto scene = [](int count, double zeta = 0.02) {
-    return single({{"structure.natural_frequency", 10.0},
-                   {"structure.damping_ratio", zeta},
-                   {"excitation.amplitude", 2e-6},
-                   {"particles.count", count},
-                   {"particles.diameter", 0.001},
-                   {"particles.density", 1000},
-                   {"contact.wall_stiffness", 1.0},
-                   {"contact.particle_stiffness", 1.0},
-                   {"simulation.periods", 140},  // the transient, e^(-2 pi zeta 100) = 4e-6
-                   {"simulation.transient_periods", 100}});
-  };
   const auto read = [](const Design& d, int sharp_points,
                        int vertex_replicates = PeakSpec{}.vertex_replicates) {
     const BandPeak bare =
@@ -801,7 +795,7 @@ TEST(Objective, AFewBallsSharpTopIsRefinedPastTheBudget) {
     EXPECT_NEAR(e.ratio, exact, 2e-3) << sharp_points;
     return e;
   };
-  const Design one = scene(1);
+  const Design one = floating(1);
   const Evaluation cut = read(one, 0), finished = read(one, PeakSpec{}.sharp_points);
   EXPECT_LT(cut.ratio, 0.95);
   EXPECT_GT(finished.ratio, 0.99);
@@ -814,12 +808,12 @@ TEST(Objective, AFewBallsSharpTopIsRefinedPastTheBudget) {
   // A broad top is not chased, whatever its samples read: at zeta 0.2 (half-power half-width
   // 2 Hz) the cut reads 0.9988, and its top midway across the wider side would lose less than
   // kSharpLoss. (Checked by mutation: with every top sharp it takes 13 samples, not 7.)
-  const Design broad = scene(1, 0.2);
+  const Design broad = floating(1, 0.2);
   const Evaluation broad_cut = read(broad, 0), broad_on = read(broad, PeakSpec{}.sharp_points);
   EXPECT_EQ(broad_on.ratio, broad_cut.ratio);
   EXPECT_EQ(broad_on.samples.size(), broad_cut.samples.size());
   EXPECT_GT(broad_on.ratio, 0.995);
-  const Design bed = scene(PeakSpec{}.bed_particles);
+  const Design bed = floating(PeakSpec{}.bed_particles);
   const Evaluation bed_off = read(bed, 0, 0), bed_on = read(bed, PeakSpec{}.sharp_points, 0);
   EXPECT_LT(bed_on.ratio, 0.95);
   EXPECT_EQ(bed_on.ratio, bed_off.ratio);
