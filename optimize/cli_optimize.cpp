@@ -81,8 +81,7 @@ void check_search_limits(const Common& c, const Design& d, const SearchSpec& s) 
   if (w.container.shape == ContainerShape::cylinder) w.container.width = s.length.hi;
   const int evaluations = s.max_evals + s.confirm_candidates + s.robustness.max_evals +
                           (s.robustness.amplitude ? s.robustness.amplitude_evals : 0);
-  const int per_evaluation = s.peak.max_points + 2 + (s.peak.guard > 0 ? 2 : 0) +
-                             (n < s.peak.bed_particles ? s.peak.sharp_points : 0);
+  const int per_evaluation = s.peak.max_points + 2 + (s.peak.guard > 0 ? 2 : 0) + s.peak.sharp_budget(n);
   w.source = fmt::format("{} (the search's largest evaluation, N = {}, d = {:.4g} m, x {} evaluations)",
                          d.source, n, w.particles.diameter, evaluations);
   check_limits(c, w, band_frequencies(w, evaluations * per_evaluation));

@@ -165,8 +165,8 @@ int run_study_command(StudyArgs& a) {
     } catch (const DesignError&) {
       continue;  // refused as a point by the study itself
     }
-    const int sharp = d.particles.count < s.peak.bed_particles ? s.peak.sharp_points : 0;
-    check_limits(a.common, d, band_frequencies(d, s.peak.max_points + 2 + sharp));
+    check_limits(a.common, d,
+                 band_frequencies(d, s.peak.max_points + 2 + s.peak.sharp_budget(d.particles.count)));
   }
   const double time_limit = time_limit_seconds(a.common);
 

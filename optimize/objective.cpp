@@ -640,9 +640,9 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   // wider side would lose more than kSharpLoss. The second keeps a chaotic top's scatter from
   // being chased (a run's batch error understates its spread over seeds): a broad top (zeta 0.05
   // and R 0.46 lose 0.4 % at 0.23 Hz spacing) is not sharp whatever its samples read.
-  const int cap = limit + (is_bed(d, ps) ? 0 : std::max(0, ps.sharp_points));
-  const auto sharp_top = [&](const FrequencyResult& L, const FrequencyResult& C, const FrequencyResult& R) {
-    const double se = std::hypot(C.sigma_x_stderr, std::max(L.sigma_x_stderr, R.sigma_x_stderr));
+  const int cap = limit + ps.sharp_budget(d.particles.count);
+  const auto sharp_top = [&](const FrequencyResult& L, const FrequencyResult& C, const FrequencyResult& R,
+                             double se) {
     if (C.sigma_x - std::min(L.sigma_x, R.sigma_x) <= z * se) return false;
     const double half_width = d.structure.damping_ratio / std::max(C.sigma_x / e.sigma_x0_max, 1e-12) * fn;
     const double offset = 0.5 * std::max(C.frequency - L.frequency, R.frequency - C.frequency);
@@ -658,10 +658,10 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     }
     // A sharp top goes on to a quarter of the resolution: at the resolution it can still lose more
     // than kSharpLoss (single-nograv's, 1 % at 0.014 Hz spacing).
-    const bool sharp = cap > limit && sharp_top(L, C, R);
+    const double se = std::hypot(C.sigma_x_stderr, std::max(L.sigma_x_stderr, R.sigma_x_stderr));
+    const bool sharp = cap > limit && sharp_top(L, C, R, se);
     const double res = (sharp ? 0.25 : 1.0) * ps.resolution * fn;
     if (R.frequency - L.frequency <= 2 * res) break;
-    const double se = std::hypot(C.sigma_x_stderr, std::max(L.sigma_x_stderr, R.sigma_x_stderr));
     if (n >= limit && !sharp) break;  // past the budget a few balls refine only a sharp top
     if (C.sigma_x - L.sigma_x <= ps.flat * se && C.sigma_x - R.sigma_x <= ps.flat * se) break;
     const double wl = C.frequency - L.frequency, wr = R.frequency - C.frequency;

@@ -609,9 +609,7 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
     if (!bed.empty())
       m += fmt::format("A bed (at least {} particles per cavity) differs: {}.\n\n", pk.bed_particles,
                        fmt::join(bed, "; "));
-    const bool few = r.spec.counts.empty() ? r.design.particles.count < pk.bed_particles
-                                           : r.spec.counts.front() < pk.bed_particles;
-    if (pk.sharp_points > 0 && few)
+    if (pk.sharp_budget(r.spec.counts.empty() ? r.design.particles.count : r.spec.counts.front()) > 0)
       m += fmt::format(
           "A design of fewer than {} particles per cavity refines a sharp top (narrow by its samples "
           "and by the equivalent linear structure) past the search's budget, by up to {} more "

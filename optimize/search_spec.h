@@ -36,6 +36,7 @@
 //   }
 #pragma once
 
+#include <algorithm>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -141,6 +142,8 @@ struct PeakSpec {
   // 0.008 Hz, and its search stopped with the top between samples 0.057 Hz apart, R 4.7 % below
   // the window's maximum (session 20). 0: off.
   int sharp_points = 6;
+  // The frequencies a design of `particles` balls a cavity may add past max_points for a sharp top.
+  int sharp_budget(int particles) const { return particles < bed_particles ? std::max(0, sharp_points) : 0; }
 };
 
 struct RobustnessSpec {
