@@ -255,6 +255,13 @@ const std::vector<Solver>& solvers() {
          "default with a few balls' refinement cut by peak.max_points even where its top is still sharp "
          "(peak.sharp_points 0): the default before session 20; a bed of 8 balls or more searches alike",
          [](Solver& r) { r.sharp_points = 0; });
+    // Not a skip (the answer moves within the noise, not to the bit): resting contacts at reduced
+    // resolution, run when named like the skips.
+    skip("default-rest4",
+         "default with resting contacts in coarse steps of 4 base steps (simulation.rest_steps 4): once no "
+         "contact has begun or ended for a contact duration; a coarse step in which one does is redone at "
+         "the base step",
+         [](Solver& r) { r.rest_steps = 4; });
     return v;
   }();
   return s;
@@ -282,6 +289,7 @@ json solver_settings(const Solver& s) {
   if (!s.pair_search.empty()) j["pair_search"] = s.pair_search;    // the same, session 18
   if (!s.walls.empty()) j["walls"] = s.walls;
   if (s.rotation) j["rotation"] = true;
+  if (s.rest_steps > 1) j["rest_steps"] = s.rest_steps;  // the same, session 21
   return j;
 }
 
@@ -363,10 +371,11 @@ Design configure(const Design& scene, const Solver& s, std::uint64_t seed) {
   if (s.target_stderr > 0 && early_stop_available()) sim["target_stderr"] = s.target_stderr;
   sim["free_flight"] = s.free_flight;
   // The skips are the row's, as the fingerprint says: a scene's own are dropped.
-  for (const char* k : {"pair_search", "skip_walls", "skip_rotation"}) sim.erase(k);
+  for (const char* k : {"pair_search", "skip_walls", "skip_rotation", "rest_steps"}) sim.erase(k);
   if (!s.pair_search.empty()) sim["pair_search"] = s.pair_search;
   if (!s.walls.empty()) sim["skip_walls"] = s.walls == "cull";
   if (s.rotation) sim["skip_rotation"] = false;
+  if (s.rest_steps > 1) sim["rest_steps"] = s.rest_steps;
   j.erase("search");
   return design_from_json(j, scene.source);
 }
@@ -423,9 +432,10 @@ json scene_fingerprint(const Design& d) {
   // The bench sets these itself (the skips per row, in configure()); a scene differing only in
   // them is the same physics.
   if (j.contains("simulation") && j["simulation"].is_object())
-    for (const char* k : {"periods", "transient_periods", "seed", "replicates", "points", "integrator",
-                          "steps_per_contact", "time_step", "batches", "target_stderr", "batch_periods",
-                          "min_batches", "free_flight", "pair_search", "skip_walls", "skip_rotation"})
+    for (const char* k :
+         {"periods", "transient_periods", "seed", "replicates", "points", "integrator", "steps_per_contact",
+          "time_step", "batches", "target_stderr", "batch_periods", "min_batches", "free_flight",
+          "pair_search", "skip_walls", "skip_rotation", "rest_steps"})
       j["simulation"].erase(k);
   return j;
 }
@@ -1315,13 +1325,13 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
     std::vector<std::uint64_t> seeds;
     for (int k = 0; k < opt.seeds; ++k) seeds.push_back(opt.seed_base + static_cast<std::uint64_t>(k));
     std::vector<std::vector<Design>> designs(list.size());
-    // (integrator, dt, pair search, wall early-out, rotation) -> seconds per particle-step, one
-    // thread: the skip rows run the same step at another cost.
-    using CostKey = std::tuple<int, double, int, bool, bool>;
+    // (integrator, dt, pair search, wall early-out, rotation, coarse steps) -> seconds per
+    // particle-step, one thread: the skip rows run the same step at another cost.
+    using CostKey = std::tuple<int, double, int, bool, bool, int>;
     std::map<CostKey, double> sps;
     const auto cost_key = [](const Solver& s, const Model& m) {
       return CostKey(static_cast<int>(s.integrator), m.dt, static_cast<int>(m.pairs), m.skip_walls,
-                     m.friction);
+                     m.friction, m.rest_steps);
     };
     for (size_t c = 0; c < list.size(); ++c) {
       const Solver& s = *list[c];

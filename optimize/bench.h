@@ -74,6 +74,7 @@ struct Solver {
   std::string pair_search{};
   std::string walls{};    // "all": every wall for every particle each step; "cull": the early-out
   bool rotation = false;  // tangential forces and spin even where friction is zero
+  int rest_steps = 1;     // simulation.rest_steps: resting contacts in coarse steps of this many; 1 off
   // Run only when named (--solver): a skip row on bed-1000 (brute force, 5e5 pairs a step) would
   // hold up a plain `pdamp bench` for hours and measures nothing the micro-benchmark does not.
   bool on_request = false;

@@ -170,11 +170,13 @@ int run_simulate(SimArgs& a) {
   const FrequencyResult& fr = *result;
   if (trace) trace->commit();
   if (dump) dump->commit();
-  std::int64_t steps_run = 0, steps_flown = 0;
+  std::int64_t steps_run = 0, steps_flown = 0, steps_coarse = 0, coarse_rejected = 0;
   double window_periods = 0;
   for (const RunResult& r : fr.replicates) {
     steps_run += r.steps;
     steps_flown += r.flown_steps;
+    steps_coarse += r.coarse_steps;
+    coarse_rejected += r.coarse_rejected;
     window_periods += r.window_periods / static_cast<double>(fr.replicates.size());
   }
   const double s0 = sigma_x0(f, fn, d.structure.damping_ratio, d.excitation.amplitude);
@@ -194,6 +196,8 @@ int run_simulate(SimArgs& a) {
               {"dt", m.dt},
               {"steps", steps_run},
               {"flown_steps", steps_flown},
+              {"coarse_steps", steps_coarse},
+              {"coarse_rejected", coarse_rejected},
               {"window_periods", window_periods},
               {"stderr_basis", stderr_basis(nrep)},
               {"reproduce", repro}};
@@ -207,6 +211,7 @@ int run_simulate(SimArgs& a) {
                       {"sigma_x_stderr", r.sigma_x_stderr},
                       {"window_periods", r.window_periods},
                       {"flown_steps", r.flown_steps},
+                      {"coarse_steps", r.coarse_steps},
                       {"batch_sigma", r.batch_sigma}});
       energy.push_back({{"base_work", r.energy.base_work},
                         {"structure_damping", r.energy.structure_damping},
@@ -235,6 +240,11 @@ int run_simulate(SimArgs& a) {
       fmt::print(
           "  free flight {:.1f} % of the steps (the structure alone)\n",
           steps_run > 0 ? 100.0 * static_cast<double>(steps_flown) / static_cast<double>(steps_run) : 0.0);
+    if (m.rest_steps > 1)
+      fmt::print(
+          "  resting contacts: {:.1f} % of the steps in coarse steps of {} ({} taken back)\n",
+          steps_run > 0 ? 100.0 * static_cast<double>(steps_coarse) / static_cast<double>(steps_run) : 0.0,
+          m.rest_steps, coarse_rejected);
     fmt::print("  mass ratio {:.4f}, filling ratio {:.4f}, gap clearance {:.4g} mm\n", mass_ratio(d),
                filling_ratio(d), 1e3 * (d.container.length - d.particles.diameter));
     fmt::print("  reproduce: {}\n", repro);

@@ -340,6 +340,8 @@ Design design_from_json(const json& j, const std::string& source) {
     d.simulation.batch_periods = s.in_range("batch_periods", false, 0, 0, 1e6, false, "must be in [0, 1e6]");
     d.simulation.min_batches = static_cast<int>(s.integer("min_batches", false, 8, 2, 10000));
     d.simulation.free_flight = s.boolean("free_flight", false);
+    // compile_model lowers it where the contacts allow fewer (omega K dt <= 1).
+    d.simulation.rest_steps = static_cast<int>(s.integer("rest_steps", false, 1, 1, 16));
     const std::string pairs = s.text("pair_search", "auto");
     const auto named = std::find_if(std::begin(kPairChoices), std::end(kPairChoices),
                                     [&](const auto& c) { return pairs == c.first; });
@@ -487,6 +489,7 @@ json design_to_json(const Design& d) {
   if (s.start == Start::orbit) j["simulation"]["start"] = "orbit";
   if (s.orbit_damping_ratio != 0) j["simulation"]["orbit_damping_ratio"] = s.orbit_damping_ratio;
   if (s.free_flight) j["simulation"]["free_flight"] = true;
+  if (s.rest_steps != 1) j["simulation"]["rest_steps"] = s.rest_steps;
   if (s.pair_search != PairChoice::automatic)
     for (const auto& [name, choice] : kPairChoices)
       if (choice == s.pair_search) j["simulation"]["pair_search"] = name;

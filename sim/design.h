@@ -105,6 +105,12 @@ struct SimulationSpec {
   // only the structure is stepped (sim/free_flight.h). Velocity Verlet in a box only; elsewhere
   // it is ignored.
   bool free_flight = false;
+  // Resting contacts at reduced resolution: where the set of contacts (which particle touches
+  // which wall or particle) has not changed for a contact duration, the whole system takes one
+  // leapfrog step of rest_steps base steps, and takes it back and goes on at the base step if a
+  // contact began or ended within it (sim/integrate.h, coarse_step). 1: off. Velocity Verlet only;
+  // at most what the stiffest contact allows (omega K dt <= 1, 15 at 50 steps per contact).
+  int rest_steps = 1;
   int points = 21;                // frequency points of a sweep
   // Skips of stages a scene does not need, on by default. Turning one off changes the cost, not
   // the answer (the same numbers to the last bit where the stage only adds zeros): the bench's

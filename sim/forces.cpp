@@ -163,6 +163,7 @@ struct Kernel {
     if (track) {
       WallEpisode& ep = track->wall[i * slots + local];
       if (!ep.active) {
+        ++track->events;
         ep.active = true;
         track->state->wall_active[i] |= static_cast<std::uint8_t>(1u << local);
         ep.impulse_x = 0;
@@ -203,6 +204,7 @@ struct Kernel {
     }
     if (!track || !(track->state->wall_active[i] & (1u << local))) return;
     WallEpisode& ep = track->wall[slot];
+    ++track->events;
     track->state->wall_active[i] &= static_cast<std::uint8_t>(~(1u << local));
     ep.active = false;
     if (ep.kind == 1) track->tally->j_useful += std::fabs(ep.impulse_x);
@@ -275,6 +277,11 @@ struct Kernel {
     bool known = false;
     for (int a = 0; a < s.n_before[i]; ++a) known |= before[a] == j;
     if (!known && track->in_window) ++track->tally->particle;
+    if (known)
+      ++track->pairs_kept;
+    else
+      ++track->events;
+    ++track->pairs;
     // More than K simultaneous partners (impossible for equal spheres) would recount.
     if (s.n_now[i] < K) s.partners_now[static_cast<size_t>(i) * K + s.n_now[i]++] = j;
   }

@@ -42,6 +42,12 @@ struct Tracker {
   ImpactTally* tally = nullptr;
   bool in_window = false;
   double dt = 0;
+  // Contacts that began or ended, for the coarse step (SimulationSpec::rest_steps): wall episodes
+  // opened and closed, and pair episodes opened, are counted as they happen; a pair episode's end
+  // shows as `pairs_kept` (pairs in contact now that were at the previous tracked step) short of
+  // the previous step's `pairs`, which the run compares after each step.
+  std::int64_t events = 0;
+  int pairs = 0, pairs_kept = 0;
 };
 
 // Scratch for the pair search: a cell grid that builds a Verlet neighbour list (pairs closer

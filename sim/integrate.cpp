@@ -254,4 +254,59 @@ void step(const Model& m, State& s, Scratch& scratch, Tracker* track, Powers& la
   else step_verlet(m, s, scratch, track, last);
 }
 
+void coarse_step(const Model& m, const Model& coarse, State& s, Scratch& scratch, Tracker* track,
+                 Powers& power) {
+  const int K = m.rest_steps;
+  const double open = 0.5 * (K + 1) * m.dt, close = 0.5 * (K - 1) * m.dt, dt = coarse.dt, h = 0.5 * dt;
+  const int n = m.n, n3 = 3 * m.n;
+  scratch.vel_damp.resize(n);
+  double* __restrict vel = coords(s.vel);
+  double* __restrict pos = coords(s.p);
+  double* __restrict vd = coords(scratch.vel_damp);
+  const double* __restrict im = m.inv_mass3.data();
+  {
+    const double* __restrict f = coords(s.force);
+    for (int c = 0; c < n3; ++c) {
+      const double a = im[c] * f[c];
+      vel[c] += open * a;
+      pos[c] += dt * vel[c];
+      vd[c] = vel[c] + h * a;
+    }
+  }
+  const Vec3* spin_damp = s.spin.data();
+  const double* __restrict ii = m.inv_inertia3.data();
+  if (m.friction) {
+    scratch.spin_damp.resize(n);
+    double* __restrict spin = coords(s.spin);
+    double* __restrict sd = coords(scratch.spin_damp);
+    const double* __restrict tq = coords(s.torque);
+    for (int c = 0; c < n3; ++c) {
+      const double alpha = ii[c] * tq[c];
+      spin[c] += open * alpha;
+      sd[c] = spin[c] + h * alpha;
+    }
+    spin_damp = scratch.spin_damp.data();
+  }
+  const double a_struct = m.fixed ? 0.0 : (s.fbase + s.fx) / m.M;
+  s.v += open * a_struct;
+  if (!m.fixed) s.x += dt * s.v;
+  for (int j = 0; j < K; ++j) {  // as K base steps: a whole period still resets the phase exactly
+    s.t += m.dt;
+    ++s.step;
+    advance_phase(m, s);
+  }
+  evaluate(coarse, s, scratch, track, power, scratch.vel_damp.data(), s.v + h * a_struct, spin_damp, s.phase);
+  add_flows(s.flows, power, dt);
+  {
+    const double* __restrict f = coords(s.force);
+    for (int c = 0; c < n3; ++c) vel[c] += close * (im[c] * f[c]);
+  }
+  if (m.friction) {
+    double* __restrict spin = coords(s.spin);
+    const double* __restrict tq = coords(s.torque);
+    for (int c = 0; c < n3; ++c) spin[c] += close * (ii[c] * tq[c]);
+  }
+  if (!m.fixed) s.v += close * (s.fbase + s.fx) / m.M;
+}
+
 }  // namespace pdamp

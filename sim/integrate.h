@@ -37,5 +37,14 @@ void leapfrog_end(const Model& m, State& s);
 // arithmetic as leapfrog_step's structure part with no particle force on the container (s.fx
 // is 0 there); the particles are not touched. The step's powers go to `last` and the ledger.
 void structure_step(const Model& m, State& s, Powers& last);
+// One leapfrog step of K = m.rest_steps base steps for the whole system (SimulationSpec::
+// rest_steps), entered and left as leapfrog_step is, velocities half a base step behind: the
+// forces at t open it with a kick of (K + 1) dt / 2 (the last base step's closing half kick and
+// the long step's opening one) and close it with (K - 1) dt / 2, so the next base step's kick of
+// dt completes the long step's. `coarse` is m with dt = K m.dt, for compute_forces (the onset
+// weights, the wall test's reach, the friction's regularisation all follow the step taken). The
+// clock and the excitation's phase advance by K base steps as K base steps would.
+void coarse_step(const Model& m, const Model& coarse, State& s, Scratch& scratch, Tracker* track,
+                 Powers& last);
 
 }  // namespace pdamp

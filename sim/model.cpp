@@ -148,10 +148,29 @@ Model compile_model(const Design& d, double frequency_hz) {
         "{}: simulation.time_step: {:.3g} s cannot be kept stable: the stiffest contact lasts {:.3g} s and needs "
         "a step below {:.3g} s (omega dt <= 1)",
         d.source, dt, m.contact_duration, 1.0 / w_max, dt));
+  // Resting contacts at reduced resolution: the coarse step must itself resolve the stiffest
+  // contact (the base step's bound, omega K dt <= 1), so rest_steps is an upper limit: a design's
+  // own step, or a search's coarser screening step, may allow fewer.
+  m.rest_steps = 1;
+  if (m.integrator == Integrator::verlet && m.n > 0 && d.simulation.rest_steps > 1)
+    m.rest_steps =
+        std::max(1, std::min(d.simulation.rest_steps, static_cast<int>(std::floor(1.0 / (w_max * dt)))));
   // Whole steps per excitation period, so batches cover whole cycles.
   const double period = 1 / frequency_hz;
   m.steps_per_period = std::max<std::int64_t>(1, static_cast<std::int64_t>(std::ceil(period / dt - 1e-9)));
   m.dt = period / static_cast<double>(m.steps_per_period);
+  // A free impact of a linear spring-dashpot lasts exactly half its damped period, pi / omega_d,
+  // from first touch to zero overlap: a contact of the softest kind present that has lasted
+  // longer (a tenth more, and two steps for where the onset falls in its step) is not an impact
+  // in progress but one held by gravity or by other contacts.
+  if (m.n > 0) {
+    auto half_period = [](double w, double zeta) {
+      return std::numbers::pi / (w * std::sqrt(1 - zeta * zeta));
+    };
+    double longest = half_period(std::sqrt(m.k_wall / mp), m.zeta_wall);
+    if (per_unit > 1) longest = std::max(longest, half_period(std::sqrt(m.k_part / (0.5 * mp)), m.zeta_part));
+    m.rest_after = static_cast<std::int64_t>(std::ceil(1.1 * longest / m.dt)) + 2;
+  }
   m.sin_wdt = std::sin(m.omega * m.dt);
   m.cos_wdt = std::cos(m.omega * m.dt);
   m.total_steps = static_cast<std::int64_t>(std::llround(d.simulation.periods * m.steps_per_period));

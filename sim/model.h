@@ -66,6 +66,11 @@ struct Model {
   bool skip_walls = true;        // box: wall tests only for particles within reach of a wall
   bool onset_correction = true;  // damping weighted over the partial first/last step (Verlet)
   bool free_flight = false;      // SimulationSpec::free_flight where it applies (Verlet, box)
+  // SimulationSpec::rest_steps where it applies (Verlet), at most what omega K dt <= 1 allows, else
+  // 1; rest_after: base steps without a contact beginning or ending before a coarse step is tried
+  // (a little over the longest free impact: see compile_model).
+  int rest_steps = 1;
+  std::int64_t rest_after = 0;
 
   // Neighbour list (pairs == list): skin [m] beyond contact distance; cells of size cell[]
   // (>= 2 r_max + skin) over each cavity, ncell[] per axis.

@@ -113,18 +113,78 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
     r.flown_steps += flown;
     flight.steps = flown = 0;
   };
+  // Resting contacts at reduced resolution (SimulationSpec::rest_steps): once no contact has
+  // begun or ended for m.rest_after base steps, the system takes coarse steps of K base steps;
+  // one in which a contact began or ended is taken back (`saved`) and redone at the base step,
+  // so every impact's onset and end, and every episode the tally counts, are resolved as in the
+  // fixed step. A contact shorter than a coarse step (a graze) can pass unseen. x is sampled
+  // at every base step, linearly between the long step's ends (an error of (w K dt)^2 / 8 of x,
+  // 3e-6 at 1250 coarse steps a period), so the batches and the early stop are untouched; a
+  // coarse step ends at or before every batch end, the window's start and every watched step.
+  const int K = m.rest_steps;
+  Model coarse;
+  State saved;
+  ImpactTally saved_tally;
+  if (K > 1) {
+    coarse = m;
+    coarse.dt = K * m.dt;
+  }
+  std::int64_t changed_at = 0, fine_until = 0;
+  int pairs_before = 0;  // pair contacts at the last step
+  std::vector<double> sub_x(std::max(K, 1)), sub_fbase(std::max(K, 1));
+  auto room = [&](std::int64_t k) {  // base steps a coarse step from k may cover
+    std::int64_t n = m.total_steps - k;
+    n = std::min(n, k < m.transient_steps ? m.transient_steps - k : batch_end[b] - (k - m.transient_steps));
+    for (const Watcher& w : control.watchers)
+      if (w.every > 0) n = std::min(n, w.every - s.step % w.every);
+    return n;
+  };
+
   std::int64_t k = 0;
-  for (; k < m.total_steps; ++k) {
+  bool stopped = false;
+  while (k < m.total_steps && !stopped) {
     const bool in_window = k >= m.transient_steps;
     track.in_window = in_window;
+    int taken = 1;  // base steps this pass advanced
     if (flight.steps > 0) {
       structure_step(m, s, last);
       if (++flown == flight.steps || flight.over(m, s, flown)) land();
     } else {
-      if (leapfrog)
-        leapfrog_step(m, s, scratch, &track, last, k == 0);
-      else
-        step(m, s, scratch, &track, last);
+      const std::int64_t events = track.events;
+      track.pairs = track.pairs_kept = 0;
+      if (K > 1 && k >= fine_until && k - changed_at >= m.rest_after && room(k) >= K) {
+        saved = s;
+        saved_tally = r.impacts;
+        const double x0 = s.x, fbase0 = s.fbase;
+        track.dt = coarse.dt;
+        coarse_step(m, coarse, s, scratch, &track, last);
+        track.dt = m.dt;
+        if (track.events != events || track.pairs_kept != pairs_before) {
+          s = saved;  // a contact began or ended: redo these K steps at the base step
+          r.impacts = saved_tally;
+          track.wall = s.wall.data();
+          track.events = events;
+          track.pairs = track.pairs_kept = 0;
+          fine_until = k + K;
+          ++r.coarse_rejected;
+        } else {
+          taken = K;
+          r.coarse_steps += K;
+          for (int j = 0; j < K; ++j) {
+            const double w = static_cast<double>(j + 1) / K;
+            sub_x[j] = x0 + w * (s.x - x0);
+            sub_fbase[j] = fbase0 + w * (s.fbase - fbase0);
+          }
+        }
+      }
+      if (taken == 1) {
+        if (leapfrog)
+          leapfrog_step(m, s, scratch, &track, last, k == 0);
+        else
+          step(m, s, scratch, &track, last);
+        if (track.events != events || track.pairs_kept != pairs_before) changed_at = k + 1;
+      }
+      pairs_before = track.pairs;
       if (m.pairs != PairSearch::none) {
         std::swap(s.partners_now, s.partners_before);
         std::swap(s.n_now, s.n_before);
@@ -132,7 +192,7 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
       }
       if (m.free_flight && s.contacts == 0 && --next_plan <= 0) {
         // A flight must end where a watcher looks at the particles.
-        std::int64_t max_steps = m.total_steps - k - 1;
+        std::int64_t max_steps = m.total_steps - k - taken;
         for (const Watcher& w : control.watchers)
           if (w.every > 0) max_steps = std::min(max_steps, w.every - s.step % w.every);
         flight = plan_free_flight(m, s, scratch.grid, max_steps);
@@ -145,32 +205,34 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
     if (!std::isfinite(s.x) || !std::isfinite(s.v))
       throw SimulationError(fmt::format("the structure's motion became non-finite at t = {:.6g} s (f = {} Hz)", s.t,
                                         m.frequency));
-    if (in_window) {
-      sum_x2[b] += s.x * s.x;
-      ++count[b];
-      r.excitation_momentum += std::fabs(s.fbase) * m.dt;
-      if (k + 1 - m.transient_steps == batch_end[b]) {
-        if (early && b + 1 >= m.min_batches && b + 1 < batches &&
-            relative_stderr(sum_x2.data(), count.data(), b + 1) <= m.target_stderr) {
-          used_batches = b + 1;
-          ++k;
-          land();
-          break;
+    for (int j = 0; j < taken && !stopped; ++j, ++k) {
+      if (k >= m.transient_steps) {
+        const double x = taken == 1 ? s.x : sub_x[j];
+        sum_x2[b] += x * x;
+        ++count[b];
+        r.excitation_momentum += std::fabs(taken == 1 ? s.fbase : sub_fbase[j]) * m.dt;
+        if (k + 1 - m.transient_steps == batch_end[b]) {
+          if (early && b + 1 >= m.min_batches && b + 1 < batches &&
+              relative_stderr(sum_x2.data(), count.data(), b + 1) <= m.target_stderr) {
+            used_batches = b + 1;
+            stopped = true;
+            continue;
+          }
+          if (b + 1 < batches) ++b;
         }
-        if (b + 1 < batches) ++b;
       }
-    }
-    if (flown == 0)  // the particles are up to date: a flight ends at every watched step
-      for (const Watcher& w : control.watchers)
-        if (w.every > 0 && s.step % w.every == 0) w.on_step(m, s);
-    if (--progress_countdown <= 0) {
-      progress_countdown = progress_every;
-      if (control.progress) control.progress(static_cast<double>(k) / static_cast<double>(m.total_steps));
-      if (control.stop && control.stop->load(std::memory_order_relaxed))
-        throw StopRequested("stopped before the run finished");
-      for (int i = 0; i < m.n; ++i)
-        if (!std::isfinite(s.p[i].x()) || !std::isfinite(s.vel[i].x()) || !std::isfinite(s.p[i].z()))
-          throw SimulationError(fmt::format("particle {} became non-finite at t = {:.6g} s", i, s.t));
+      if (j + 1 == taken && flown == 0)  // the particles are up to date: a flight ends at every watched step
+        for (const Watcher& w : control.watchers)
+          if (w.every > 0 && s.step % w.every == 0) w.on_step(m, s);
+      if (--progress_countdown <= 0) {
+        progress_countdown = progress_every;
+        if (control.progress) control.progress(static_cast<double>(k) / static_cast<double>(m.total_steps));
+        if (control.stop && control.stop->load(std::memory_order_relaxed))
+          throw StopRequested("stopped before the run finished");
+        for (int i = 0; i < m.n; ++i)
+          if (!std::isfinite(s.p[i].x()) || !std::isfinite(s.vel[i].x()) || !std::isfinite(s.p[i].z()))
+            throw SimulationError(fmt::format("particle {} became non-finite at t = {:.6g} s", i, s.t));
+      }
     }
   }
   land();

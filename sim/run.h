@@ -52,6 +52,9 @@ struct RunResult {
   double dt = 0;
   std::int64_t steps = 0;
   std::int64_t flown_steps = 0;  // of `steps`, those in free flight (structure alone)
+  // SimulationSpec::rest_steps: of `steps`, those covered by coarse steps; coarse steps taken
+  // back because a contact began or ended in them.
+  std::int64_t coarse_steps = 0, coarse_rejected = 0;
   double window_periods = 0;  // measurement window actually used (early stop may shorten it)
   double wall_seconds = 0;
 };
