@@ -146,7 +146,7 @@ const std::vector<Solver>& solvers() {
   //   default -> default-sharp0: a few balls' sharp top refined past the budget, or cut by it;
   //   default -> default-pairs-brute, default-pairs-list, default-walls-all, default-walls-cull,
   //   default-rotation: a skip forced, the answer unchanged (tests/skips_test.cpp), so the time is what it
-  //   buys.
+  //   buys; default -> default-rest4, default-rest8: resting contacts at reduced resolution.
   static const std::vector<Solver> s = [] {
     std::vector<Solver> v = {
         {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
@@ -262,6 +262,10 @@ const std::vector<Solver>& solvers() {
          "contact has begun or ended for a contact duration; a coarse step in which one does is redone at "
          "the base step",
          [](Solver& r) { r.rest_steps = 4; });
+    skip("default-rest8",
+         "default-rest4 with coarse steps of 8 base steps (simulation.rest_steps 8; omega dt 0.5 for the "
+         "stiffest contact at rest)",
+         [](Solver& r) { r.rest_steps = 8; });
     return v;
   }();
   return s;
@@ -1132,7 +1136,7 @@ struct Sample {
   double ratio = nan, ratio_stderr = nan, peak_frequency = nan;
   double ratio_fit = nan, ratio_fit_stderr = nan;
   double vertex = 0;  // > 0: R read at a bed's vertex, at this frequency (no parabola fitted)
-  double work = 0, flown = 0;
+  double work = 0, flown = 0, coarse = 0;
   int runs = 0, frequencies = 0;
   double window = 0, energy = 0, overlap = 0;
 };
@@ -1145,6 +1149,7 @@ void account(Sample& s, const FrequencyResult& f, const Model& m, bool sample = 
   for (const RunResult& r : f.replicates) {
     s.work += static_cast<double>(r.steps) * m.n;
     s.flown += static_cast<double>(r.flown_steps) * m.n;
+    s.coarse += static_cast<double>(r.coarse_steps) * m.n;
     s.window += window_periods_of(r, m);
     s.energy = std::max(s.energy, r.energy.closing_error());
     s.overlap = std::max(s.overlap, r.max_overlap);
@@ -1432,6 +1437,7 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
           ev.peak_frequency = smp.peak_frequency;
           ev.particle_steps = smp.work;
           ev.flown_steps = smp.flown;
+          ev.coarse_steps = smp.coarse;
           ev.runs = smp.runs;
           ev.frequencies = smp.frequencies;
           ev.window_periods = smp.window;
@@ -1448,14 +1454,17 @@ std::vector<SceneResult> run_bench(const std::vector<Scene>& scenes, const std::
           ev.sigma_res_frequency = f_res;
           row.evals.push_back(ev);
           say(opt.log,
-              fmt::format("{} / {} seed {}: R = {:.4f} ({}), {:.1f} s, {} runs at {} frequencies{}", sc.name,
-                          s.name, ev.seed, ev.ratio,
+              fmt::format("{} / {} seed {}: R = {:.4f} ({}), {:.1f} s, {} runs at {} frequencies{}{}",
+                          sc.name, s.name, ev.seed, ev.ratio,
                           smp.vertex > 0 ? fmt::format("read at the vertex, {:.4f} Hz", smp.vertex)
                                          : fmt::format("parabola through the top: {:.4f}", ev.ratio_fit),
                           ev.wall_seconds, ev.runs, ev.frequencies,
                           ev.flown_steps > 0 ? fmt::format(", {:.1f} % of the steps flown",
                                                            100 * ev.flown_steps / ev.particle_steps)
-                                             : ""));
+                                             : "",
+                          ev.coarse_steps > 0 ? fmt::format(", {:.1f} % of the steps in coarse steps",
+                                                            100 * ev.coarse_steps / ev.particle_steps)
+                                              : ""));
         }
 
     } catch (const StopRequested&) {  // a real SimulationError goes on up
@@ -1544,6 +1553,7 @@ json to_json(const std::vector<SceneResult>& results, const Options& opt) {
                       {"threads", e.threads},
                       {"particle_steps", e.particle_steps},
                       {"flown_steps", e.flown_steps},
+                      {"coarse_steps", e.coarse_steps},
                       {"runs", e.runs},
                       {"frequencies", e.frequencies},
                       {"window_periods", e.window_periods},
@@ -1628,6 +1638,7 @@ Evaluation evaluation_from_json(const json& e, double sigma_frequency, int threa
   v.cpu_seconds = e.at("cpu_seconds").get<double>();
   v.particle_steps = e.at("particle_steps").get<double>();
   v.flown_steps = e.value("flown_steps", 0.0);
+  v.coarse_steps = e.value("coarse_steps", 0.0);
   v.runs = e.at("runs").get<int>();
   v.frequencies = e.at("frequencies").get<int>();
   v.window_periods = e.at("window_periods").get<double>();

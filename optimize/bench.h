@@ -287,6 +287,7 @@ struct Evaluation {  // one seed of one configuration
   int threads = 0;            // worker threads it ran on: wall seconds compare only at one count
   double particle_steps = 0;  // of the R computation
   double flown_steps = 0;     // of particle_steps, those in free flight (the structure alone)
+  double coarse_steps = 0;    // of particle_steps, those in coarse steps (simulation.rest_steps)
   int runs = 0, frequencies = 0;
   double window_periods = 0;                 // mean measurement window per run
   double energy_error = 0, max_overlap = 0;  // worst over runs

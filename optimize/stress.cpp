@@ -93,10 +93,14 @@ Outcome run_case(const Case& c, const std::atomic<bool>* stop) {
     }
     // Walls and finiteness every step (a contact lasts some 50 steps; sampling would miss its
     // deepest point); pairs, n^2 / 2 per look, every 10 steps, or 20 looks in all for big beds.
-    const std::int64_t pair_every = m.n > 500 ? std::max<std::int64_t>(1, m.total_steps / 20) : 10;
+    // With coarse steps (simulation.rest_steps) every K-th step, where a coarse step may end: a
+    // watcher at every step would leave it no room. An impact is stepped at the base step there
+    // too, and a look every K of its 50 steps misses its deepest point by under 1 - cos(pi K / 50).
+    const std::int64_t every = m.rest_steps;
+    const std::int64_t pair_every = m.n > 500 ? std::max<std::int64_t>(1, m.total_steps / 20) : 10 * every;
     RunControl ctl;
     ctl.stop = stop;
-    ctl.watchers.push_back({1, [&out, pair_every](const Model& mm, const State& st) {
+    ctl.watchers.push_back({every, [&out, pair_every](const Model& mm, const State& st) {
                               ++out.checks;
                               if (!std::isfinite(st.x) || !std::isfinite(st.v)) {
                                 if (out.first_bad.empty())
@@ -197,6 +201,24 @@ std::vector<Case> counts(const std::vector<int>& n, double step_scale) {
   return v;
 }
 
+// A densely packed bed: 64 acrylic spheres of 6 mm on a 4 x 4 x 4 lattice in a 24.5 mm cube
+// (filling 0.48, the placement's lattice fallback), Figure 9's structure and contacts.
+Case dense_bed(double step_scale) {
+  Case dense;
+  dense.family = "geometry";
+  dense.name = "dense_bed_0.48";
+  dense.patch = json::parse(R"({
+    "structure":  { "mass": 0.29257789, "natural_frequency": 10.0, "damping_ratio": 0.0027 },
+    "excitation": { "amplitude": 0.0005, "band": [8.0, 12.0] },
+    "container":  { "length": 0.02450, "width": 0.02450, "height": 0.02450 },
+    "particles":  { "count": 64, "diameter": 0.006, "density": 1190 },
+    "contact":    { "restitution": 0.72925, "friction": 0.52 }
+  })");
+  dense.frequency = 10.0;
+  dense.steps = static_cast<std::int64_t>(120000 * step_scale);  // two periods at step_scale 1
+  return dense;
+}
+
 std::vector<Case> geometry(double step_scale) {
   std::vector<Case> v;
   const json periods = {{"periods", 10 * step_scale}};
@@ -218,21 +240,7 @@ std::vector<Case> geometry(double step_scale) {
                 {"contact", {{"friction", 0.5}}},
                 {"simulation", periods}};
   v.push_back(slot);
-  // A densely packed bed: 64 acrylic spheres of 6 mm on a 4 x 4 x 4 lattice in a 24.5 mm cube
-  // (filling 0.48, the placement's lattice fallback), Figure 9's structure and contacts.
-  Case dense;
-  dense.family = "geometry";
-  dense.name = "dense_bed_0.48";
-  dense.patch = json::parse(R"({
-    "structure":  { "mass": 0.29257789, "natural_frequency": 10.0, "damping_ratio": 0.0027 },
-    "excitation": { "amplitude": 0.0005, "band": [8.0, 12.0] },
-    "container":  { "length": 0.02450, "width": 0.02450, "height": 0.02450 },
-    "particles":  { "count": 64, "diameter": 0.006, "density": 1190 },
-    "contact":    { "restitution": 0.72925, "friction": 0.52 }
-  })");
-  dense.frequency = 10.0;
-  dense.steps = static_cast<std::int64_t>(120000 * step_scale);  // two periods at step_scale 1
-  v.push_back(dense);
+  v.push_back(dense_bed(step_scale));
   Case zero_g;
   zero_g.family = "geometry";
   zero_g.name = "zero_gravity";
@@ -265,6 +273,30 @@ std::vector<Case> amplitude(const std::vector<double>& factors, const std::vecto
   return v;
 }
 
+// Resting contacts at reduced resolution (simulation.rest_steps), up to its bound (omega K dt <= 1
+// for the stiffest contact: 15 at 50 steps per contact): the baseline, a nearly elastic bed
+// with friction 1, and the dense bed, which rests the most.
+std::vector<Case> rest(const std::vector<int>& ks, double step_scale) {
+  std::vector<Case> v;
+  for (int k : ks) {
+    Case base;
+    base.family = "rest";
+    base.name = fmt::format("rest_steps_{}", k);
+    base.patch = {{"simulation", {{"periods", 10 * step_scale}, {"rest_steps", k}}}};
+    v.push_back(base);
+    Case lively = base;
+    lively.name = fmt::format("rest_steps_{}_e0.99_mu1", k);
+    lively.patch["contact"] = {{"restitution", 0.99}, {"friction", 1.0}};
+    v.push_back(lively);
+    Case dense = dense_bed(step_scale);
+    dense.family = "rest";
+    dense.name = fmt::format("rest_steps_{}_dense_bed", k);
+    dense.patch["simulation"] = {{"rest_steps", k}};
+    v.push_back(dense);
+  }
+  return v;
+}
+
 Case long_run(double periods, double steps_per_contact) {
   // The bench's single-nograv scene: one sphere carrying the baseline's mass ratio, no gravity,
   // 10 times the baseline's amplitude. The ledger is summed over the whole run.
@@ -288,6 +320,7 @@ std::vector<Case> suite() {
   add(counts({1, 200, 2000}, 1));
   add(geometry(1));
   add(amplitude({1e-4, 10, 30, 100}, {0.75}));
+  add(rest({15}, 1));
   v.push_back(long_run(1e4, 10));
   return v;
 }
@@ -300,6 +333,7 @@ std::vector<Case> sweep() {
   add(counts({1, 2, 4, 16, 128, 200, 500, 1000, 2000}, 10));
   add(geometry(5));
   add(amplitude({1e-4, 1e-2, 1, 3, 10, 30, 100}, {0.05, 0.75, 0.99}));
+  add(rest({2, 4, 8, 15}, 5));
   for (double spc : {10.0, 50.0}) v.push_back(long_run(1e4, spc));
   // The baseline itself for 1000 periods at its default step.
   Case base;

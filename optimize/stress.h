@@ -23,7 +23,7 @@ namespace pdamp::stress {
 
 struct Case {
   std::string name;
-  std::string family;       // stiffness, restitution-friction, count, geometry, amplitude, long, edge
+  std::string family;       // stiffness, restitution-friction, count, geometry, amplitude, rest, long, edge
   nlohmann::json patch;     // RFC 7386 merge patch on base_scene()
   double frequency = 11.4;  // [Hz]
   std::int64_t steps = 0;   // > 0: run this many steps; 0: the patch's periods
@@ -64,6 +64,9 @@ std::vector<Case> counts(const std::vector<int>& n, double step_scale);
 std::vector<Case> geometry(double step_scale);
 // Excitation amplitude factors on the baseline's, at each restitution.
 std::vector<Case> amplitude(const std::vector<double>& factors, const std::vector<double>& restitutions);
+// Coarse steps of each K (simulation.rest_steps) on the baseline, a lively bed and the dense bed.
+Case dense_bed(double step_scale);
+std::vector<Case> rest(const std::vector<int>& ks, double step_scale);
 // Long runs: one sphere without gravity for `periods` at `steps_per_contact`.
 Case long_run(double periods, double steps_per_contact);
 

@@ -48,6 +48,78 @@ double relative_stderr(const double* sum_x2, const std::int64_t* count, int nb) 
   return std::sqrt(var / nb) / (2 * msq);
 }
 
+// What a coarse step changes, kept to take it back: the particles' motion and forces, the
+// structure, the clock, the ledger, and the episodes open (the only ones a step without an onset
+// or an end touches). The partner lists of the step before are only read by a step, and a taken
+// back step's new ones are dropped with their counts; the rest of State no step writes.
+struct Undo {
+  State head;  // the scalars and the ledger, with no arrays
+  std::vector<Vec3> p, vel, spin, force, torque;
+  std::vector<std::uint8_t> wall_active;
+  std::vector<std::pair<size_t, WallEpisode>> open;
+
+  void save(const Model& m, const State& s) {
+    head.t = s.t;
+    head.step = s.step;
+    head.phase[0] = s.phase[0];
+    head.phase[1] = s.phase[1];
+    head.phase_steps = s.phase_steps;
+    head.x = s.x;
+    head.v = s.v;
+    head.fx = s.fx;
+    head.fbase = s.fbase;
+    head.contacts = s.contacts;
+    head.flows = s.flows;
+    p = s.p;
+    vel = s.vel;
+    force = s.force;
+    if (m.friction) {
+      spin = s.spin;
+      torque = s.torque;
+    }
+    wall_active = s.wall_active;
+    open.clear();
+    const int slots = wall_slots(m);
+    for (int i = 0; i < m.n; ++i)
+      if (s.wall_active[i])
+        for (int k = 0; k < slots; ++k)
+          if (s.wall_active[i] & (1u << k)) {
+            const size_t at = static_cast<size_t>(i) * slots + k;
+            open.emplace_back(at, s.wall[at]);
+          }
+  }
+
+  void restore(const Model& m, State& s) const {
+    s.t = head.t;
+    s.step = head.step;
+    s.phase[0] = head.phase[0];
+    s.phase[1] = head.phase[1];
+    s.phase_steps = head.phase_steps;
+    s.x = head.x;
+    s.v = head.v;
+    s.fx = head.fx;
+    s.fbase = head.fbase;
+    s.contacts = head.contacts;
+    s.flows = head.flows;
+    s.p = p;
+    s.vel = vel;
+    s.force = force;
+    if (m.friction) {
+      s.spin = spin;
+      s.torque = torque;
+    }
+    // An episode that the step opened or closed is put back as it was: closed ones were
+    // inactive before (none of `open`), opened ones were active before (all of `open`).
+    const int slots = wall_slots(m);
+    for (int i = 0; i < m.n; ++i)
+      if (s.wall_active[i] != wall_active[i])
+        for (int k = 0; k < slots; ++k) s.wall[static_cast<size_t>(i) * slots + k].active = false;
+    s.wall_active = wall_active;
+    for (const auto& [at, ep] : open) s.wall[at] = ep;
+    std::fill(s.n_now.begin(), s.n_now.end(), 0);
+  }
+};
+
 }  // namespace
 
 RunResult run_one(const Model& m, std::uint64_t seed, const RunControl& control) {
@@ -115,7 +187,7 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
   };
   // Resting contacts at reduced resolution (SimulationSpec::rest_steps): once no contact has
   // begun or ended for m.rest_after base steps, the system takes coarse steps of K base steps;
-  // one in which a contact began or ended is taken back (`saved`) and redone at the base step,
+  // one in which a contact began or ended is taken back (`undo`) and redone at the base step,
   // so every impact's onset and end, and every episode the tally counts, are resolved as in the
   // fixed step. A contact shorter than a coarse step (a graze) can pass unseen. x is sampled
   // at every base step, linearly between the long step's ends (an error of (w K dt)^2 / 8 of x,
@@ -123,7 +195,7 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
   // coarse step ends at or before every batch end, the window's start and every watched step.
   const int K = m.rest_steps;
   Model coarse;
-  State saved;
+  Undo undo;
   ImpactTally saved_tally;
   if (K > 1) {
     coarse = m;
@@ -153,16 +225,15 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
       const std::int64_t events = track.events;
       track.pairs = track.pairs_kept = 0;
       if (K > 1 && k >= fine_until && k - changed_at >= m.rest_after && room(k) >= K) {
-        saved = s;
+        undo.save(m, s);
         saved_tally = r.impacts;
         const double x0 = s.x, fbase0 = s.fbase;
         track.dt = coarse.dt;
         coarse_step(m, coarse, s, scratch, &track, last);
         track.dt = m.dt;
         if (track.events != events || track.pairs_kept != pairs_before) {
-          s = saved;  // a contact began or ended: redo these K steps at the base step
+          undo.restore(m, s);  // a contact began or ended: redo these K steps at the base step
           r.impacts = saved_tally;
-          track.wall = s.wall.data();
           track.events = events;
           track.pairs = track.pairs_kept = 0;
           fine_until = k + K;

@@ -1,6 +1,6 @@
 // Numerical-stability stress tests (issue 4): the cases of optimize/stress.h's suite() (the
 // corners of the design space a search or a user can reach), each watched all through the run
-// (a watcher every step, not only at the end):
+// (a watcher every step, not only at the end; every K-th with coarse steps of K):
 //   - nothing non-finite (positions, velocities, the structure, every result);
 //   - no particle outside its container: the overlap of any wall contact and of any pair,
 //     over the radius, stays below the case's stated fraction;
@@ -45,11 +45,18 @@ void expect_sound(const Case& c) {
       << "ledger: W = " << o.r.energy.base_work << ", structure " << o.r.energy.structure_damping << ", contacts "
       << o.r.energy.contact_damping << ", friction " << o.r.energy.friction << ", stored " << o.r.energy.stored_change;
   EXPECT_EQ(o.sound(c), o.fault(c).empty());
+  // A coarse-step case that never took one would test nothing of them.
+  if (c.family == "rest") {
+    EXPECT_GT(o.r.coarse_steps, o.r.steps / 10) << "coarse steps " << o.r.coarse_steps;
+  }
   ::testing::Test::RecordProperty("worst_overlap", fmt::format("{:.3g}", o.worst_overlap));
   ::testing::Test::RecordProperty("closing_error", fmt::format("{:.3g}", o.r.energy.closing_error()));
-  std::printf("[ stress   ] %-34s steps %8lld  worst overlap %.3g r (limit %.3g)  ledger %.2e (limit %.0e)\n",
-              c.name.c_str(), static_cast<long long>(o.r.steps), o.worst_overlap, c.overlap,
-              o.r.energy.closing_error(), c.ledger);
+  std::printf(
+      "[ stress   ] %-34s steps %8lld  worst overlap %.3g r (limit %.3g)  ledger %.2e (limit %.0e)%s\n",
+      c.name.c_str(), static_cast<long long>(o.r.steps), o.worst_overlap, c.overlap,
+      o.r.energy.closing_error(), c.ledger,
+      o.r.coarse_steps > 0 ? fmt::format("  coarse {:.0f} %", 100.0 * o.r.coarse_steps / o.r.steps).c_str()
+                           : "");
 }
 
 class Stress : public ::testing::TestWithParam<Case> {};
@@ -75,9 +82,10 @@ TEST(StressSuite, SpansTheIssuesCorners) {
       if (c.name == name) return true;
     return false;
   };
-  for (const char* n : {"stiffness_ratio_20_e0.75", "stiffness_ratio_10000_e0.75", "e0.05_mu0.05", "e0.99_mu0.05",
-                        "e0.75_mu0", "e0.75_mu1", "particles_1", "particles_2000", "column_1.03d", "dense_bed_0.48",
-                        "zero_gravity", "amplitude_x100_e0.75", "long_10000_periods_10_per_contact"})
+  for (const char* n : {"stiffness_ratio_20_e0.75", "stiffness_ratio_10000_e0.75", "e0.05_mu0.05",
+                        "e0.99_mu0.05", "e0.75_mu0", "e0.75_mu1", "particles_1", "particles_2000",
+                        "column_1.03d", "dense_bed_0.48", "zero_gravity", "amplitude_x100_e0.75",
+                        "long_10000_periods_10_per_contact", "rest_steps_15_dense_bed"})
     EXPECT_TRUE(has(n)) << n;
   // The sweep is a superset of every family, on wider grids.
   EXPECT_GT(stress::sweep().size(), 2 * v.size());
