@@ -380,7 +380,8 @@ std::string table(const std::vector<Case>& cases, const std::vector<Outcome>& ou
   }
   s += fmt::format(
       "\n{} of {} cases sound: no NaN or infinity, every particle inside its container (overlap under "
-      "the case's limit, watched every step), energy ledger closed within the case's limit.\n",
+      "the case's limit, watched every step, every K-th with coarse steps of K), energy ledger closed within "
+      "the case's limit.\n",
       cases.size() - bad, cases.size());
   return s;
 }

@@ -190,9 +190,10 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
   // one in which a contact began or ended is taken back (`undo`) and redone at the base step,
   // so every impact's onset and end, and every episode the tally counts, are resolved as in the
   // fixed step. A contact shorter than a coarse step (a graze) can pass unseen. x is sampled
-  // at every base step, linearly between the long step's ends (an error of (w K dt)^2 / 8 of x,
-  // 3e-6 at 1250 coarse steps a period), so the batches and the early stop are untouched; a
-  // coarse step ends at or before every batch end, the window's start and every watched step.
+  // at every base step, linearly between the long step's ends (an error of (w K dt)^2 / 8 of
+  // x, 2e-7 at K = 4 on baseline-16's 5000 coarse steps a period), so the batches and the early
+  // stop are untouched; a coarse step ends at or before every batch end, the window's start and
+  // every watched step.
   const int K = m.rest_steps;
   Model coarse;
   Undo undo;
