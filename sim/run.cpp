@@ -58,18 +58,22 @@ struct Undo {
   std::vector<std::uint8_t> wall_active;
   std::vector<std::pair<size_t, WallEpisode>> open;
 
+  static void copy_scalars(const State& from, State& to) {
+    to.t = from.t;
+    to.step = from.step;
+    to.phase[0] = from.phase[0];
+    to.phase[1] = from.phase[1];
+    to.phase_steps = from.phase_steps;
+    to.x = from.x;
+    to.v = from.v;
+    to.fx = from.fx;
+    to.fbase = from.fbase;
+    to.contacts = from.contacts;
+    to.flows = from.flows;
+  }
+
   void save(const Model& m, const State& s) {
-    head.t = s.t;
-    head.step = s.step;
-    head.phase[0] = s.phase[0];
-    head.phase[1] = s.phase[1];
-    head.phase_steps = s.phase_steps;
-    head.x = s.x;
-    head.v = s.v;
-    head.fx = s.fx;
-    head.fbase = s.fbase;
-    head.contacts = s.contacts;
-    head.flows = s.flows;
+    copy_scalars(s, head);
     p = s.p;
     vel = s.vel;
     force = s.force;
@@ -90,17 +94,7 @@ struct Undo {
   }
 
   void restore(const Model& m, State& s) const {
-    s.t = head.t;
-    s.step = head.step;
-    s.phase[0] = head.phase[0];
-    s.phase[1] = head.phase[1];
-    s.phase_steps = head.phase_steps;
-    s.x = head.x;
-    s.v = head.v;
-    s.fx = head.fx;
-    s.fbase = head.fbase;
-    s.contacts = head.contacts;
-    s.flows = head.flows;
+    copy_scalars(head, s);
     s.p = p;
     s.vel = vel;
     s.force = force;
@@ -108,8 +102,8 @@ struct Undo {
       s.spin = spin;
       s.torque = torque;
     }
-    // An episode that the step opened or closed is put back as it was: closed ones were
-    // inactive before (none of `open`), opened ones were active before (all of `open`).
+    // Every episode the step opened or closed is put back as it was: one it opened was
+    // inactive before (not in `open`, so cleared here), one it closed was active (in `open`).
     const int slots = wall_slots(m);
     for (int i = 0; i < m.n; ++i)
       if (s.wall_active[i] != wall_active[i])

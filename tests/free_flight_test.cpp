@@ -37,12 +37,7 @@ struct Ending {
 Ending run_watched(const Design& d, double f, double speed = 0) {
   const Model m = compile_model(d, f);
   State start = initial_state(m, 3);
-  std::uint64_t z = 12345;
-  for (Vec3& v : start.vel)
-    for (int a = 0; a < 3; ++a) {
-      z = z * 6364136223846793005ULL + 1442695040888963407ULL;
-      v[a] = speed * (2.0 * static_cast<double>(z >> 11) / 9007199254740992.0 - 1.0);
-    }
+  test::throw_particles(start, speed);
   Ending e;
   RunControl c;
   // Watched at the end of every period: a flight must land there.

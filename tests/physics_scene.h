@@ -52,6 +52,17 @@ struct Stepper {
   void advance() { step(m, s, scratch, nullptr, last); }
 };
 
+// Gives every particle a velocity of up to `speed` in each component, from a fixed
+// pseudo-random sequence: particles that meet without waiting for the walls to throw them.
+inline void throw_particles(State& s, double speed) {
+  std::uint64_t z = 12345;
+  for (Vec3& v : s.vel)
+    for (int a = 0; a < 3; ++a) {
+      z = z * 6364136223846793005ULL + 1442695040888963407ULL;
+      v[a] = speed * (2.0 * static_cast<double>(z >> 11) / 9007199254740992.0 - 1.0);
+    }
+}
+
 // Makes particle i immobile (a "stationary particle" of the paper's tests 1 and 3): infinite
 // inertia, and a mass so large that the reduced mass of a contact with it is the other
 // particle's mass to 1e-12.

@@ -29,12 +29,7 @@ struct Ending {
 Ending run_thrown(const Design& d, double f, double speed) {
   const Model m = compile_model(d, f);
   State start = initial_state(m, 3);
-  std::uint64_t z = 12345;
-  for (Vec3& v : start.vel)
-    for (int a = 0; a < 3; ++a) {
-      z = z * 6364136223846793005ULL + 1442695040888963407ULL;
-      v[a] = speed * (2.0 * static_cast<double>(z >> 11) / 9007199254740992.0 - 1.0);
-    }
+  test::throw_particles(start, speed);
   Ending e;
   RunControl c;
   c.watchers.push_back({m.total_steps, [&](const Model&, const State& s) {
@@ -134,6 +129,89 @@ TEST(RestSteps, AContactAtRestKeepsItsDampedOscillationToVerletsErrorAtTheLongSt
   }
 }
 
+TEST(RestSteps, ASlidingBallRollsAtFiveSeventhsOfItsSpeedThroughTheCoarseSteps) {
+  // A sphere set sliding at v0 without spin on the floor of a still box, friction 0.3: friction
+  // at the contact point leaves the angular momentum about that point, m v r + I w, unchanged,
+  // so it ends rolling at v = v0 / (1 + I / (m r^2)) = 5/7 v0 with w r = v, whatever the
+  // friction law, after 2 v0 / (7 mu g) = 9.7 ms. The floor contact never ends, so after its
+  // first free-impact duration every step is coarse, and the kicks of velocity and spin must
+  // be the same kicks for the conservation to hold (it does to rounding at every step). Each
+  // comparison is to 1e-6 v0: the regularised slip decays by e every 4 K steps, 3900 of them
+  // after the slide.
+  for (int K : {1, 4}) {
+    SCOPED_TRACE(K);
+    Design d = test::scene({{"gravity", 9.81},
+                            {"contact", {{"restitution", 0.75}, {"friction", 0.3}}},
+                            {"simulation", {{"periods", 0.5}, {"transient_periods", 0}}}});
+    d.simulation.rest_steps = K;
+    const Model m = compile_model(d, 10.0);  // 50 ms
+    const double r = m.radius[0], v0 = 0.1;
+    State s = initial_state(m, 1);
+    s.p[0] = Vec3(0.03, 0.05, r - m.mass[0] * m.g / m.k_wall);  // resting at its static overlap
+    s.vel[0] = Vec3(v0, 0, 0);
+    s.spin[0] = Vec3::Zero();
+    Vec3 v = Vec3::Zero(), w = Vec3::Zero();
+    RunControl c;
+    c.watchers.push_back({m.total_steps, [&](const Model&, const State& st) {
+                            v = st.vel[0];
+                            w = st.spin[0];
+                          }});
+    const RunResult res = run_from(m, s, 1, c);
+    EXPECT_NEAR(v.x(), 5.0 / 7.0 * v0, 1e-6 * v0);
+    EXPECT_NEAR(w.y() * r, v.x(), 1e-6 * v0);
+    EXPECT_NEAR(w.x(), 0, 1e-6 * v0 / r);
+    if (K > 1) {
+      EXPECT_GT(res.coarse_steps, res.steps * 9 / 10);
+    }
+    EXPECT_GT(res.energy.friction, 0);
+  }
+}
+
+TEST(RestSteps, ARestingContactThatEndsIsTakenBackAndResolvedAtTheBaseStep) {
+  // Two spheres stacked on the floor of a still box, frictionless, the top one 1e-4 r off the
+  // axis: it rests on the lower one for 0.236 s (every step from the first free-impact duration
+  // on is coarse), then slides off and leaves it, the one contact end of the run, inside what
+  // would have been a coarse step: that step must be taken back (coarse_rejected), so the
+  // separation is resolved at the base step. Run to 0.25 s, before the top sphere lands. The end
+  // state then differs from the fixed step's only by the resting phase's long steps: measured
+  // 3e-9 m and 5e-8 m/s; with the separation left inside a coarse step, 2e-8 m and 1.3e-6 m/s.
+  // The bounds are 1e-8 m and 3e-7 m/s.
+  struct End {
+    RunResult r;
+    Vec3 p, v;
+  };
+  auto run = [](int K) {
+    Design d = test::scene({{"gravity", 9.81},
+                            {"particles", {{"count", 2}}},
+                            {"contact", {{"restitution", 0.75}}},
+                            {"simulation", {{"periods", 2.5}, {"transient_periods", 0}}}});
+    d.simulation.rest_steps = K;
+    const Model m = compile_model(d, 10.0);
+    const double r = m.radius[0];
+    State s = initial_state(m, 1);
+    s.p[0] = Vec3(0.05, 0.05, r - 2 * m.mass[0] * m.g / m.k_wall);
+    s.p[1] = s.p[0] + Vec3(1e-4 * r, 0, 2 * r - m.mass[1] * m.g / m.k_part);
+    s.vel[0] = s.vel[1] = Vec3::Zero();
+    End e;
+    RunControl c;
+    c.watchers.push_back({m.total_steps, [&](const Model&, const State& st) {
+                            e.p = st.p[1];
+                            e.v = st.vel[1];
+                            EXPECT_GT((st.p[1] - st.p[0]).norm(), 2 * r);  // apart
+                            EXPECT_GT(st.p[1].z(), r);                     // not landed yet
+                          }});
+    e.r = run_from(m, s, 1, c);
+    return e;
+  };
+  const End fixed = run(1), coarse = run(4);
+  EXPECT_GT(coarse.r.coarse_steps, coarse.r.steps * 9 / 10);
+  EXPECT_GE(coarse.r.coarse_rejected, 1);
+  EXPECT_EQ(coarse.r.impacts.particle, fixed.r.impacts.particle);
+  EXPECT_EQ(coarse.r.impacts.other_wall, fixed.r.impacts.other_wall);
+  EXPECT_LT((coarse.p - fixed.p).norm(), 1e-8);
+  EXPECT_LT((coarse.v - fixed.v).norm(), 3e-7);
+}
+
 TEST(RestSteps, TheBaselineBedKeepsItsResponseWithinTheSeedNoise) {
   // designs/parametric-baseline.json's 16 steel balls at their resonance, scaled down: 8 seeds
   // x 140 periods (20 transient) with and without coarse steps of 4. The bed is chaotic, so the
@@ -165,6 +243,16 @@ TEST(RestSteps, TheBaselineBedKeepsItsResponseWithinTheSeedNoise) {
   EXPECT_GT(in_coarse, steps / 4);  // measured 54 % at 150 periods
   EXPECT_GT(rejected, 0);
   EXPECT_LT(coarse.energy_balance_error, 2 * std::max(fixed.energy_balance_error, 1e-3));
+  // The episodes counted: a step taken back must leave the tally and the open episodes as they
+  // were (measured -0.15 % floor and side-wall episodes, +0.2 % pair episodes; an undo that
+  // kept a closed episode closed counted +14 %, one that kept the new partner lists -10 %).
+  const auto near = [](std::int64_t a, std::int64_t b, double tol) {
+    return std::fabs(static_cast<double>(a - b)) <= tol * static_cast<double>(b);
+  };
+  EXPECT_TRUE(near(coarse.impacts.other_wall, fixed.impacts.other_wall, 0.03))
+      << coarse.impacts.other_wall << " against " << fixed.impacts.other_wall;
+  EXPECT_TRUE(near(coarse.impacts.particle, fixed.impacts.particle, 0.03))
+      << coarse.impacts.particle << " against " << fixed.impacts.particle;
   std::printf(
       "[ measured ] sigma_x %.5e -> %.5e (%+.2f %% +- %.2f %%), %.1f %% of the steps coarse, ledger %.1e -> "
       "%.1e\n",
