@@ -46,16 +46,64 @@ double* coords(std::vector<Vec3>& v) {
   return reinterpret_cast<double*>(v.data());
 }
 
-// The leapfrog's structure part: the kick `k` with the force of the latest evaluation, the drift,
-// the clock and the phase. Returns that acceleration (the dashpot's predicted velocity needs it).
-double advance_structure(const Model& m, State& s, double k) {
+// The leapfrog's structure part: the kick `k` with the force of the latest evaluation, the drift
+// over `steps` base steps, the clock and the phase (advanced base step by base step, so that a
+// whole period still resets it exactly). Returns that acceleration (the dashpot's predicted
+// velocity needs it).
+double advance_structure(const Model& m, State& s, double k, int steps = 1) {
   const double a_struct = m.fixed ? 0.0 : (s.fbase + s.fx) / m.M;
   s.v += k * a_struct;
-  if (!m.fixed) s.x += m.dt * s.v;
-  s.t += m.dt;
-  ++s.step;
-  advance_phase(m, s);
+  if (!m.fixed) s.x += (steps * m.dt) * s.v;
+  for (int j = 0; j < steps; ++j) {
+    s.t += m.dt;
+    ++s.step;
+    advance_phase(m, s);
+  }
   return a_struct;
+}
+
+// The leapfrog's particle part: the kick `k` with the latest forces, the drift over `drift`
+// seconds, and the dashpots' predicted end-of-drift velocities (and spins) into scratch, in one
+// pass. Returns the spins the dashpots see.
+//
+// The loops run over the 3 n coordinates as flat arrays (a Vec3 is three doubles, no padding),
+// with the same arithmetic per coordinate as on Vec3: the compiler then moves two coordinates
+// per instruction, where per particle it stored each one alone (9 stores a particle).
+const Vec3* kick_drift_particles(const Model& m, State& s, Scratch& scratch, double k, double drift) {
+  const double h = 0.5 * drift;
+  const int n = m.n, n3 = 3 * m.n;
+  scratch.vel_damp.resize(n);
+  double* __restrict vel = coords(s.vel);
+  double* __restrict pos = coords(s.p);
+  double* __restrict vd = coords(scratch.vel_damp);
+  const double* __restrict f = coords(s.force);
+  const double* __restrict im = m.inv_mass3.data();
+  for (int c = 0; c < n3; ++c) {
+    const double a = im[c] * f[c];
+    vel[c] += k * a;
+    pos[c] += drift * vel[c];
+    vd[c] = vel[c] + h * a;
+  }
+  if (!m.friction) return s.spin.data();  // no friction: no spin, nothing to predict
+  scratch.spin_damp.resize(n);
+  double* __restrict spin = coords(s.spin);
+  double* __restrict sd = coords(scratch.spin_damp);
+  const double* __restrict tq = coords(s.torque);
+  const double* __restrict ii = m.inv_inertia3.data();
+  for (int c = 0; c < n3; ++c) {
+    const double alpha = ii[c] * tq[c];
+    spin[c] += k * alpha;
+    sd[c] = spin[c] + h * alpha;
+  }
+  return scratch.spin_damp.data();
+}
+
+// A kick of `k` with the latest forces for particles, spins and the structure.
+void kick_all(const Model& m, State& s, double k) {
+  for (int i = 0; i < m.n; ++i) s.vel[i] += (k * m.inv_mass[i]) * s.force[i];
+  if (m.friction)
+    for (int i = 0; i < m.n; ++i) s.spin[i] += (k * m.inv_inertia[i]) * s.torque[i];
+  if (!m.fixed) s.v += k * (s.fbase + s.fx) / m.M;
 }
 
 // Kick-drift-kick. When the forces at t + dt are evaluated, the state's velocity is the
@@ -94,10 +142,7 @@ void step_verlet(const Model& m, State& s, Scratch& scratch, Tracker* track, Pow
   }
   evaluate(m, s, scratch, track, power, scratch.vel_damp.data(), s.v + h * a_struct, spin_damp);
 
-  for (int i = 0; i < m.n; ++i) s.vel[i] += (h * m.inv_mass[i]) * s.force[i];
-  if (m.friction)
-    for (int i = 0; i < m.n; ++i) s.spin[i] += (h * m.inv_inertia[i]) * s.torque[i];
-  if (!m.fixed) s.v += h * (s.fbase + s.fx) / m.M;
+  kick_all(m, s, h);
   add_flows(s.flows, power, m.dt);
 }
 
@@ -190,49 +235,15 @@ void leapfrog_begin(const Model& m, State& s) {
 }
 
 void leapfrog_end(const Model& m, State& s) {
-  const double h = 0.5 * m.dt;
-  for (int i = 0; i < m.n; ++i) s.vel[i] += (h * m.inv_mass[i]) * s.force[i];
-  if (m.friction)
-    for (int i = 0; i < m.n; ++i) s.spin[i] += (h * m.inv_inertia[i]) * s.torque[i];
-  if (!m.fixed) s.v += h * (s.fbase + s.fx) / m.M;
+  kick_all(m, s, 0.5 * m.dt);
 }
 
 void leapfrog_step(const Model& m, State& s, Scratch& scratch, Tracker* track, Powers& power, bool first) {
   // The previous step's closing half kick and this step's opening half kick as one kick, in
   // the same pass as the drift and the dashpots' predicted velocity v(t) + dt a(t) (see
   // step_verlet): one pass over the particles.
-  //
-  // The loops run over the 3 n coordinates as flat arrays (a Vec3 is three doubles, no padding),
-  // with the same arithmetic per coordinate as on Vec3: the compiler then moves two coordinates
-  // per instruction, where per particle it stored each one alone (9 stores a particle).
   const double k = first ? 0.5 * m.dt : m.dt, h = 0.5 * m.dt, dt = m.dt;
-  const int n = m.n, n3 = 3 * m.n;
-  scratch.vel_damp.resize(n);
-  double* __restrict vel = coords(s.vel);
-  double* __restrict pos = coords(s.p);
-  double* __restrict vd = coords(scratch.vel_damp);
-  const double* __restrict f = coords(s.force);
-  const double* __restrict im = m.inv_mass3.data();
-  for (int c = 0; c < n3; ++c) {
-    const double a = im[c] * f[c];
-    vel[c] += k * a;
-    pos[c] += dt * vel[c];
-    vd[c] = vel[c] + h * a;
-  }
-  const Vec3* spin_damp = s.spin.data();  // no friction: no spin, nothing to predict
-  if (m.friction) {
-    scratch.spin_damp.resize(n);
-    double* __restrict spin = coords(s.spin);
-    double* __restrict sd = coords(scratch.spin_damp);
-    const double* __restrict tq = coords(s.torque);
-    const double* __restrict ii = m.inv_inertia3.data();
-    for (int c = 0; c < n3; ++c) {
-      const double alpha = ii[c] * tq[c];
-      spin[c] += k * alpha;
-      sd[c] = spin[c] + h * alpha;
-    }
-    spin_damp = scratch.spin_damp.data();
-  }
+  const Vec3* spin_damp = kick_drift_particles(m, s, scratch, k, dt);
   const double a_struct = advance_structure(m, s, k);
   evaluate(m, s, scratch, track, power, scratch.vel_damp.data(), s.v + h * a_struct, spin_damp, s.phase);
   add_flows(s.flows, power, dt);
@@ -257,53 +268,23 @@ void step(const Model& m, State& s, Scratch& scratch, Tracker* track, Powers& la
 void coarse_step(const Model& m, const Model& coarse, State& s, Scratch& scratch, Tracker* track,
                  Powers& power) {
   const int K = m.rest_steps;
-  const double open = 0.5 * (K + 1) * m.dt, close = 0.5 * (K - 1) * m.dt, dt = coarse.dt, h = 0.5 * dt;
-  const int n = m.n, n3 = 3 * m.n;
-  scratch.vel_damp.resize(n);
-  double* __restrict vel = coords(s.vel);
-  double* __restrict pos = coords(s.p);
-  double* __restrict vd = coords(scratch.vel_damp);
-  const double* __restrict im = m.inv_mass3.data();
-  {
-    const double* __restrict f = coords(s.force);
-    for (int c = 0; c < n3; ++c) {
-      const double a = im[c] * f[c];
-      vel[c] += open * a;
-      pos[c] += dt * vel[c];
-      vd[c] = vel[c] + h * a;
-    }
-  }
-  const Vec3* spin_damp = s.spin.data();
-  const double* __restrict ii = m.inv_inertia3.data();
-  if (m.friction) {
-    scratch.spin_damp.resize(n);
-    double* __restrict spin = coords(s.spin);
-    double* __restrict sd = coords(scratch.spin_damp);
-    const double* __restrict tq = coords(s.torque);
-    for (int c = 0; c < n3; ++c) {
-      const double alpha = ii[c] * tq[c];
-      spin[c] += open * alpha;
-      sd[c] = spin[c] + h * alpha;
-    }
-    spin_damp = scratch.spin_damp.data();
-  }
-  const double a_struct = m.fixed ? 0.0 : (s.fbase + s.fx) / m.M;
-  s.v += open * a_struct;
-  if (!m.fixed) s.x += dt * s.v;
-  for (int j = 0; j < K; ++j) {  // as K base steps: a whole period still resets the phase exactly
-    s.t += m.dt;
-    ++s.step;
-    advance_phase(m, s);
-  }
+  const double open = 0.5 * (K + 1) * m.dt, dt = coarse.dt, h = 0.5 * dt;
+  const Vec3* spin_damp = kick_drift_particles(m, s, scratch, open, dt);
+  const double a_struct = advance_structure(m, s, open, K);
   evaluate(coarse, s, scratch, track, power, scratch.vel_damp.data(), s.v + h * a_struct, spin_damp, s.phase);
   add_flows(s.flows, power, dt);
-  {
-    const double* __restrict f = coords(s.force);
-    for (int c = 0; c < n3; ++c) vel[c] += close * (im[c] * f[c]);
-  }
+  // The closing kick over the flat coordinates, as the opening one (kick_all's per-particle
+  // arithmetic would round differently).
+  const double close = 0.5 * (K - 1) * m.dt;
+  const int n3 = 3 * m.n;
+  double* __restrict vel = coords(s.vel);
+  const double* __restrict f = coords(s.force);
+  const double* __restrict im = m.inv_mass3.data();
+  for (int c = 0; c < n3; ++c) vel[c] += close * (im[c] * f[c]);
   if (m.friction) {
     double* __restrict spin = coords(s.spin);
     const double* __restrict tq = coords(s.torque);
+    const double* __restrict ii = m.inv_inertia3.data();
     for (int c = 0; c < n3; ++c) spin[c] += close * (ii[c] * tq[c]);
   }
   if (!m.fixed) s.v += close * (s.fbase + s.fx) / m.M;

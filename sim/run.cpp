@@ -114,6 +114,14 @@ struct Undo {
   }
 };
 
+// Base steps from s to the next step a watcher looks at (a flight or a coarse step ends there
+// or before); `limit` when none looks sooner.
+std::int64_t steps_to_watched(const RunControl& control, const State& s, std::int64_t limit) {
+  for (const Watcher& w : control.watchers)
+    if (w.every > 0) limit = std::min(limit, w.every - s.step % w.every);
+  return limit;
+}
+
 }  // namespace
 
 RunResult run_one(const Model& m, std::uint64_t seed, const RunControl& control) {
@@ -198,13 +206,12 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
   }
   std::int64_t changed_at = 0, fine_until = 0;
   int pairs_before = 0;  // pair contacts at the last step
-  std::vector<double> sub_x(std::max(K, 1)), sub_fbase(std::max(K, 1));
+  double x0 = 0, fbase0 = 0;         // where a coarse step began, for the samples within it
   auto room = [&](std::int64_t k) {  // base steps a coarse step from k may cover
-    std::int64_t n = m.total_steps - k;
-    n = std::min(n, k < m.transient_steps ? m.transient_steps - k : batch_end[b] - (k - m.transient_steps));
-    for (const Watcher& w : control.watchers)
-      if (w.every > 0) n = std::min(n, w.every - s.step % w.every);
-    return n;
+    const std::int64_t n =
+        std::min(m.total_steps - k,
+                 k < m.transient_steps ? m.transient_steps - k : batch_end[b] - (k - m.transient_steps));
+    return steps_to_watched(control, s, n);
   };
 
   std::int64_t k = 0;
@@ -222,7 +229,8 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
       if (K > 1 && k >= fine_until && k - changed_at >= m.rest_after && room(k) >= K) {
         undo.save(m, s);
         saved_tally = r.impacts;
-        const double x0 = s.x, fbase0 = s.fbase;
+        x0 = s.x;
+        fbase0 = s.fbase;
         track.dt = coarse.dt;
         coarse_step(m, coarse, s, scratch, &track, last);
         track.dt = m.dt;
@@ -236,11 +244,6 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
         } else {
           taken = K;
           r.coarse_steps += K;
-          for (int j = 0; j < K; ++j) {
-            const double w = static_cast<double>(j + 1) / K;
-            sub_x[j] = x0 + w * (s.x - x0);
-            sub_fbase[j] = fbase0 + w * (s.fbase - fbase0);
-          }
         }
       }
       if (taken == 1) {
@@ -258,10 +261,8 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
       }
       if (m.free_flight && s.contacts == 0 && --next_plan <= 0) {
         // A flight must end where a watcher looks at the particles.
-        std::int64_t max_steps = m.total_steps - k - taken;
-        for (const Watcher& w : control.watchers)
-          if (w.every > 0) max_steps = std::min(max_steps, w.every - s.step % w.every);
-        flight = plan_free_flight(m, s, scratch.grid, max_steps);
+        flight =
+            plan_free_flight(m, s, scratch.grid, steps_to_watched(control, s, m.total_steps - k - taken));
         // Backing off 1, 2, 4, ... 32 steps after plans that fail keeps a scene that seldom
         // flies (a bed on its floor between impacts) from paying for a plan at every step.
         backoff = flight.steps > 0 ? 0 : std::min(32, std::max(1, 2 * backoff));
@@ -273,10 +274,12 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
                                         m.frequency));
     for (int j = 0; j < taken && !stopped; ++j, ++k) {
       if (k >= m.transient_steps) {
-        const double x = taken == 1 ? s.x : sub_x[j];
+        const double w = static_cast<double>(j + 1) / taken;  // within a coarse step: linear
+        const double x = taken == 1 ? s.x : x0 + w * (s.x - x0);
+        const double fbase = taken == 1 ? s.fbase : fbase0 + w * (s.fbase - fbase0);
         sum_x2[b] += x * x;
         ++count[b];
-        r.excitation_momentum += std::fabs(taken == 1 ? s.fbase : sub_fbase[j]) * m.dt;
+        r.excitation_momentum += std::fabs(fbase) * m.dt;
         if (k + 1 - m.transient_steps == batch_end[b]) {
           if (early && b + 1 >= m.min_batches && b + 1 < batches &&
               relative_stderr(sum_x2.data(), count.data(), b + 1) <= m.target_stderr) {
