@@ -22,7 +22,7 @@ set(PDAMP_SANITIZE "" CACHE STRING "Comma-separated -fsanitize= list for every t
 set(PDAMP_SIM_FLAGS "" CACHE STRING "Extra compile options for pdamp_sim only (semicolon list)")
 # libFuzzer targets (tests/fuzz/); clang only. The GoogleTest suite is not built with them.
 option(PDAMP_FUZZ "Build the libFuzzer targets with clang's -fsanitize=fuzzer,address,undefined" OFF)
-# MPI scale-out (optimize/mpi.h): `mpirun -np N pdamp ...` hands the simulations out to N ranks.
+# MPI scale-out (exec/mpi.h): `mpirun -np N pdamp ...` hands the simulations out to N ranks.
 # Off by default, so the plain build needs no MPI; on, it needs Debian's libopenmpi-dev.
 option(PDAMP_MPI "Build pdamp against MPI (Open MPI) to run its simulations on several ranks" OFF)
 
@@ -50,37 +50,14 @@ pkg_check_modules(NLOPT REQUIRED IMPORTED_TARGET nlopt)
 add_library(pdamp_warnings INTERFACE)
 target_compile_options(pdamp_warnings INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${PDAMP_WERROR}>:-Werror>)
 
-# sim/: the simulator library. It includes nothing of optimize/.
-file(GLOB PDAMP_SIM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp)
-add_library(pdamp_sim STATIC ${PDAMP_SIM_SOURCES})
-target_include_directories(pdamp_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-# No contraction into fused multiply-adds (GCC's default for C++ where the target has FMA, as
-# with -march=native): the pair loop's first pass and Kernel::pair must round alike
-# (sim/forces.cpp), and results should not depend on the instruction set.
-target_compile_options(pdamp_sim PRIVATE -fno-math-errno -ffp-contract=off ${PDAMP_SIM_FLAGS})
-target_link_libraries(pdamp_sim PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt Threads::Threads
-                      PRIVATE pdamp_warnings)
-
-# optimize/: the objective, the NLopt search, studies, reports; and the pdamp CLI.
-file(GLOB PDAMP_OPT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/optimize/*.cpp)
-list(FILTER PDAMP_OPT_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
-list(FILTER PDAMP_OPT_SOURCES EXCLUDE REGEX ".*/mpi\\.cpp$")
-add_library(pdamp_opt STATIC ${PDAMP_OPT_SOURCES})
-target_link_libraries(pdamp_opt PUBLIC pdamp_sim PkgConfig::NLOPT CLI11::CLI11 PRIVATE pdamp_warnings)
-# Checkpoints name the version that wrote them; another version's are refused.
-target_compile_definitions(pdamp_opt PRIVATE PDAMP_VERSION="${PROJECT_VERSION}")
-
-add_executable(pdamp optimize/main.cpp)
-target_link_libraries(pdamp PRIVATE pdamp_opt pdamp_warnings)
-if(PDAMP_MPI)
-  # The MPI runner in a library of its own, so pdamp_opt compiles the same with or without MPI.
-  find_package(MPI REQUIRED COMPONENTS CXX)
-  add_library(pdamp_mpi STATIC ${CMAKE_CURRENT_SOURCE_DIR}/optimize/mpi.cpp)
-  target_link_libraries(pdamp_mpi PUBLIC pdamp_opt MPI::MPI_CXX PRIVATE pdamp_warnings)
-  target_link_libraries(pdamp PRIVATE pdamp_mpi)
-  target_compile_definitions(pdamp PRIVATE PDAMP_MPI=1)
-endif()
-set_target_properties(pdamp PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+# One library per folder, stacked one way: sim <- exec <- optimize <- report <- bench <- app.
+# Each folder's CMakeLists.txt says what its library holds.
+add_subdirectory(sim)
+add_subdirectory(exec)
+add_subdirectory(optimize)
+add_subdirectory(report)
+add_subdirectory(bench)
+add_subdirectory(app)
 
 if(PDAMP_FUZZ)
   add_subdirectory(tests/fuzz)
@@ -90,7 +67,4 @@ elseif(PDAMP_BUILD_TESTS)
   if(PDAMP_MPI)
     add_subdirectory(tests/mpi)
   endif()
-endif()
-if(PDAMP_BUILD_BENCH)
-  add_subdirectory(bench)
 endif()

@@ -482,7 +482,7 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     }
     if (warm_zeta_possible(d)) {
       // The hint alone from rest; the flanks and the guards a round later, warm on its
-      // equivalent orbit (from rest beside it, the two guards were most of a bed's wall). With
+      // equivalent orbit (from rest beside it, the two guards would be most of a bed's wall time). With
       // the vertex on, where R is read, they only place it: a guard's precision will do
       // (a 2.5 % error on a flank moves baseline-16's vertex by about 0.003 Hz, 0.07 % in R).
       // A flank clamped onto the hint (a hint at the band's edge) is the hint, run in full; a
@@ -506,8 +506,8 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   //    unbracketed maximum would bias R low); the doubling reaches the band's edge in a few
   //    steps. After a wide bracket, two refinements. Where the largest is the edge sample with
   //    its neighbour more than a first step in, the doubling may have leapt over a top just
-  //    inside the edge (fig9-200's shape 0.2 Hz inside it was read at the edge, 9 % low, every
-  //    time): that gap is halved until it is within the step; a curve that keeps rising to the
+  //    inside the edge (a top of fig9-200's shape 0.2 Hz inside it would be read at the edge, 9 %
+  //    low): that gap is halved until it is within the step; a curve that keeps rising to the
   //    edge costs a few samples, one that turns is bracketed.
   double reach = h;
   bool extended = false;
@@ -566,8 +566,8 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
             [](const FrequencyResult& a, const FrequencyResult& b) { return a.frequency < b.frequency; });
 
   // 4. Not single-peaked: a coarse grid over the band, then refine around its maximum. The
-  //    refinement's share counts the guards as samples, as when they were (before session 7),
-  //    and the guards do not take from it.
+  //    refinement's share counts each guard as a sample (once, also where it was measured again
+  //    as one), and the guards do not take from it.
   const int counted = static_cast<int>(e.samples.size() - again.size() + at.size());
   int refinements = std::max(budget, counted + (extended ? 2 : 0)) - counted;
   if (guard_higher || !single_peaked(seen, z)) {

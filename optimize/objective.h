@@ -1,5 +1,5 @@
 // The objective: a design point (dx, N, d, rho, a) -> R = max_band sigma_x / max_band sigma_x0
-// with its standard error (model.md sections 4 and 5).
+// with its standard error (docs/model.md sections 4 and 5).
 //
 // A dense sweep of the band per design is what a search cannot afford, so the band maximum is
 // found by a peak search: three frequencies around a hint (by default the bare structure's peak), the bracket
@@ -43,7 +43,7 @@
 #include <vector>
 
 #include "optimize/peak_fit.h"
-#include "optimize/runner.h"
+#include "exec/runner.h"
 #include "optimize/search_spec.h"
 #include "sim/design.h"
 #include "sim/run.h"

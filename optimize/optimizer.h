@@ -7,7 +7,7 @@
 // the evaluations left, starting from the design's own gap clearance; the best count wins.
 // Nothing is ever evaluated at a fractional N.
 //
-// Constraints (model.md section 5). Fixed material: d follows from N and mu, so d < dy, d < dz
+// Constraints (docs/model.md section 5). Fixed material: d follows from N and mu, so d < dy, d < dz
 // decide whether a count is possible at all, and d < dx and the filling limit become a lower
 // bound on dx: both algorithms get bounds (COBYLA the constraints too). Free material: the
 // density range becomes bounds on d; d < dx and the filling limit are coupled, so COBYLA takes
@@ -106,7 +106,7 @@ struct RunOptions {
   std::function<void(const HistoryEntry&, const OptimizeResult&)> on_eval;  // progress
 };
 
-// Constraint check of a point against the spec (model.md section 5); empty when feasible.
+// Constraint check of a point against the spec (docs/model.md section 5); empty when feasible.
 std::vector<std::string> violations(const Design& d, const SearchSpec& s, const DesignPoint& p);
 
 OptimizeResult optimize_design(const Design& d, const SearchSpec& s, const RunOptions& o = {});

@@ -7,7 +7,7 @@
 // normals as there are samples on the top. On the 200-ball bed (bench fig9-200) sigma_x at one
 // frequency scatters by 2.6 % between seeds over a 40-period window, common random numbers do
 // not correlate neighbouring frequencies, and the largest of the samples on the flat top read
-// 2.5 % above their mean (docs/benchmarks.md, session 5). A weighted least-squares parabola
+// 2.5 % above their mean (docs/benchmarks.md). A weighted least-squares parabola
 // through the top and its neighbours averages that noise instead of picking its extreme.
 //
 // Its standard error is the fit's, scaled by the fit's own residuals when there are more

@@ -1,4 +1,4 @@
-// How robust an optimum is (model.md section 5): the interval of gap clearance around it on
+// How robust an optimum is (docs/model.md section 5): the interval of gap clearance around it on
 // which R <= R_opt (1 + tol) with N, d and rho held, and the same for the excitation amplitude
 // with the container held (the paper's Figure 16: a damper that works at one level only is a
 // poor design).

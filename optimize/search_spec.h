@@ -80,50 +80,41 @@ struct PeakSpec {
   PeakEstimate estimate = PeakEstimate::max;
   // A bed: a cavity of at least bed_particles balls. Its response is noisy and smooth, and it
   // forgets its start within a few periods; one or a few balls can have several steady states,
-  // which one a run finds depending on the start (model.md section 3), and sharp peaks. For a bed:
-  // - warm starts: a sample run after the first round starts on the steady orbit of the linear
+  // which one a run finds depending on the start (docs/model.md section 3), and sharp peaks, so
+  // the settings below apply to beds only. Measurements behind each default: docs/benchmarks.md.
+  // - warm_transient: a sample run after the first round starts on the steady orbit of the linear
   //   structure that has the response the samples around it measured (damping ratio
   //   interpolated between theirs, sim/response.h), particles moving with the container, and
   //   discards warm_transient periods instead of the design's transient (its window is the
-  //   design's). 0, or a design that does not start at rest with a longer transient: off.
-  // - the refinement ends at the vertex of the parabola through the top three samples,
-  //   measured with vertex_replicates fresh seeds, and R is read there: the largest of noisy
+  //   design's): a bed started on that orbit settles within 20 periods. 0, or a design that does
+  //   not start at rest with a longer transient: off.
+  // - vertex_replicates: the refinement ends at the vertex of the parabola through the top three
+  //   samples, measured with this many fresh seeds, and R is read there: the largest of noisy
   //   samples is biased upwards by the noise (peak_fit.h), a mean at a point chosen by its
   //   neighbours is not. 0: the refinement as for a few balls.
-  // - its screening runs (the guards; with the vertex on, the flanks, which only place it) at
-  //   screen_steps_per_contact steps per contact, or the design's if fewer, unless the design
-  //   fixes simulation.time_step: they need 5 % (kGuardStderr), and 25 steps per contact moves
-  //   sigma_x by well under 1 % on the baseline (docs/benchmarks.md, session 9) and closes the
-  //   ledger to 1.5 % in the sweep's worst case (e = 0.05). 0: the design's step.
-  // - a bed of at least window_particles balls runs its vertex from rest over the design's whole
-  //   window (its transient, no early stop): such a bed can settle for hundreds of periods
-  //   (fig9-200, 200 balls at filling ratio 0.27: about 200, docs/benchmarks.md session 5), so
-  //   R, defined over the window (model.md section 4), is the window's and not a settled
-  //   state's that a warm, early-stopped run reads (fig9-200 with the vertex warm and early-stopped:
-  //   R -4.0 % +- 1.1 %, 15 seeds; from rest over the window: +0.1 % +- 1.5 %, 4 seeds; session 11).
-  //   100 keeps baseline-16 (16 balls, settled within the transient) as it was. 0: off.
-  // - such a bed reads its vertex from a top three whose flanks are at least vertex_flank of the
-  //   centre, halving the spacing until they are (within max_points): a parabola places the
-  //   top of a resonance well only near it. On a Lorentzian top (sigma ~ 1 / sqrt(1 + x^2))
-  //   with the centre anywhere within half a spacing of the peak, flanks at 0.85 lose at most
-  //   0.05 % of R to the vertex's placement, at 0.71 up to 0.36 %, at 0.55 (baseline-128's,
-  //   whose peak is sharp for the first step: its vertex fell 0.02 Hz below the peak, -0.9 % in
-  //   expectation) up to 1.8 %. fig9-200's flat top has flanks of 0.90 or more: unchanged.
-  //   The vertex is the expensive sample there, the flanks cheap screening runs. 0: off; and
-  //   off with refine 1, which moves one point at a time and does not halve the spacing.
-  // - such a bed screens from rest, with no warm starts, and every sample but the vertex is a
-  //   screening run (they only place it): warm starts tilt its screening curve toward low
-  //   frequency (fig9-200: 9.80 over 9.70 Hz read 0.990 +- 0.005 warm, 1.015 +- 0.006 in the
-  //   reference; session 15), and its vertex was read at 9.736 Hz, 0.045 Hz below the top.
-  // - and places the vertex by the parabola through the top sample and the samples one first
-  //   step (step x fn) either side, each brought to vertex_screen seeds; the centre moves a step
-  //   while a neighbour comes out above it, and the spacing halves while a neighbour is below
-  //   vertex_flank of it (a sharp top). A flat top is placed by its flanks' slope: with a seed's
-  //   spread (fig9-200: 3.4 %) one seed on flanks 0.05 Hz from a top 0.65 % below it placed the
-  //   vertex anywhere in the bracket (sd 0.051 Hz over 45 evaluations); a full step either side,
-  //   2.6 % below the top, and 6 seeds each lose 0.20 % on a synthetic top of fig9-200's shape
-  //   and spread, against 1.4 % from one seed (tests/vertex_placement_test.cpp). 0 or 1: the
-  //   top three as found.
+  // - screen_steps_per_contact: the screening runs (the guards; with the vertex on, the flanks,
+  //   which only place it) run at this many steps per contact, or the design's if fewer, unless
+  //   the design fixes simulation.time_step: they need 5 % (kGuardStderr), and 25 steps per
+  //   contact moves sigma_x by well under 1 % and closes the energy ledger to 1.5 % at worst.
+  //   0: the design's step.
+  // - window_particles: a bed of at least this many balls runs its vertex from rest over the
+  //   design's whole window (its transient, no early stop), and screens from rest with every
+  //   sample but the vertex a screening run. Such a bed can settle for hundreds of periods, so R,
+  //   defined over the window (docs/model.md section 4), must be the window's and not that of the
+  //   settled state a warm, early-stopped run reads; warm starts also tilt its screening curve
+  //   toward low frequency. 100 leaves baseline-16 (16 balls, settled within the transient) on
+  //   the warm path. 0: off.
+  // - vertex_flank: such a bed reads its vertex from a top three whose flanks are at least this
+  //   fraction of the centre, halving the spacing until they are (within max_points): a parabola
+  //   places the top of a resonance well only near it, and at 0.85 the placement costs at most
+  //   0.05 % of R on a Lorentzian top. The flanks are cheap screening runs. 0: off; and off with
+  //   refine 1, which moves one point at a time and does not halve the spacing.
+  // - vertex_screen: the vertex is placed by the parabola through the top sample and the samples
+  //   one first step (step x fn) either side, each brought to this many seeds; the centre moves a
+  //   step while a neighbour comes out above it, and the spacing halves while a neighbour is
+  //   below vertex_flank of it. A flat top is placed by its flanks' slope, which one seed's spread
+  //   hides: 6 seeds a full step either side lose 0.2 % of R on a top of fig9-200's shape, one
+  //   seed 1.4 % (tests/vertex_placement_test.cpp). 0 or 1: the top three as found.
   int bed_particles = 8;
   double warm_transient = 20;
   int vertex_replicates = 2;
@@ -138,16 +129,15 @@ struct PeakSpec {
   // equivalent linear structure (zeta / R: its top midway across the wider side would lose more
   // than kSharpLoss, half the target), so that a chaotic top's scatter is not chased (one run's
   // batch error understates its spread over seeds). One or a few balls can have a top far
-  // narrower than the first step and runs that cost little: single-nograv's falls 1 % within
-  // 0.008 Hz, and its search stopped with the top between samples 0.057 Hz apart, R 4.7 % below
-  // the window's maximum (session 20). 0: off.
+  // narrower than the first step and runs that cost little (single-nograv's falls 1 % within
+  // 0.008 Hz; docs/benchmarks.md), so a few more frequencies are cheap and read R near it. 0: off.
   int sharp_points = 6;
   // The frequencies a design of `particles` balls a cavity may add past max_points for a sharp top.
   int sharp_budget(int particles) const { return particles < bed_particles ? std::max(0, sharp_points) : 0; }
 };
 
 struct RobustnessSpec {
-  double tolerance = 0.1;       // R <= R_opt (1 + tolerance) defines the margin (model.md section 5)
+  double tolerance = 0.1;       // R <= R_opt (1 + tolerance) defines the margin (docs/model.md section 5)
   double clearance_step = 0;    // first step of the clearance scan [m]; 0: 0.5 sigma_x0
   int max_evals = 8;            // clearance scan evaluations, both sides together
   bool amplitude = true;        // also scan the excitation amplitude (paper Figure 16)

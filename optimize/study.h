@@ -5,7 +5,7 @@
 //
 // A field is any path `--set` takes (a leaf of the design JSON: "contact.restitution",
 // "particles.count", ...) or a derived one, defined against sigma_x0, the bare structure's
-// closed-form band maximum at the point's own excitation and damping (model.md section 4):
+// closed-form band maximum at the point's own excitation and damping (docs/model.md section 4):
 //
 //   sigma_x0              [m]                   scales the amplitude so the bare band maximum is v
 //                                               (holds the bare response while the damping varies)
@@ -43,7 +43,7 @@
 #include <string>
 #include <vector>
 
-#include "optimize/runner.h"
+#include "exec/runner.h"
 #include "optimize/search_spec.h"
 #include "sim/design.h"
 
@@ -183,13 +183,11 @@ std::map<std::string, std::string> read_study_csv(const Study& s, const std::str
 // Parses a CSV row back into a PointResult (reused = true).
 PointResult parse_row(const Study& s, const std::string& row);
 
-// Text table, JSON, and pictures (gnuplot SVG via run_gnuplot, one curve per value of the second
-// axis). `y` is "ratio" (with error bars), "eme", "impacts" (useful and harmful ratios),
-// "filling_ratio", or "min_ratio" (the smallest R over the first axis against the second).
-// `x` is the abscissa column (default: the first axis). Returns "" or why there is no picture.
-std::string study_table(const Study& s, const StudyResult& r);
-nlohmann::json study_json(const Study& s, const StudyResult& r, const std::string& reproduce);
-std::string plot_study(const Study& s, const StudyResult& r, const std::string& y, const std::string& x,
-                       const std::string& out);
+// The value as a CSV or table cell: integers exactly, reals to 10 significant digits.
+std::string cell(double v, bool integer);
+// The peak search's settings as the JSON the study's hash and outputs carry.
+nlohmann::json peak_json(const PeakSpec& p);
+// A point's result columns into `x`, named as in the CSV.
+void put_results(const Study& s, const PointResult& p, nlohmann::json& x);
 
 }  // namespace pdamp::opt

@@ -6,7 +6,7 @@ set -euo pipefail
 # the sanitizer builds use GCC's own runtimes, which build-essential brings.
 pkgs=(build-essential cmake pkg-config libeigen3-dev nlohmann-json3-dev libgtest-dev libgmock-dev
       libcli11-dev libfmt-dev libnlopt-cxx-dev libbenchmark-dev gnuplot-nox clang-14 libclang-rt-14-dev)
-# libopenmpi-dev brings mpirun (openmpi-bin); named too, since the tests run it.
+# libopenmpi-dev brings mpirun (openmpi-bin); named too, because the tests run it.
 [ "${1:-}" = "--mpi" ] && pkgs+=(libopenmpi-dev openmpi-bin)
 missing=()
 for p in "${pkgs[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done

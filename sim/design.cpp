@@ -484,8 +484,8 @@ json design_to_json(const Design& d) {
         {"batch_periods", s.batch_periods},
         {"min_batches", s.min_batches},
         {"points", s.points}}}};
-  // Written only when not the default, so that the identities (task keys, study hashes) of
-  // designs from before the option stay what they were.
+  // Written only when not the default, so that a design that leaves these options at their
+  // defaults keeps the identity (task keys, study hashes) of one written without them.
   if (s.start == Start::orbit) j["simulation"]["start"] = "orbit";
   if (s.orbit_damping_ratio != 0) j["simulation"]["orbit_damping_ratio"] = s.orbit_damping_ratio;
   if (s.free_flight) j["simulation"]["free_flight"] = true;

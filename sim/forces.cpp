@@ -27,10 +27,10 @@ namespace {
 //   (phi - 1/2)^2 c delta'' dt^2, continuous in phi. See dashpot_tail.
 // Without them the returned restitution depends on where the onset and end fall between two
 // steps by about 2 zeta omega dt (3 % at e = 0.3 and 50 steps per contact); with them the
-// total dashpot time is exact and the error second order. An earlier version predicted the
-// end from the current approach speed; within a band of end phases about 0.04 step wide the
-// prediction and the next step disagreed and half a step of damping was counted twice or
-// lost (-2.5 % at e = 0.3). A boundary within rounding of a step (|delta| ~ 1e-12 of the
+// total dashpot time is exact and the error second order. Predicting the end from the current
+// approach speed instead fails within a band of end phases about 0.04 step wide, where the
+// prediction and the next step disagree and half a step of damping is counted twice or lost
+// (-2.5 % at e = 0.3). A boundary within rounding of a step (|delta| ~ 1e-12 of the
 // travel, which only hand-placed scenes hit) is still a coin toss between the two sides.
 inline double dashpot_weight(double delta, double gained) {
   if (delta > gained) return 1.0;
@@ -57,9 +57,9 @@ inline double dashpot_tail(double delta, double gained) {
 // instead would make the slope mu |F_n| / v_eps grow with the impact force and blow up.
 //
 // The contact arithmetic is written on P3, three plain doubles, not on Eigen's Vector3d: there
-// the temporaries (a - Vec3(V, 0, 0), a normal built at the call) went through the stack as
-// scalars and were read back at once as packets, which stalls on store forwarding; perf put
-// half of a wall contact's time on those loads (baseline-16). Plain scalars stay in registers.
+// the temporaries (a - Vec3(V, 0, 0), a normal built at the call) go through the stack as
+// scalars and are read back at once as packets, which stalls on store forwarding (perf puts
+// half of a wall contact's time on baseline-16 on those loads). Plain scalars stay in registers.
 struct P3 {
   double x, y, z;
 };
@@ -219,7 +219,7 @@ struct Kernel {
     const double lx = q.x() - X;
     // A plane farther than this step's travel was not touched a step ago either, so no_wall
     // has no tail to add; with no episode open there it has nothing to do at all. A particle
-    // resting on the floor then pays for one plane, not six (the bed of bench/bed-1000). The
+    // resting on the floor then pays for one plane, not six (bench/scenes/bed-1000.json). The
     // margin covers rounding: the skipped calls would have added exactly nothing.
     const P3 w = minus_x(vel[i], V);
     const double travel = 1.000001 * (std::fabs(w.x) + std::fabs(w.y) + std::fabs(w.z)) * dt_weight;
@@ -251,7 +251,7 @@ struct Kernel {
   void pair_tail(int i, int j, P3 d, double rs, double dist2) {
     const P3 rel = p3(vel[i]) - p3(vel[j]);
     const double sep = -dot(rel, d) * dt_weight;  // dist * (distance gained over the last step)
-    // It was in contact one step ago only if it gained more than dist - rs; since dist + rs <=
+    // It was in contact one step ago only if it gained more than dist - rs; as dist + rs <=
     // 2 dist, sep <= (dist2 - rs^2) / 2 rules that out without a square root.
     if (sep <= 0 || sep <= 0.5 * (dist2 - rs * rs)) return;
     const double dist = std::sqrt(dist2);
@@ -468,8 +468,8 @@ bool list_stale(const Model& m, const Config& c, const GridScratch& g) {
 // Most candidates of a list neither touch nor owe a dashpot tail (a bed of 1000 at 2.6 g: 2000
 // candidates, 60 contacts): a first pass picks, without branches, the pairs for which
 // Kernel::pair would do anything, by the same tests in the same arithmetic, and only those go
-// through it, in list order, so the forces are summed as before to the bit. A branch per
-// candidate mispredicted about as often as a pair touched.
+// through it, in list order, so the forces are summed in the order of a single pass, to the
+// bit. A branch per candidate instead mispredicts about as often as a pair touches.
 void pairs_list(Kernel& k, const Model& m, const Config& c, GridScratch& g) {
   if (list_stale(m, c, g)) build_list(m, c, g);
   g.due.resize(g.list.size());
@@ -526,7 +526,7 @@ void compute_forces(const Model& m, const Config& c, ForceOut& out, GridScratch&
     // contact's fl(z + r) - dz, they could differ only where fl(z + r) == dz exactly at a
     // relative speed below about 1e-14 m/s), and a particle out of reach pays for no more. A
     // plane out of reach with no episode open is not visited: a particle of a bed's bottom
-    // layer pays for the floor alone (bench/bed-1000).
+    // layer pays for the floor alone (bench/scenes/bed-1000.json).
     const double X = c.x, V = c.v, dx = m.dx, dy = m.dy, dz = m.dz, dt = m.dt;
     const double* __restrict rad = m.radius.data();
     const Vec3* __restrict p = c.p;

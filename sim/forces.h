@@ -17,7 +17,7 @@ struct Powers {
   double friction = 0;           // sum -F_t . v_t
 };
 
-// Impact counts over the measurement window (model.md section 4).
+// Impact counts over the measurement window (docs/model.md section 4).
 struct ImpactTally {
   std::int64_t useful = 0, harmful = 0;  // episodes on walls perpendicular to x (or a cylinder's side)
   std::int64_t other_wall = 0;           // floor, roof, walls parallel to x

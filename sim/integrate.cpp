@@ -26,7 +26,7 @@ void evaluate(const Model& m, State& s, Scratch& scratch, Tracker* track, Powers
 }
 
 // The excitation's phase advances by a rotation of w dt (two multiplies instead of sin and
-// cos); since a period is a whole number of steps, it is reset exactly once per period.
+// cos); because a period is a whole number of steps, it is reset exactly once per period.
 void advance_phase(const Model& m, State& s) {
   if (++s.phase_steps == m.steps_per_period) {
     s.phase_steps = 0;

@@ -1,4 +1,4 @@
-// The bare structure's closed-form steady state (model.md section 1). Never simulated.
+// The bare structure's closed-form steady state (docs/model.md section 1). Never simulated.
 #pragma once
 
 namespace pdamp {

@@ -48,78 +48,233 @@ double relative_stderr(const double* sum_x2, const std::int64_t* count, int nb) 
   return std::sqrt(var / nb) / (2 * msq);
 }
 
-// What a coarse step changes, kept to take it back: the particles' motion and forces, the
-// structure, the clock, the ledger, and the episodes open (the only ones a step without an onset
-// or an end touches). The partner lists of the step before are only read by a step, and a taken
-// back step's new ones are dropped with their counts; the rest of State no step writes.
-struct Undo {
-  State head;  // the scalars and the ledger, with no arrays
-  std::vector<Vec3> p, vel, spin, force, torque;
-  std::vector<std::uint8_t> wall_active;
-  std::vector<std::pair<size_t, WallEpisode>> open;
-
-  static void copy_scalars(const State& from, State& to) {
-    to.t = from.t;
-    to.step = from.step;
-    to.phase[0] = from.phase[0];
-    to.phase[1] = from.phase[1];
-    to.phase_steps = from.phase_steps;
-    to.x = from.x;
-    to.v = from.v;
-    to.fx = from.fx;
-    to.fbase = from.fbase;
-    to.contacts = from.contacts;
-    to.flows = from.flows;
-  }
-
-  void save(const Model& m, const State& s) {
-    copy_scalars(s, head);
-    p = s.p;
-    vel = s.vel;
-    force = s.force;
-    if (m.friction) {
-      spin = s.spin;
-      torque = s.torque;
-    }
-    wall_active = s.wall_active;
-    open.clear();
-    const int slots = wall_slots(m);
-    for (int i = 0; i < m.n; ++i)
-      if (s.wall_active[i])
-        for (int k = 0; k < slots; ++k)
-          if (s.wall_active[i] & (1u << k)) {
-            const size_t at = static_cast<size_t>(i) * slots + k;
-            open.emplace_back(at, s.wall[at]);
-          }
-  }
-
-  void restore(const Model& m, State& s) const {
-    copy_scalars(head, s);
-    s.p = p;
-    s.vel = vel;
-    s.force = force;
-    if (m.friction) {
-      s.spin = spin;
-      s.torque = torque;
-    }
-    // Every episode the step opened or closed is put back as it was: one it opened was
-    // inactive before (not in `open`, so cleared here), one it closed was active (in `open`).
-    const int slots = wall_slots(m);
-    for (int i = 0; i < m.n; ++i)
-      if (s.wall_active[i] != wall_active[i])
-        for (int k = 0; k < slots; ++k) s.wall[static_cast<size_t>(i) * slots + k].active = false;
-    s.wall_active = wall_active;
-    for (const auto& [at, ep] : open) s.wall[at] = ep;
-    std::fill(s.n_now.begin(), s.n_now.end(), 0);
-  }
-};
-
 // Base steps from s to the next step a watcher looks at (a flight or a coarse step ends there
 // or before); `limit` when none looks sooner.
 std::int64_t steps_to_watched(const RunControl& control, const State& s, std::int64_t limit) {
   for (const Watcher& w : control.watchers)
     if (w.every > 0) limit = std::min(limit, w.every - s.step % w.every);
   return limit;
+}
+
+// The measurement: whole excitation periods after the transient, cut into batches. With an
+// accuracy target the batches have a fixed length and the window ends at the first batch
+// boundary where the batch-means standard error of sigma_x is small enough.
+struct Window {
+  bool early = false;
+  int batches = 0, b = 0, used = 0;
+  std::vector<double> sum_x2;
+  std::vector<std::int64_t> count;
+  std::vector<std::int64_t> batch_end;  // steps from the window's start to each batch's end
+  double excitation_momentum = 0;
+
+  explicit Window(const Model& m) {
+    const std::int64_t window = m.total_steps - m.transient_steps;
+    const std::int64_t periods = std::max<std::int64_t>(1, window / m.steps_per_period);
+    early = m.target_stderr > 0;
+    batches = early ? static_cast<int>(std::max<std::int64_t>(1, window / m.batch_steps))
+                    : static_cast<int>(std::min<std::int64_t>(m.batches, periods));
+    used = batches;
+    sum_x2.assign(batches, 0.0);
+    count.assign(batches, 0);
+    batch_end.resize(batches);
+    for (int i = 0; i < batches; ++i)
+      batch_end[i] = i + 1 == batches ? window
+                     : early          ? (i + 1) * m.batch_steps
+                                      : (i + 1) * periods / batches * m.steps_per_period;
+  }
+
+  // (x, fbase at base step k) => batch sums; true when the accuracy target ends the window here.
+  bool sample(const Model& m, std::int64_t k, double x, double fbase) {
+    sum_x2[b] += x * x;
+    ++count[b];
+    excitation_momentum += std::fabs(fbase) * m.dt;
+    if (k + 1 - m.transient_steps != batch_end[b]) return false;
+    if (early && b + 1 >= m.min_batches && b + 1 < batches &&
+        relative_stderr(sum_x2.data(), count.data(), b + 1) <= m.target_stderr) {
+      used = b + 1;
+      return true;
+    }
+    if (b + 1 < batches) ++b;
+    return false;
+  }
+
+  // Base steps from k to the end of the transient or of the current batch, whichever is next.
+  std::int64_t to_boundary(const Model& m, std::int64_t k) const {
+    return k < m.transient_steps ? m.transient_steps - k : batch_end[b] - (k - m.transient_steps);
+  }
+};
+
+// The stepping policy: free flight where no particle can touch anything (sim/free_flight.h),
+// coarse steps of K base steps where contacts rest (SimulationSpec::rest_steps), else one base
+// step of the chosen integrator.
+//
+// Coarse steps: once no contact has begun or ended for m.rest_after base steps, the system
+// takes one step of K base steps; one in which a contact began or ended is taken back and
+// redone at the base step, so every impact's onset and end, and every episode the tally
+// counts, are resolved as at the fixed step. A contact shorter than a coarse step (a graze)
+// can pass unseen. x is sampled at every base step, linearly between the long step's ends,
+// so the batches and the early stop are untouched.
+struct Stepper {
+  Scratch scratch;
+  Tracker track;
+  Powers last;
+  bool leapfrog = false;
+  // While flight.steps > flown the particles are where the flight began and only the
+  // structure steps; land() brings them up to date.
+  FreeFlight flight;
+  std::int64_t flown = 0;
+  int backoff = 0, next_plan = 0;  // after a plan that found no flight, wait before the next
+  Model coarse;
+  StepSnapshot undo;
+  ImpactTally saved_tally;
+  std::int64_t changed_at = 0, fine_until = 0;
+  int pairs_before = 0;        // pair contacts at the last step
+  double x0 = 0, fbase0 = 0;   // where the last coarse step began, for the samples within it
+
+  // (Model, State) => buffers sized, forces of the start evaluated, the tracker on r's tally.
+  // begin() then opens the integrator's step (after the ledger's start is read).
+  Stepper(const Model& m, State& s, RunResult& r) {
+    prepare(m, s, scratch);
+    track.wall = s.wall.data();
+    track.state = &s;
+    track.tally = &r.impacts;
+    track.dt = m.dt;
+    leapfrog = m.integrator == Integrator::verlet;
+    if (m.rest_steps > 1) {
+      coarse = m;
+      coarse.dt = m.rest_steps * m.dt;
+    }
+  }
+
+  // (State at its forces) => velocities half a step back, for the leapfrog.
+  void begin(const Model& m, State& s) {
+    if (leapfrog) leapfrog_begin(m, s);
+  }
+
+  // (Model, State at base step k) => State advanced; returns the base steps taken (K for a
+  // coarse step, else 1). `room`: base steps a coarse step from k may cover.
+  int advance(const Model& m, State& s, const RunControl& control, std::int64_t k, std::int64_t room,
+              RunResult& r) {
+    if (flight.steps > 0) {
+      structure_step(m, s, last);
+      if (++flown == flight.steps || flight.over(m, s, flown)) land(m, s, r);
+      return 1;
+    }
+    const int K = m.rest_steps;
+    int taken = 1;
+    const std::int64_t events = track.events;
+    track.pairs = track.pairs_kept = 0;
+    if (K > 1 && k >= fine_until && k - changed_at >= m.rest_after && room >= K) {
+      save_step(m, s, undo);
+      saved_tally = r.impacts;
+      x0 = s.x;
+      fbase0 = s.fbase;
+      track.dt = coarse.dt;
+      coarse_step(m, coarse, s, scratch, &track, last);
+      track.dt = m.dt;
+      if (track.events != events || track.pairs_kept != pairs_before) {
+        restore_step(m, undo, s);  // a contact began or ended: redo these K steps at the base step
+        r.impacts = saved_tally;
+        track.events = events;
+        track.pairs = track.pairs_kept = 0;
+        fine_until = k + K;
+        ++r.coarse_rejected;
+      } else {
+        taken = K;
+        r.coarse_steps += K;
+      }
+    }
+    if (taken == 1) {
+      if (leapfrog)
+        leapfrog_step(m, s, scratch, &track, last, k == 0);
+      else
+        step(m, s, scratch, &track, last);
+      if (track.events != events || track.pairs_kept != pairs_before) changed_at = k + 1;
+    }
+    pairs_before = track.pairs;
+    if (m.pairs != PairSearch::none) {
+      std::swap(s.partners_now, s.partners_before);
+      std::swap(s.n_now, s.n_before);
+      std::fill(s.n_now.begin(), s.n_now.end(), 0);
+    }
+    if (m.free_flight && s.contacts == 0 && --next_plan <= 0) {
+      // A flight must end where a watcher looks at the particles.
+      flight = plan_free_flight(m, s, scratch.grid, steps_to_watched(control, s, m.total_steps - k - taken));
+      // Backing off 1, 2, 4, ... 32 steps after plans that fail keeps a scene that seldom
+      // flies (a bed on its floor between impacts) from paying for a plan at every step.
+      backoff = flight.steps > 0 ? 0 : std::min(32, std::max(1, 2 * backoff));
+      next_plan = backoff;
+    }
+    return taken;
+  }
+
+  // (State in flight) => the particles brought up to the structure's step.
+  void land(const Model& m, State& s, RunResult& r) {
+    if (flown > 0) fly_particles(m, s, flown);
+    r.flown_steps += flown;
+    flight.steps = flown = 0;
+  }
+
+  // (State) => the particles up to date and, for the leapfrog, velocities at the step.
+  void finish(const Model& m, State& s, RunResult& r) {
+    land(m, s, r);
+    if (leapfrog) leapfrog_end(m, s);
+  }
+};
+
+// Progress, the stop flag and the particles' finiteness, about every 1 % of the run's steps.
+struct Monitor {
+  std::int64_t every = 1, countdown = 0;
+  explicit Monitor(const Model& m) : every(std::max<std::int64_t>(1, m.total_steps / 100)) {}
+
+  void tick(const Model& m, const State& s, const RunControl& control, std::int64_t k) {
+    if (--countdown > 0) return;
+    countdown = every;
+    if (control.progress) control.progress(static_cast<double>(k) / static_cast<double>(m.total_steps));
+    if (control.stop && control.stop->load(std::memory_order_relaxed))
+      throw StopRequested("stopped before the run finished");
+    for (int i = 0; i < m.n; ++i)
+      if (!std::isfinite(s.p[i].x()) || !std::isfinite(s.vel[i].x()) || !std::isfinite(s.p[i].z()))
+        throw SimulationError(fmt::format("particle {} became non-finite at t = {:.6g} s", i, s.t));
+  }
+};
+
+// (Window, final State, ledger at the start) => sigma_x, its batch error, EME, the energy ledger.
+void reduce(const Model& m, const State& s, Window& w, double e0, const EnergyFlows& f0, std::int64_t k,
+            RunResult& r) {
+  const int nb = w.used;
+  w.sum_x2.resize(nb);
+  w.count.resize(nb);
+  r.steps = k;
+  r.window_periods = static_cast<double>(k - m.transient_steps) / static_cast<double>(m.steps_per_period);
+  r.excitation_momentum = w.excitation_momentum;
+
+  // Close episodes still open at the end: their impulse so far counts.
+  for (const WallEpisode& ep : s.wall)
+    if (ep.active) {
+      if (ep.kind == 1) r.impacts.j_useful += std::fabs(ep.impulse_x);
+      if (ep.kind == -1) r.impacts.j_harmful += std::fabs(ep.impulse_x);
+    }
+
+  double total = 0;
+  std::int64_t n_total = 0;
+  r.batch_sigma.resize(nb);
+  for (int b = 0; b < nb; ++b) {
+    total += w.sum_x2[b];
+    n_total += w.count[b];
+    r.batch_sigma[b] = w.count[b] ? std::sqrt(w.sum_x2[b] / w.count[b]) : 0;
+  }
+  const double msq = n_total ? total / n_total : 0;
+  r.sigma_x = std::sqrt(msq);
+  // Standard error of the mean square from batch means, carried to the r.m.s.
+  if (nb >= 2 && r.sigma_x > 0) r.sigma_x_stderr = relative_stderr(w.sum_x2.data(), w.count.data(), nb) * r.sigma_x;
+  r.eme = r.excitation_momentum > 0 ? (r.impacts.j_useful - r.impacts.j_harmful) / r.excitation_momentum : 0;
+  r.energy.base_work = s.flows.base_work - f0.base_work;
+  r.energy.structure_damping = s.flows.structure_damping - f0.structure_damping;
+  r.energy.contact_damping = s.flows.contact_damping - f0.contact_damping;
+  r.energy.friction = s.flows.friction - f0.friction;
+  r.energy.stored_change = stored_energy(m, s) - e0;
+  r.max_overlap = max_overlap_ratio(m, s);
 }
 
 }  // namespace
@@ -134,7 +289,6 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
   r.frequency = m.frequency;
   r.seed = seed;
   r.dt = m.dt;
-  Scratch scratch;
   if (s.force.size() != static_cast<size_t>(m.n)) {
     s.force.assign(m.n, Vec3::Zero());
     s.torque.assign(m.n, Vec3::Zero());
@@ -143,201 +297,41 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
     s.wall.assign(m.n * wall_slots(m), WallEpisode{});
     s.wall_active.assign(m.n, 0);
   }
-  prepare(m, s, scratch);
+  Stepper stepper(m, s, r);
   const double e0 = stored_energy(m, s);
   const EnergyFlows f0 = s.flows;
-
-  Tracker track;
-  track.wall = s.wall.data();
-  track.state = &s;
-  track.tally = &r.impacts;
-  track.dt = m.dt;
-
-  // Measurement window: whole excitation periods after the transient, cut into batches. With
-  // an accuracy target the batches have a fixed length and the window ends at the first batch
-  // boundary where the batch-means standard error of sigma_x is small enough.
-  const std::int64_t window = m.total_steps - m.transient_steps;
-  const std::int64_t periods = std::max<std::int64_t>(1, window / m.steps_per_period);
-  const bool early = m.target_stderr > 0;
-  const int batches = early ? static_cast<int>(std::max<std::int64_t>(1, window / m.batch_steps))
-                            : static_cast<int>(std::min<std::int64_t>(m.batches, periods));
-  std::vector<double> sum_x2(batches, 0.0);
-  std::vector<std::int64_t> count(batches, 0);
-  // Step index (from the window's start) where each batch ends, so the loop compares, never divides.
-  std::vector<std::int64_t> batch_end(batches);
-  for (int b = 0; b < batches; ++b)
-    batch_end[b] = b + 1 == batches ? window
-                   : early          ? (b + 1) * m.batch_steps
-                                    : (b + 1) * periods / batches * m.steps_per_period;
-  const std::int64_t progress_every = std::max<std::int64_t>(1, m.total_steps / 100);
-  std::int64_t progress_countdown = 0;
-  int b = 0;
-  int used_batches = batches;
-  const bool leapfrog = m.integrator == Integrator::verlet;
-
-  Powers last;
-  if (leapfrog) leapfrog_begin(m, s);
-  // Free flight (sim/free_flight.h): while `flight.steps` > `flown`, the particles are where
-  // the flight began and only the structure steps; fly_particles brings them up to date.
-  FreeFlight flight;
-  std::int64_t flown = 0;
-  int backoff = 0, next_plan = 0;  // after a plan that found no flight, wait before the next
-  auto land = [&] {
-    if (flown > 0) fly_particles(m, s, flown);
-    r.flown_steps += flown;
-    flight.steps = flown = 0;
-  };
-  // Resting contacts at reduced resolution (SimulationSpec::rest_steps): once no contact has
-  // begun or ended for m.rest_after base steps, the system takes coarse steps of K base steps;
-  // one in which a contact began or ended is taken back (`undo`) and redone at the base step,
-  // so every impact's onset and end, and every episode the tally counts, are resolved as in the
-  // fixed step. A contact shorter than a coarse step (a graze) can pass unseen. x is sampled
-  // at every base step, linearly between the long step's ends (an error of (w K dt)^2 / 8 of
-  // x, 2e-7 at K = 4 on baseline-16's 5000 coarse steps a period), so the batches and the early
-  // stop are untouched; a coarse step ends at or before every batch end, the window's start and
-  // every watched step.
-  const int K = m.rest_steps;
-  Model coarse;
-  Undo undo;
-  ImpactTally saved_tally;
-  if (K > 1) {
-    coarse = m;
-    coarse.dt = K * m.dt;
-  }
-  std::int64_t changed_at = 0, fine_until = 0;
-  int pairs_before = 0;  // pair contacts at the last step
-  double x0 = 0, fbase0 = 0;         // where a coarse step began, for the samples within it
-  auto room = [&](std::int64_t k) {  // base steps a coarse step from k may cover
-    const std::int64_t n =
-        std::min(m.total_steps - k,
-                 k < m.transient_steps ? m.transient_steps - k : batch_end[b] - (k - m.transient_steps));
-    return steps_to_watched(control, s, n);
-  };
+  Window window(m);
+  Monitor monitor(m);
+  stepper.begin(m, s);
 
   std::int64_t k = 0;
   bool stopped = false;
   while (k < m.total_steps && !stopped) {
-    const bool in_window = k >= m.transient_steps;
-    track.in_window = in_window;
-    int taken = 1;  // base steps this pass advanced
-    if (flight.steps > 0) {
-      structure_step(m, s, last);
-      if (++flown == flight.steps || flight.over(m, s, flown)) land();
-    } else {
-      const std::int64_t events = track.events;
-      track.pairs = track.pairs_kept = 0;
-      if (K > 1 && k >= fine_until && k - changed_at >= m.rest_after && room(k) >= K) {
-        undo.save(m, s);
-        saved_tally = r.impacts;
-        x0 = s.x;
-        fbase0 = s.fbase;
-        track.dt = coarse.dt;
-        coarse_step(m, coarse, s, scratch, &track, last);
-        track.dt = m.dt;
-        if (track.events != events || track.pairs_kept != pairs_before) {
-          undo.restore(m, s);  // a contact began or ended: redo these K steps at the base step
-          r.impacts = saved_tally;
-          track.events = events;
-          track.pairs = track.pairs_kept = 0;
-          fine_until = k + K;
-          ++r.coarse_rejected;
-        } else {
-          taken = K;
-          r.coarse_steps += K;
-        }
-      }
-      if (taken == 1) {
-        if (leapfrog)
-          leapfrog_step(m, s, scratch, &track, last, k == 0);
-        else
-          step(m, s, scratch, &track, last);
-        if (track.events != events || track.pairs_kept != pairs_before) changed_at = k + 1;
-      }
-      pairs_before = track.pairs;
-      if (m.pairs != PairSearch::none) {
-        std::swap(s.partners_now, s.partners_before);
-        std::swap(s.n_now, s.n_before);
-        std::fill(s.n_now.begin(), s.n_now.end(), 0);
-      }
-      if (m.free_flight && s.contacts == 0 && --next_plan <= 0) {
-        // A flight must end where a watcher looks at the particles.
-        flight =
-            plan_free_flight(m, s, scratch.grid, steps_to_watched(control, s, m.total_steps - k - taken));
-        // Backing off 1, 2, 4, ... 32 steps after plans that fail keeps a scene that seldom
-        // flies (a bed on its floor between impacts) from paying for a plan at every step.
-        backoff = flight.steps > 0 ? 0 : std::min(32, std::max(1, 2 * backoff));
-        next_plan = backoff;
-      }
-    }
+    stepper.track.in_window = k >= m.transient_steps;
+    const std::int64_t room =
+        steps_to_watched(control, s, std::min(m.total_steps - k, window.to_boundary(m, k)));
+    const int taken = stepper.advance(m, s, control, k, room, r);  // (Model, State) => State
     if (!std::isfinite(s.x) || !std::isfinite(s.v))
       throw SimulationError(fmt::format("the structure's motion became non-finite at t = {:.6g} s (f = {} Hz)", s.t,
                                         m.frequency));
     for (int j = 0; j < taken && !stopped; ++j, ++k) {
       if (k >= m.transient_steps) {
         const double w = static_cast<double>(j + 1) / taken;  // within a coarse step: linear
-        const double x = taken == 1 ? s.x : x0 + w * (s.x - x0);
-        const double fbase = taken == 1 ? s.fbase : fbase0 + w * (s.fbase - fbase0);
-        sum_x2[b] += x * x;
-        ++count[b];
-        r.excitation_momentum += std::fabs(fbase) * m.dt;
-        if (k + 1 - m.transient_steps == batch_end[b]) {
-          if (early && b + 1 >= m.min_batches && b + 1 < batches &&
-              relative_stderr(sum_x2.data(), count.data(), b + 1) <= m.target_stderr) {
-            used_batches = b + 1;
-            stopped = true;
-            continue;
-          }
-          if (b + 1 < batches) ++b;
+        const double x = taken == 1 ? s.x : stepper.x0 + w * (s.x - stepper.x0);
+        const double fbase = taken == 1 ? s.fbase : stepper.fbase0 + w * (s.fbase - stepper.fbase0);
+        if (window.sample(m, k, x, fbase)) {
+          stopped = true;
+          continue;
         }
       }
-      if (j + 1 == taken && flown == 0)  // the particles are up to date: a flight ends at every watched step
+      if (j + 1 == taken && stepper.flown == 0)  // the particles are up to date: a flight ends at every watched step
         for (const Watcher& w : control.watchers)
           if (w.every > 0 && s.step % w.every == 0) w.on_step(m, s);
-      if (--progress_countdown <= 0) {
-        progress_countdown = progress_every;
-        if (control.progress) control.progress(static_cast<double>(k) / static_cast<double>(m.total_steps));
-        if (control.stop && control.stop->load(std::memory_order_relaxed))
-          throw StopRequested("stopped before the run finished");
-        for (int i = 0; i < m.n; ++i)
-          if (!std::isfinite(s.p[i].x()) || !std::isfinite(s.vel[i].x()) || !std::isfinite(s.p[i].z()))
-            throw SimulationError(fmt::format("particle {} became non-finite at t = {:.6g} s", i, s.t));
-      }
+      monitor.tick(m, s, control, k);
     }
   }
-  land();
-  if (leapfrog) leapfrog_end(m, s);
-  sum_x2.resize(used_batches);
-  count.resize(used_batches);
-  const int nb = used_batches;
-  r.steps = k;
-  r.window_periods = static_cast<double>(k - m.transient_steps) / static_cast<double>(m.steps_per_period);
-
-  // Close episodes still open at the end: their impulse so far counts.
-  for (WallEpisode& ep : s.wall)
-    if (ep.active) {
-      if (ep.kind == 1) r.impacts.j_useful += std::fabs(ep.impulse_x);
-      if (ep.kind == -1) r.impacts.j_harmful += std::fabs(ep.impulse_x);
-    }
-
-  double total = 0;
-  std::int64_t n_total = 0;
-  r.batch_sigma.resize(nb);
-  for (int b = 0; b < nb; ++b) {
-    total += sum_x2[b];
-    n_total += count[b];
-    r.batch_sigma[b] = count[b] ? std::sqrt(sum_x2[b] / count[b]) : 0;
-  }
-  const double msq = n_total ? total / n_total : 0;
-  r.sigma_x = std::sqrt(msq);
-  // Standard error of the mean square from batch means, carried to the r.m.s.
-  if (nb >= 2 && r.sigma_x > 0) r.sigma_x_stderr = relative_stderr(sum_x2.data(), count.data(), nb) * r.sigma_x;
-  r.eme = r.excitation_momentum > 0 ? (r.impacts.j_useful - r.impacts.j_harmful) / r.excitation_momentum : 0;
-  r.energy.base_work = s.flows.base_work - f0.base_work;
-  r.energy.structure_damping = s.flows.structure_damping - f0.structure_damping;
-  r.energy.contact_damping = s.flows.contact_damping - f0.contact_damping;
-  r.energy.friction = s.flows.friction - f0.friction;
-  r.energy.stored_change = stored_energy(m, s) - e0;
-  r.max_overlap = max_overlap_ratio(m, s);
+  stepper.finish(m, s, r);
+  reduce(m, s, window, e0, f0, k, r);
   if (!std::isfinite(r.sigma_x) || !std::isfinite(r.eme) || !std::isfinite(r.energy.base_work))
     throw SimulationError(fmt::format("non-finite result at f = {} Hz", m.frequency));
   if (r.max_overlap > 0.5)

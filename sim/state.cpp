@@ -74,9 +74,38 @@ std::vector<Vec3> place_cavity(const Model& m, int count, double r, std::mt19937
 }  // namespace
 
 // Six for either shape: the slot is the Wall index, and a cylinder's floor and roof are 4 and 5
-// (with three slots they ran into the next particle's episodes, and past the array for the
-// last particle: found by ASan on the Figure 10 design).
+// (with three slots they would run into the next particle's episodes, and past the array for
+// the last particle).
 int wall_slots(const Model&) { return 6; }
+
+void save_step(const Model& m, const State& s, StepSnapshot& out) {
+  out.scalars = s;
+  out.particles = s;
+  out.wall_active = s.wall_active;
+  out.open.clear();
+  const int slots = wall_slots(m);
+  for (int i = 0; i < m.n; ++i)
+    if (s.wall_active[i])
+      for (int k = 0; k < slots; ++k)
+        if (s.wall_active[i] & (1u << k)) {
+          const size_t at = static_cast<size_t>(i) * slots + k;
+          out.open.emplace_back(at, s.wall[at]);
+        }
+}
+
+void restore_step(const Model& m, const StepSnapshot& in, State& s) {
+  static_cast<StateScalars&>(s) = in.scalars;
+  static_cast<ParticleArrays&>(s) = in.particles;
+  // An episode the step opened was inactive at the save (not in `open`, so cleared here); one
+  // it closed was active (in `open`, so put back).
+  const int slots = wall_slots(m);
+  for (int i = 0; i < m.n; ++i)
+    if (s.wall_active[i] != in.wall_active[i])
+      for (int k = 0; k < slots; ++k) s.wall[static_cast<size_t>(i) * slots + k].active = false;
+  s.wall_active = in.wall_active;
+  for (const auto& [at, ep] : in.open) s.wall[at] = ep;
+  std::fill(s.n_now.begin(), s.n_now.end(), 0);
+}
 
 State initial_state(const Model& m, std::uint64_t seed) {
   State s;
@@ -100,7 +129,7 @@ State initial_state(const Model& m, std::uint64_t seed) {
   }
   if (m.start_on_orbit && !m.fixed) {
     // The bare structure's steady state under the base motion u = a sin(w t), at t = 0:
-    // x = Im(X), v = w Re(X), X = a (k + i c w) / (k - M w^2 + i c w) (model.md section 1).
+    // x = Im(X), v = w Re(X), X = a (k + i c w) / (k - M w^2 + i c w) (docs/model.md section 1).
     const double w = m.omega;
     const std::complex<double> X = m.a * std::complex<double>(m.k, m.c_orbit * w) /
                                    std::complex<double>(m.k - m.M * w * w, m.c_orbit * w);

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "sim/model.h"
@@ -23,31 +24,50 @@ struct EnergyFlows {
   double friction = 0;
 };
 
-struct State {
+// The scalars of a run's state: the clock, the structure, the latest forces' sums and the energy
+// flows. A snapshot copies them whole, by type, so a field added here is saved with the rest.
+struct StateScalars {
   double t = 0;
   std::int64_t step = 0;
   double phase[2] = {0, 1};      // {sin(w t), cos(w t)}, carried by the leapfrog loop
   std::int64_t phase_steps = 0;  // steps since the last whole period
-  double x = 0, v = 0;             // structure displacement and velocity
-  std::vector<Vec3> p, vel, spin;  // particle position (cavity frame in y, z; absolute x), velocity, angular velocity
-
-  // Forces of the latest evaluation.
-  std::vector<Vec3> force, torque;
-  double fx = 0;     // x-force of all particles on the container
-  double fbase = 0;  // k (u - x) + c (u' - x')
-  int contacts = 0;  // ForceOut::contacts of the latest evaluation
-
+  double x = 0, v = 0;           // structure displacement and velocity
+  double fx = 0;                 // x-force of all particles on the container (latest evaluation)
+  double fbase = 0;              // k (u - x) + c (u' - x')
+  int contacts = 0;              // ForceOut::contacts of the latest evaluation
   EnergyFlows flows;
+};
 
+// The particles' motion and the forces of the latest evaluation, one entry per particle.
+struct ParticleArrays {
+  std::vector<Vec3> p, vel, spin;  // position (cavity frame in y, z; absolute x), velocity, angular velocity
+  std::vector<Vec3> force, torque;
+};
+
+struct State : StateScalars, ParticleArrays {
   // Impact bookkeeping.
   std::vector<WallEpisode> wall;          // n * wall slots
   std::vector<std::uint8_t> wall_active;  // per particle: bit s set while slot s is in an episode
   // Particle-particle episodes: for each particle i, the partners j > i it touched at the
   // previous tracked step (up to kPartners; a sphere has at most 12 equal neighbours).
   static constexpr int kPartners = 16;
-  std::vector<int> partners_before, partners_now;           // n * kPartners
-  std::vector<std::uint8_t> n_before, n_now;                // counts per particle
+  std::vector<int> partners_before, partners_now;  // n * kPartners
+  std::vector<std::uint8_t> n_before, n_now;       // counts per particle
 };
+
+// What one step can change, saved to take the step back (mj_getState/mj_setState by parts):
+// the scalars and the particle arrays whole, by type, and the wall episodes open at the save
+// (the only ones a step without an onset or an end touches). The partner lists of the step
+// before are only read by a step; the rest of State no step writes.
+struct StepSnapshot {
+  StateScalars scalars;
+  ParticleArrays particles;
+  std::vector<std::uint8_t> wall_active;
+  std::vector<std::pair<size_t, WallEpisode>> open;
+};
+void save_step(const Model& m, const State& s, StepSnapshot& out);
+// Puts s back as saved: every episode the step opened is cleared, every one it closed reopened.
+void restore_step(const Model& m, const StepSnapshot& in, State& s);
 
 int wall_slots(const Model& m);  // one per Wall index, 6 for either shape
 

@@ -10,7 +10,7 @@ else()
   file(GLOB PDAMP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 endif()
 add_executable(pdamp_tests ${PDAMP_TEST_SOURCES})
-target_link_libraries(pdamp_tests PRIVATE pdamp_opt GTest::gtest_main pdamp_warnings)
+target_link_libraries(pdamp_tests PRIVATE pdamp_cli GTest::gtest_main pdamp_warnings)
 target_compile_definitions(pdamp_tests PRIVATE PDAMP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                                PDAMP_BINARY="$<TARGET_FILE:pdamp>")
 add_dependencies(pdamp_tests pdamp)

@@ -10,7 +10,7 @@
 #include <numbers>
 #include <thread>
 
-#include "optimize/bench.h"
+#include "bench/bench.h"
 #include "tests/cli_run.h"
 
 namespace pdamp {
@@ -55,7 +55,7 @@ TEST(BenchReference, RefusesARepeatedOrOutOfBandFrequencyAndWritesNothing) {
 
 TEST(BenchReference, PoolingMoreSeedsGivesTheMeanAndStandardErrorOfAllOfThem) {
   // Spread like fig9-200's seeds (about 4 % of sigma_x): the first three are known only by their
-  // mean and standard error, as in a reference made before per-seed values were kept.
+  // mean and standard error, as in a reference that records no per-seed values.
   const std::vector<double> all = {5.62e-3, 6.01e-3, 5.83e-3, 5.57e-3, 6.12e-3, 5.90e-3};
   const bench::Stat first = bench::stat_of({all.begin(), all.begin() + 3});
   bench::ReferencePoint p{9.75, first.mean, first.stderr_, 3, {}};
@@ -326,7 +326,7 @@ TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
   json one_thread = json::parse(testing::slurp_file(b));
   one_thread["threads"] = 1;
   for (json& e : one_thread["scenes"][0]["rows"][0]["evaluations"]) {
-    e.erase("threads");  // as files before session 13: the file's count is the evaluation's
+    e.erase("threads");  // as in files whose evaluations name no count: the file's count is theirs
     e["wall_seconds"] = 1e-6;  // would win the best rate and drag the mean, were it counted
   }
   const std::filesystem::path one_thread_path = dir.path() / "one-thread.json";
@@ -359,8 +359,8 @@ TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
             std::string::npos)
       << tm_row.at("note");
   EXPECT_EQ(tm_row.at("evaluations").at(2).at("threads").get<int>(), 1);
-  // Runs made against an earlier reference may have run sigma_x at another of its points (or at
-  // one it no longer has). sigma_x is then compared over the largest group at one point the
+  // Runs made against another version of the reference may have run sigma_x at another of its
+  // points (or at one it does not have). sigma_x is then compared over the largest group at one point the
   // reference measured; the others' values, made huge here, must not leak into it.
   const double f_res = live.at("sigma_res_frequency_hz").get<double>();
   const json ref = json::parse(
@@ -588,13 +588,13 @@ TEST(BenchPool, AScaledRowKeepsItsCost) {
 
 // The stop tests' options: the shipped scenes' references, two threads, the stop flag.
 std::string shipped_scenes() {
-  return (std::filesystem::path(PDAMP_SOURCE_DIR) / "bench").string();
+  return (std::filesystem::path(PDAMP_SOURCE_DIR) / "bench" / "scenes").string();
 }
 bench::Options stop_options(std::atomic<bool>& stop, int seeds) {
   bench::Options o;
   o.seeds = seeds;
   o.threads = 2;
-  o.reference_dir = shipped_scenes() + "/reference";
+  o.reference_dir = (std::filesystem::path(PDAMP_SOURCE_DIR) / "bench" / "reference").string();
   o.log.stop = &stop;
   return o;
 }

@@ -1,4 +1,4 @@
-// Runners and checkpoints (optimize/runner.h): a design written as JSON reads back to the same
+// Runners and checkpoints (exec/runner.h): a design written as JSON reads back to the same
 // design, a task's key follows its physics and nothing else, a checkpoint gives back exactly the
 // results it was given, and a stopped optimize or trade resumed from its checkpoint ends with
 // the numbers of a run that was never interrupted.
@@ -13,8 +13,8 @@
 #include <thread>
 
 #include "optimize/optimizer.h"
-#include "optimize/report.h"
-#include "optimize/runner.h"
+#include "report/report.h"
+#include "exec/runner.h"
 #include "optimize/search_spec.h"
 #include "sim/design.h"
 #include "tests/cli_run.h"
@@ -53,7 +53,7 @@ Design ball(const std::vector<Override>& ov = {}) {
 
 TEST(DesignJson, EveryShippedDesignReadsBackToItself) {
   int seen = 0;
-  for (const char* dir : {"designs", "bench"})
+  for (const char* dir : {"designs", "bench/scenes"})
     for (const auto& e : fs::directory_iterator(fs::path(PDAMP_SOURCE_DIR) / dir)) {
       if (e.path().extension() != ".json") continue;
       const Design d = load_design(e.path().string());

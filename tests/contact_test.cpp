@@ -1,4 +1,4 @@
-// Contact laws against closed forms (model.md section 2): head-on restitution at several
+// Contact laws against closed forms (docs/model.md section 2): head-on restitution at several
 // onset phases, contact duration, the damping ratio from restitution, the regularised Coulomb
 // friction (sliding to rolling, sticking on a moving floor, an oblique impact against its closed
 // form), and the step-size guard.
@@ -118,15 +118,15 @@ TEST(Contact, DampingRatioInvertsTheClosedForm) {
   EXPECT_NEAR(damping_ratio_from_restitution(std::exp(-0.3 * pi / std::sqrt(1 - 0.09))), 0.3, 1e-14);
 }
 
-// model.md section 2: a head-on impact returns the requested e to within 0.5 %, whatever the
+// docs/model.md section 2: a head-on impact returns the requested e to within 0.5 %, whatever the
 // onset phase, at the default resolution (Verlet, 50 steps per contact).
 //
 // Measured (relative error, worst of the 8 phases): e = 0.3: -0.35 %, 0.5: -0.19 %,
 // 0.75: -0.085 %, 0.9: -0.023 %; the phase spread at e = 0.3 is 0.09 %. (Smaller e is harder:
-// e = 0.1 comes back -0.55 % at this resolution.) Two simulator fixes were needed: the dashpots
-// fed with the half-step velocity returned e = 0.3 as -1.45 % for every phase (integrate.cpp),
-// and the end of a contact, predicted rather than looked back on, lost or doubled half a step
-// of damping in a band of phases, -2.6 % at e = 0.3 (forces.cpp, dashpot_weight).
+// e = 0.1 comes back -0.55 % at this resolution.) It holds by two choices in the simulator:
+// dashpots fed with the half-step velocity would return e = 0.3 as -1.45 % for every phase
+// (integrate.cpp), and a contact's end predicted rather than looked back on would lose or double
+// half a step of damping in a band of phases, -2.6 % at e = 0.3 (forces.cpp, dashpot_weight).
 TEST(Contact, WallRestitutionVerletAllPhases) {
   for (double e : kRestitutions) {
     const Model m = compile_model(test::scene(contact_patch(e, Integrator::verlet, 50)), 10.0);
@@ -401,7 +401,7 @@ TEST(Friction, ObliqueImpactAtTheLargestAcceptedStepStaysCoulomb) {
 //
 // The step's error on an impact's outcome is what a bed's statistics inherit at the scene's
 // step (a chaotic bed's trajectories part within a tenth of a period, so a step check on sigma_x
-// cannot show it, docs/benchmarks.md "Session 19"). Asserted: the normal and the sliding outcome
+// cannot show it, docs/benchmarks.md). Asserted: the normal and the sliding outcome
 // within a tenth of the 1 % accuracy target of the closed form at 50 steps per contact, the
 // default, and falling about as the step squared (halving the step divides the error by more
 // than 3; measured 4.0 for e_n and 3.4 for the slip, 25 -> 50 -> 100). Below about 2e-5 of the

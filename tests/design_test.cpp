@@ -300,8 +300,8 @@ TEST(DesignFile, ZeroDampingIsFineWhenTheBandMissesResonanceOrTheStructureIsFixe
 
 // --- --set overrides ----------------------------------------------------------------------
 
-// Found by fuzz_set: a value of invalid UTF-8 passed the parser as a string and made the error
-// message of the unknown key throw json's type_error instead of a DesignError.
+// A value of invalid UTF-8 (a fuzz_set input) passes the parser as a string; the error message
+// of the unknown key must not then throw json's type_error instead of a DesignError.
 TEST(Overrides, InvalidUtf8IsRefusedWithOneLine) {
   for (const std::string& bad : {std::string("sears=\xcd\xff" "contain"), std::string("name=\xff"),
                                 std::string("\xc3=1")}) {

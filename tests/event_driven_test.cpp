@@ -152,7 +152,7 @@ class EventDriven {
 // The structure: M = 0.5 kg, fn = 10 Hz, base amplitude 1 mm; one 20 mm particle of 50 g (mass
 // ratio 0.1), e = 0.75, no gravity, no friction. Without the particle the structure would move
 // 25 mm (zeta = 0.02) at resonance, far more than the clearances below: every start ends up
-// impacting (model.md section 3 warns of a second, impact-free steady state when the clearance
+// impacting (docs/model.md section 3 warns of a second, impact-free steady state when the clearance
 // exceeds the relative motion; these cases have none, checked below from several starts).
 struct Case {
   double zeta;   // structure damping ratio
@@ -164,7 +164,7 @@ constexpr double kM = 0.5, kFn = 10, kA = 1e-3, kMass = 0.05, kDiam = 0.02, kE =
 
 // The DEM's particle-wall dashpot uses the particle's mass (paper Eq. 4), but the impact is a
 // two-body one with the reduced mass m M / (m + M): its damping ratio is zeta2 sqrt(1 + m / M)
-// and it returns e_eff = 0.7446, not 0.75 (model.md section 2). The reference uses e_eff, so the
+// and it returns e_eff = 0.7446, not 0.75 (docs/model.md section 2). The reference uses e_eff, so the
 // comparison is of the dynamics, not of that modelling choice.
 double effective_restitution() {
   const double z = damping_ratio_from_restitution(kE) * std::sqrt(1 + kMass / kM);

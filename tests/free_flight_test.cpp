@@ -119,12 +119,12 @@ TEST(FreeFlight, ParticlesThatMeetEachOtherEndTheFlightToo) {
 
 TEST(FreeFlight, AContainerTurningNearASlowParticleIsSeenOnTime) {
   // The x walls move with the structure, so a flight keeps slack for its departure from uniform
-  // motion and lands before the next step would use it up. The hard case (found in review): the
-  // container at a turning point, x'' largest, and a particle at rest a fraction of a millimetre
-  // from the wall coming at it, where one step's travel margin is nothing and a prediction that
-  // leaves out the next kick falls short by dt^2 |x''|. Then the contact was first evaluated a
-  // step late (18 of 2000 gaps, contact damping off by 0.4-1.3 %). Every gap must now give the
-  // fixed step's contact damping to rounding.
+  // motion and lands before the next step would use it up. The hard case: the container at a
+  // turning point, x'' largest, and a particle at rest a fraction of a millimetre from the wall
+  // coming at it, where one step's travel margin is nothing and a prediction that leaves out the
+  // next kick falls short by dt^2 |x''|, so that the contact is first evaluated a step late
+  // (contact damping off by 0.4-1.3 %). Every gap must give the fixed step's contact damping to
+  // rounding.
   auto design = [](bool free_flight) {
     Design d = shaken(0, free_flight);
     d.excitation.amplitude = 0;  // the structure rings freely from its displaced start

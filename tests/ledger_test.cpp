@@ -57,8 +57,8 @@ RunResult driven_run(const Design& d) {
 // work here, so we ask for 1e-3 of the work (measured: 1.0e-4) and for the residual to fall by
 // 8x or more at 4x the resolution, as a second-order scheme's should (16x; measured 15x).
 // Measured channels of the residual at 50 steps: 2e-7 of W with e = 1 and no friction; 1e-5
-// with friction alone; the rest from the dashpots. (The friction power was taken at the
-// half-step slip velocity before: the residual was then 7.6e-4 and first order, ratio 4.0.)
+// with friction alone; the rest from the dashpots. (Friction power taken at the half-step slip
+// velocity instead would leave a residual of 7.6e-4, first order, ratio 4.0.)
 TEST(Ledger, ClosesOnADrivenFrictionalRunAndConvergesWithTheStep) {
   const RunResult coarse = driven_run(scene(50, "verlet"));
   const EnergyLedger& e = coarse.energy;

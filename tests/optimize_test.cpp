@@ -19,7 +19,7 @@
 
 #include "optimize/objective.h"
 #include "optimize/optimizer.h"
-#include "optimize/report.h"
+#include "report/report.h"
 #include "optimize/search.h"
 #include "optimize/search_spec.h"
 #include "optimize/trade.h"
@@ -432,7 +432,7 @@ TEST(Objective, GuardRunsScreenApartFromTheSamples) {
   EXPECT_NEAR(e.guards.front().frequency, fc - g, 1e-9);
   EXPECT_NEAR(e.guards.back().frequency, fc + g, 1e-9);
   // 3 around the hint and the 2 guards in the first round, then the refinement's 3 (the guards
-  // count as samples in its share, as when they were samples): nothing runs twice.
+  // count as samples in its share): nothing runs twice.
   EXPECT_EQ(e.samples.size(), 6u);
   EXPECT_EQ(e.runs, 8);
   const int runs = obj.simulations();
@@ -446,7 +446,7 @@ TEST(Objective, GuardRunsScreenApartFromTheSamples) {
 TEST(Objective, AGuardThatCouldBeatTheTopIsMeasuredAsASample) {
   // zeta = 0.5: the bare response is flat over +-5 % of fn (|H| changes by under 1 %), so a
   // guard's coarse run cannot tell that it is lower than the top and is measured again as a
-  // full sample, as every guard was before guard runs screened.
+  // full sample.
   const Design d = single({{"structure.damping_ratio", 0.5}});
   Objective obj(d, one_thread());
   const Evaluation& e = obj.evaluate(point_at(d, 0.040));
@@ -644,7 +644,7 @@ TEST(Objective, ABedIsReadAtTheVertexWithFreshSeeds) {
 }
 
 // A bed of PeakSpec::window_particles balls or more runs its vertex from rest over the design's
-// whole window, early stop or not (R over the window, model.md section 4, for a bed that settles
+// whole window, early stop or not (R over the window, docs/model.md section 4, for a bed that settles
 // for hundreds of periods); its other samples are screening runs from rest, early-stopped at a
 // guard's precision and at screen_steps_per_contact (they only place the vertex; warm starts
 // tilt such a bed's screening curve). A smaller bed's stay warm. The transient a run used is its
@@ -756,7 +756,7 @@ TEST(Objective, ALargeBedPlacesItsVertexFromFlanksNearTheTop) {
   fmt::print(
       "  vertex from flanks near the top: R = {:.5f} ({} samples); from the first three: {:.5f} ({})\n",
       on.ratio, on.samples.size(), off_ratio, off_points);
-  // A bed below window_particles places its vertex as before, flank rule or not.
+  // A bed below window_particles places its vertex the same with the flank rule or without it.
   const Evaluation& small_on = read(PeakSpec{}.vertex_flank, n + 1);
   const double small_on_ratio = small_on.ratio,
                small_on_points = static_cast<double>(small_on.samples.size());
@@ -771,8 +771,8 @@ TEST(Objective, ALargeBedPlacesItsVertexFromFlanksNearTheTop) {
 // 2 zeta fn = 0.4 Hz, and the search starts 0.9 Hz above the peak with a first step of 0.4 Hz.
 // Bracketing takes 5 samples and leaves 2 refinements: the budget cuts the refinement with the
 // top between samples 0.4 Hz apart. Finished, it ends within a few hundredths of a hertz of the
-// peak. A broad top searches as before, and so does a bed of 8, switch or not (its vertex off, so
-// that it too ends at the budget rather than at the vertex).
+// peak. A broad top searches the same with the switch on or off, and so does a bed of 8 (its
+// vertex off, so that it too ends at the budget rather than at the vertex).
 TEST(Objective, AFewBallsSharpTopIsRefinedPastTheBudget) {
   const auto read = [](const Design& d, int sharp_points,
                        int vertex_replicates = PeakSpec{}.vertex_replicates) {

@@ -1,4 +1,4 @@
-// Reliability (issue 6), run as a user runs pdamp: hostile command lines, resource limits,
+// Reliability, run as a user runs pdamp: hostile command lines, resource limits,
 // --time-limit, SIGINT and --resume, and determinism across thread counts.
 //
 // A refused command: exit code 2, exactly one line on stderr starting "pdamp: ", nothing on
@@ -401,7 +401,7 @@ pid_t spawn(const std::vector<std::string>& args) {
 
 TEST(Signals, ABenchStoppedBySigtermExitsWith130NotAsAFailedSimulation) {
   // The bench has no checkpoint: a signal stops its runs, which throw, and that must read as a
-  // stop (130), not as a simulation that failed (3), which it did until session 6.
+  // stop (130), not as a simulation that failed (3).
   const pid_t pid = spawn({"bench", "--scene", "single-nograv", "--solver", "paper", "--seeds", "100",
                            "--threads", "1", "--max-seconds", "1e6"});
   ASSERT_GT(pid, 0);

@@ -218,7 +218,7 @@ TEST(RestSteps, TheBaselineBedKeepsItsResponseWithinTheSeedNoise) {
   // runs are compared as statistics: the mean sigma_x within three combined standard errors over
   // the seeds, a test that can see a shift of 3 % (the combined error is asserted below 1 %).
   // The bench row default-rest4 measures it at full length against the reference.
-  std::ifstream in(std::string(PDAMP_SOURCE_DIR) + "/bench/baseline-16.json");
+  std::ifstream in(std::string(PDAMP_SOURCE_DIR) + "/bench/scenes/baseline-16.json");
   const json j = json::parse(in);
   auto run = [&](int rest_steps) {
     Design d = design_from_json(j, "baseline-16.json");
@@ -245,7 +245,7 @@ TEST(RestSteps, TheBaselineBedKeepsItsResponseWithinTheSeedNoise) {
   EXPECT_LT(coarse.energy_balance_error, 2 * std::max(fixed.energy_balance_error, 1e-3));
   // The episodes counted: a step taken back must leave the tally and the open episodes as they
   // were (measured -0.15 % floor and side-wall episodes, +0.2 % pair episodes; an undo that
-  // kept a closed episode closed counted +14 %, one that kept the new partner lists -10 %).
+  // keeps a closed episode closed counts +14 %, one that keeps the new partner lists -10 %).
   const auto near = [](std::int64_t a, std::int64_t b, double tol) {
     return std::fabs(static_cast<double>(a - b)) <= tol * static_cast<double>(b);
   };

@@ -25,7 +25,7 @@ using nlohmann::json;
 // that the balls meet the x walls within the first periods, over a short window; `patch` merges
 // on top.
 Design scene(const json& patch) {
-  std::ifstream in(std::filesystem::path(PDAMP_SOURCE_DIR) / "bench/baseline-16.json");
+  std::ifstream in(std::filesystem::path(PDAMP_SOURCE_DIR) / "bench/scenes/baseline-16.json");
   json j = json::parse(in);
   j.merge_patch(json::parse(R"({
     "excitation": { "amplitude": 5.0e-4 },
@@ -161,7 +161,7 @@ TEST(Skips, TheSwitchesRoundTripThroughTheDesignsJson) {
   EXPECT_EQ(back.simulation.pair_search, PairChoice::brute);
   EXPECT_EQ(back.simulation.skip_walls, WallSkip::off);
   EXPECT_FALSE(back.simulation.skip_rotation);
-  // The defaults are not written, so the identities of designs from before stay what they were.
+  // The defaults are not written, so a design that leaves them keeps the identity of one without them.
   const json plain = design_to_json(scene({}));
   EXPECT_FALSE(plain["simulation"].contains("pair_search"));
   EXPECT_FALSE(plain["simulation"].contains("skip_walls"));

@@ -190,7 +190,7 @@ TEST(SpecialCases, Test2HorizontalElasticBounceKeepsEnergyAndItsLine) {
 }
 
 // Test 3: the paper's normal damping ratio 0.3 (e = exp(-0.3 pi / sqrt(0.91)) = 0.3725), drop
-// from 45 mm. The first rebound must return the requested e within the 0.5 % of model.md
+// from 45 mm. The first rebound must return the requested e within the 0.5 % of docs/model.md
 // (measured from the apex: e = sqrt(h1 / h0)). With gravity acting during the 0.68 ms contact
 // the linear law itself returns e_g (closed form, restitution_with_gravity), here 0.47 % below
 // e (the static overlap m g / k is 2e-3 of the contact's amplitude v / omega), so the simulated

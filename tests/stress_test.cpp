@@ -1,4 +1,4 @@
-// Numerical-stability stress tests (issue 4): the cases of optimize/stress.h's suite() (the
+// Numerical-stability stress tests: the cases of bench/stress.h's suite() (the
 // corners of the design space a search or a user can reach), each watched all through the run
 // (a watcher every step, not only at the end; every K-th with coarse steps of K):
 //   - nothing non-finite (positions, velocities, the structure, every result);
@@ -9,7 +9,7 @@
 // names simulation.time_step, before any work. `pdamp bench --stress` runs the same families
 // over wider grids and longer runs (stress::sweep()).
 //
-// The tolerances are stated per case with the reason (optimize/stress.cpp). Cheap: the whole
+// The tolerances are stated per case with the reason (bench/stress.cpp). Cheap: the whole
 // file runs in well under two minutes in Release on one core; no timing is asserted.
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -21,7 +21,7 @@
 #include <string>
 #include <vector>
 
-#include "optimize/stress.h"
+#include "bench/stress.h"
 #include "cli_run.h"
 #include "sim/design.h"
 #include "sim/model.h"
@@ -74,7 +74,7 @@ std::string case_name(const ::testing::TestParamInfo<Case>& i) {
 // baseline's, 1e4 periods of one sphere.
 INSTANTIATE_TEST_SUITE_P(Suite, Stress, ::testing::ValuesIn(stress::suite()), case_name);
 
-// The suite spans what issue 4 asks for, so that a shrunken suite() fails here.
+// The suite spans the corners listed above, so that a shrunken suite() fails here.
 TEST(StressSuite, SpansTheIssuesCorners) {
   const std::vector<Case> v = stress::suite();
   auto has = [&](const std::string& name) {
@@ -146,9 +146,9 @@ TEST(StressStep, TooLargeAStepIsRefusedUpFront) {
                  "the baseline's step with contacts 1e4 times the structure's frequency");
 }
 
-// Found by fuzz_simulate: soft contacts under an absurd amplitude (5 m at 40 Hz, k = 2000 N/m)
-// let the walls pass through the particles, and the run failed after the fact. compile_model
-// now refuses it up front; the baseline at 100 times its amplitude (impacts at metres per
+// Soft contacts under an absurd amplitude (5 m at 40 Hz, k = 2000 N/m; a fuzz_simulate input)
+// would let the walls pass through the particles and the run fail after the fact, so
+// compile_model refuses them up front; the baseline at 100 times its amplitude (impacts at metres per
 // second, the Amplitude stress cases above) stays accepted, so the line is not drawn too close.
 TEST(StressStep, ContactsThatCannotHoldTheParticlesAreRefusedUpFront) {
   const Design soft = with({{"excitation", {{"amplitude", 5.0}}},

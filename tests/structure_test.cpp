@@ -1,5 +1,5 @@
 // The bare primary structure (paper Eq. 1, no particles) against its closed-form steady state
-// sigma_x0 (model.md section 1), for both integrators; and sigma_x0's band maximum against a
+// sigma_x0 (docs/model.md section 1), for both integrators; and sigma_x0's band maximum against a
 // dense scan.
 #include <fmt/format.h>
 #include <gtest/gtest.h>

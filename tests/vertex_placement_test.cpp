@@ -7,7 +7,7 @@
 // parabola's top at 9.781 Hz and falls 0.65 % at 0.05 Hz from it, 1.65 % at 9.70 Hz (the
 // reference: 1.65 %) and 3.6 % at 9.90 Hz (4.2 %). Each run reads it times (1 + 0.034 z), z a
 // standard normal drawn from the run's seed and frequency: 3.4 % is a 40-period window's spread
-// over seeds there (session 15, 12 seeds at 9.70 and 9.85 Hz), and a seed is independent across
+// over seeds there (12 seeds at 9.70 and 9.85 Hz, docs/benchmarks.md), and a seed is independent across
 // frequencies (measured correlation -0.09). The batch-means error a run reports is 0.5 %, as a
 // real run's is: far below the spread over seeds, which is what makes one run a poor flank.
 #include <gtest/gtest.h>
@@ -17,7 +17,7 @@
 #include <random>
 
 #include "optimize/objective.h"
-#include "optimize/runner.h"
+#include "exec/runner.h"
 #include "sim/design.h"
 #include "sim/response.h"
 
@@ -85,7 +85,7 @@ struct Placement {
 };
 
 Placement place(int vertex_screen, int trials) {
-  const Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/fig9-200.json");
+  const Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/scenes/fig9-200.json");
   const BandPeak bare =
       sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
                         d.structure.damping_ratio, d.excitation.amplitude);
@@ -134,7 +134,7 @@ TEST(VertexPlacement, ALargeBedsFlatTopIsPlacedFromAStepEitherSideWithSeveralSee
 // falls back to the top three as found (or R is the largest sample at the edge). Every
 // evaluation ends inside the band, reading R within 3 % of the top's shape, at either edge.
 TEST(VertexPlacement, ATopWithinAStepOfTheBandsEdgeIsPlacedFromTheSamplesInside) {
-  const Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/fig9-200.json");
+  const Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/scenes/fig9-200.json");
   for (double f0 : {8.02, 8.06, 11.94, 11.98}) {
     FlatTop runner(1e-3, f0);
     for (int t = 0; t < 10; ++t) {
@@ -149,15 +149,15 @@ TEST(VertexPlacement, ATopWithinAStepOfTheBandsEdgeIsPlacedFromTheSamplesInside)
 // A top 0.12-0.2 Hz inside the band's edge, beyond the first step but within the bracket's
 // doubling: from the hint at 10 Hz the bracket steps 0.2, 0.4, 0.8 Hz and then lands on the
 // edge, which is then the largest sample although the top lies between it and its neighbour
-// 0.5-0.7 Hz in. Until session 17 the search stopped there and read R at the edge, every
-// time: the shape's mean there was 0.909-0.964 and R -3.3 % to -9.1 % (200 evaluations each).
-// Now the gap between the edge and its neighbour is halved until it is within a step: the
-// shape where R is read averages 0.982-0.990, R -0.6 % to -1.8 % (the rest is a seed's noise
-// on a one-seed screening run, which can still leave the edge on top), for about 30 runs
-// against 18. 13-22 % of them end on the grid: the halving packs one-seed samples
-// onto the flat top, and their noise can read as a second peak (the cost of 9 runs, no bias).
+// 0.5-0.7 Hz in. A search that stopped there would read R at the edge every time, where the
+// shape's mean is 0.909-0.964 (R -3.3 % to -9.1 %, 200 evaluations each). The search halves
+// the gap between the edge and its neighbour until it is within a step: the shape where R is
+// read averages 0.982-0.990, R -0.6 % to -1.8 % (the rest is a seed's noise on a one-seed
+// screening run, which can still leave the edge on top), for about 30 runs against the edge's
+// 18. 13-22 % of them end on the grid: the halving packs one-seed samples onto the flat top,
+// and their noise can read as a second peak (the cost of 9 runs, no bias).
 TEST(VertexPlacement, ATopJustInsideTheBandsEdgeIsNotReadAtTheEdge) {
-  const Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/fig9-200.json");
+  const Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/bench/scenes/fig9-200.json");
   const BandPeak bare =
       sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
                         d.structure.damping_ratio, d.excitation.amplitude);

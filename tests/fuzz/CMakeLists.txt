@@ -1,18 +1,19 @@
-# Fuzz targets (issue 6). With PDAMP_FUZZ (clang): libFuzzer executables fuzz_<target>. In the
+# Fuzz targets. With PDAMP_FUZZ (clang): libFuzzer executables fuzz_<target>. In the
 # normal build: fuzz_replay_<target>, the same entry point under a plain main() that reads the
 # seed corpus corpus/<target>/, registered as the CTest test FuzzReplay.<target>.
 set(PDAMP_FUZZ_TARGETS design set simulate)
 #
-# The targets need only the CLI's loading, limits and output checks of optimize/, so they build
-# those three files themselves: a fuzz build compiles no more than it fuzzes. The replays link
-# them from pdamp_opt, which the normal build has compiled anyway.
+# The targets need only the CLI's loading, limits and output checks (app/cli_common.cpp,
+# exec/limits.cpp, exec/output.cpp), so they build those three files themselves: a fuzz build
+# compiles no more than it fuzzes. The replays link them from pdamp_cli and the libraries below
+# it, which the normal build has compiled anyway.
 if(PDAMP_FUZZ)
-  add_library(pdamp_fuzz_common STATIC fuzz_common.cpp ${PROJECT_SOURCE_DIR}/optimize/cli_common.cpp
-                                       ${PROJECT_SOURCE_DIR}/optimize/limits.cpp ${PROJECT_SOURCE_DIR}/optimize/output.cpp)
+  add_library(pdamp_fuzz_common STATIC fuzz_common.cpp ${PROJECT_SOURCE_DIR}/app/cli_common.cpp
+                                       ${PROJECT_SOURCE_DIR}/exec/limits.cpp ${PROJECT_SOURCE_DIR}/exec/output.cpp)
   target_link_libraries(pdamp_fuzz_common PUBLIC pdamp_sim CLI11::CLI11 PRIVATE pdamp_warnings)
 else()
   add_library(pdamp_fuzz_common STATIC fuzz_common.cpp)
-  target_link_libraries(pdamp_fuzz_common PUBLIC pdamp_opt PRIVATE pdamp_warnings)
+  target_link_libraries(pdamp_fuzz_common PUBLIC pdamp_cli PRIVATE pdamp_warnings)
 endif()
 target_include_directories(pdamp_fuzz_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(pdamp_fuzz_common PUBLIC PDAMP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

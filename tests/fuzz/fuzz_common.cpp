@@ -1,6 +1,6 @@
 #include "tests/fuzz/fuzz_common.h"
 
-#include "optimize/limits.h"
+#include "exec/limits.h"
 #include "sim/model.h"
 
 namespace pdamp::fuzz {

@@ -1,6 +1,6 @@
 // What every fuzz target shares: the contract an input must keep, checked in-process.
 //
-// The contract (issue 6): an input either runs to finite numbers or is refused the way the CLI
+// The contract: an input either runs to finite numbers or is refused the way the CLI
 // refuses it: a DesignError or UsageError (exit code 2) whose message is one non-empty line.
 // Anything else (another exception, a crash, a sanitizer report, a non-finite number) is a
 // finding: it is printed with "FINDING:" and the process aborts, so libFuzzer saves the input
@@ -19,7 +19,7 @@
 #include <string>
 #include <string_view>
 
-#include "optimize/cli_common.h"
+#include "app/cli_common.h"
 #include "sim/design.h"
 #include "sim/run.h"
 
@@ -43,7 +43,7 @@ inline void check_message(const std::string& m) {
 }
 
 // Runs f() and accepts what the CLI turns into exit code 2 with one line; a SimulationError
-// (exit code 3: the run went non-finite) counts as a finding, since validation should have
+// (exit code 3: the run went non-finite) counts as a finding, because validation should have
 // refused the design. Every other exception is a finding too.
 template <class F>
 void expect_clean(F&& f) {

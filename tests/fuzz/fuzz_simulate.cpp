@@ -4,7 +4,7 @@
 // validation, so the fuzzer spends its time in runs, not in waiting). The outputs the CLI
 // prints must all be finite; a SimulationError is a finding (validation let a design through
 // that cannot run).
-#include "optimize/limits.h"
+#include "exec/limits.h"
 #include "sim/model.h"
 #include "sim/response.h"
 #include "tests/fuzz/fuzz_common.h"

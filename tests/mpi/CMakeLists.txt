@@ -13,8 +13,8 @@ string(JOIN " " PDAMP_MPIRUN_LINE ${PDAMP_MPIRUN})  # one argument for the scrip
 
 # The same main without PDAMP_MPI, linked with the same objects: the plain pdamp's code path
 # (no MPI_Init, local_runner) for the byte-for-byte comparison, without a second full build.
-add_executable(pdamp_local ${PROJECT_SOURCE_DIR}/optimize/main.cpp)
-target_link_libraries(pdamp_local PRIVATE pdamp_opt pdamp_warnings)
+add_executable(pdamp_local ${PROJECT_SOURCE_DIR}/app/main.cpp)
+target_link_libraries(pdamp_local PRIVATE pdamp_cli pdamp_mpi pdamp_warnings)
 
 # The plain build's pdamp (-DPDAMP_MPI=OFF), compared too when it is there: .ci/run builds it
 # from the same sources in its first stage.

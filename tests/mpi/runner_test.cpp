@@ -1,8 +1,8 @@
-// MpiRunner (optimize/mpi.h) under mpirun with several ranks: the same results as local_runner,
+// MpiRunner (exec/mpi.h) under mpirun with several ranks: the same results as local_runner,
 // bit for bit and in task order, tasks spread over every rank, the first failure in task order
 // rethrown with its type and message, calls from several threads at once, a stopped call that
 // frees its slots, and designs resent after they fell out of the workers' cache.
-#include "optimize/mpi.h"
+#include "exec/mpi.h"
 
 #include <gtest/gtest.h>
 

@@ -1,0 +1,139 @@
+#include "app/cli_common.h"
+
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <csignal>
+#include <filesystem>
+
+#include "exec/limits.h"
+#include "exec/output.h"
+
+namespace pdamp::cli {
+
+std::string nonempty(const std::string& value) { return value.empty() ? "must not be empty" : ""; }
+
+void add_common(CLI::App* sub, Common& c) {
+  sub->add_option("design", c.design_path, "Design file (JSON)")->required();
+  sub->add_option("--set", c.sets, "Override a design field, PATH=VALUE (repeatable)");
+  // The check reads the text as a signed number, so "-1" is refused rather than wrapped to 2^64 - 1.
+  sub->add_option("--seed", c.seed, "Seed of the initial positions (simulation.seed)")
+      ->check(nonempty)
+      ->check(CLI::Range(std::int64_t{0}, std::int64_t{1} << 53));
+  sub->add_option("--threads", c.threads, "Worker threads (default: all cores)")
+      ->check(nonempty)
+      ->check(CLI::Range(0, 4096));
+  sub->add_flag("--json", c.json, "Print one JSON object on stdout");
+}
+
+void add_run_limits(CLI::App* sub, Common& c) {
+  sub->add_flag("--force", c.force, "Run even when the estimated memory or particle-steps are over the limits");
+  sub->add_option("--time-limit", c.time_limit, "Stop cleanly after SECONDS of wall-clock time (0: no limit)")
+      ->check(nonempty);
+}
+
+double time_limit_seconds(const Common& c) {
+  if (!std::isfinite(c.time_limit) || c.time_limit < 0)
+    throw UsageError(fmt::format("--time-limit: must be a finite number of seconds >= 0 (got {})", c.time_limit));
+  return c.time_limit;
+}
+
+std::string one_line(const std::string& message) {
+  std::string out;
+  out.reserve(message.size());
+  for (unsigned char ch : message) {
+    if (ch == '\n') out += "\\n";
+    else if (ch == '\t') out += "\\t";
+    else if (ch < 0x20 || ch == 0x7f) out += fmt::format("\\x{:02x}", ch);
+    else out += static_cast<char>(ch);
+  }
+  return out;
+}
+
+Design load(const Common& c) {
+  try {
+    std::vector<Override> ov;
+    for (const std::string& s : c.sets) ov.push_back(parse_override(s));
+    if (c.seed) {
+      // The design's own range for simulation.seed: seeds travel through JSON, exact to 2^53.
+      constexpr std::uint64_t max_seed = std::uint64_t{1} << 53;
+      if (*c.seed > max_seed) throw UsageError(fmt::format("--seed: must be in [0, {}] (got {})", max_seed, *c.seed));
+      ov.push_back({"simulation.seed", nlohmann::json(*c.seed)});
+    }
+    return load_design(c.design_path, ov);
+  } catch (const DesignError& e) {
+    // The reader quotes file names, keys and --set arguments as given; any of them may hold a
+    // newline, and the promise is one line on stderr.
+    const std::string line = one_line(e.what());
+    if (line == e.what()) throw;
+    throw DesignError(line, e.path());
+  }
+}
+
+void check_limits(const Common& c, const Design& d, const std::vector<double>& frequencies) {
+  naming_design(d, [&] {
+    check_meaningful(d, frequencies);
+    return 0;
+  });
+  try {
+    check_resources(estimate_run(d, frequencies, c.threads), ResourceLimits{}, c.force);
+  } catch (const ResourceError& e) {
+    throw UsageError(one_line(fmt::format("{}: {}", d.source, e.what())));
+  }
+}
+
+void check_output(const std::string& option, const std::string& path) {
+  try {
+    check_writable(path);
+  } catch (const std::runtime_error& e) {
+    throw UsageError(one_line(fmt::format("{}: {}", option, e.what())));
+  }
+}
+
+void check_outputs(const std::string& design_path, const std::vector<std::pair<std::string, std::string>>& outputs) {
+  namespace fs = std::filesystem;
+  auto same = [](const std::string& a, const std::string& b) {
+    std::error_code ec1, ec2;
+    const fs::path pa = fs::weakly_canonical(a, ec1), pb = fs::weakly_canonical(b, ec2);
+    return !ec1 && !ec2 && pa == pb;
+  };
+  for (size_t i = 0; i < outputs.size(); ++i) {
+    const auto& [option, path] = outputs[i];
+    if (path.empty()) continue;
+    check_output(option, path);
+    if (same(path, design_path))
+      throw UsageError(one_line(fmt::format("{}: {}: is the design file; choose another output", option, path)));
+    for (size_t k = 0; k < i; ++k)
+      if (!outputs[k].second.empty() && same(path, outputs[k].second))
+        throw UsageError(
+            one_line(fmt::format("{}: {}: is also the {} file; choose another output", option, path, outputs[k].first)));
+  }
+}
+
+std::string reproduce_line(const std::string& command, const Common& c, const std::string& extra) {
+  std::string s = fmt::format("pdamp {} {}", command, c.design_path);
+  for (const std::string& o : c.sets) s += fmt::format(" --set '{}'", o);
+  if (c.seed) s += fmt::format(" --seed {}", *c.seed);
+  if (c.force) s += " --force";
+  if (!extra.empty()) s += " " + extra;
+  return s;
+}
+
+bool stderr_is_terminal() { return isatty(STDERR_FILENO) == 1; }
+
+std::atomic<bool>& stop_flag() {
+  static std::atomic<bool> flag{false};  // the one process-wide fact a signal handler may set
+  return flag;
+}
+
+namespace {
+extern "C" void on_signal(int) { stop_flag().store(true); }
+}  // namespace
+
+void install_signal_handlers() {
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+}
+
+}  // namespace pdamp::cli

@@ -1,0 +1,308 @@
+// pdamp optimize / pdamp trade: thin drivers over optimize/optimizer.h, optimize/trade.h and report/report.h.
+#include "app/cli_optimize.h"
+
+#include <fmt/format.h>
+
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <optional>
+
+#include "app/cli_common.h"
+#include "optimize/optimizer.h"
+#include "exec/output.h"
+#include "report/report.h"
+#include "exec/runner.h"
+#include "optimize/search_spec.h"
+#include "optimize/trade.h"
+#include "sim/run.h"
+
+namespace pdamp::cli {
+namespace {
+
+using namespace pdamp::opt;
+
+struct SearchArgs {
+  Common common;
+  std::string algorithm;
+  std::optional<int> max_evals;
+  std::optional<double> time_limit;
+  std::string report;
+  std::string pictures = "svg";
+  bool no_amplitude = false;
+  std::string checkpoint;
+  bool resume = false;
+};
+
+struct TradeArgs {
+  SearchArgs search;
+  std::vector<double> mass_ratios;
+  std::string csv;
+};
+
+void add_search_options(CLI::App* sub, SearchArgs& a) {
+  add_common(sub, a.common);
+  sub->add_option("--algorithm", a.algorithm,
+                  "cobyla, sbplx or grid (a dense scan); default: search.algorithm");
+  sub->add_option("--max-evals", a.max_evals, "Design evaluations of the search (search.max_evals)");
+  sub->add_option("--time-limit", a.time_limit,
+                  "Wall-clock limit in seconds of each optimisation, 0 for none (search.time_limit)");
+  sub->add_option("--report", a.report, "Write a Markdown report with pictures to FILE.md");
+  sub->add_option("--pictures", a.pictures, "Picture format of the report: svg or png")
+      ->check(CLI::IsMember({"svg", "png"}));
+  sub->add_option("--checkpoint", a.checkpoint,
+                  "Keep every finished simulation in FILE (default with --csv or --report: beside it, "
+                  "removed at the end)");
+  sub->add_flag(
+      "--resume", a.resume,
+      "Continue from the checkpoint of an interrupted run of the same command: the same answer, none of its "
+      "finished simulations run again");
+  sub->add_flag("--force", a.common.force,
+                "Run even when the search's estimated memory or particle-steps are over the limits");
+}
+
+// The search's most expensive evaluations, estimated before the first: its largest count at
+// the smallest diameter the material allows (smaller particles mean shorter contacts, so finer
+// steps), in the longest container, at the peak search's most frequencies, for every
+// evaluation the budget allows. A search that could not finish is refused up front (unless
+// --force) rather than found out hours into it; the estimate errs high, as a limit should.
+void check_search_limits(const Common& c, const Design& d, const SearchSpec& s) {
+  if (s.counts.empty()) return;
+  Design w = search_design(d, s);
+  const int n = s.counts.back();
+  w.particles.count = n;
+  if (s.material == Material::fixed) {
+    w.particles.diameter = diameter_for(w, s.mass_ratio, n, w.particles.density);
+  } else {
+    w.particles.diameter = s.diameter.lo;
+    w.particles.density = density_for(w, s.mass_ratio, n, s.diameter.lo);
+  }
+  w.container.length = s.length.hi;
+  if (w.container.shape == ContainerShape::cylinder) w.container.width = s.length.hi;
+  const int evaluations = s.max_evals + s.confirm_candidates + s.robustness.max_evals +
+                          (s.robustness.amplitude ? s.robustness.amplitude_evals : 0);
+  const int per_evaluation = s.peak.max_points + 2 + (s.peak.guard > 0 ? 2 : 0) + s.peak.sharp_budget(n);
+  w.source = fmt::format("{} (the search's largest evaluation, N = {}, d = {:.4g} m, x {} evaluations)",
+                         d.source, n, w.particles.diameter, evaluations);
+  check_limits(c, w, band_frequencies(w, evaluations * per_evaluation));
+}
+
+// Where the runs go: this process's threads, behind a checkpoint when there is one. The
+// checkpoint's identity is everything that decides the answer (design, seeds, search settings,
+// mass ratios), so one from another command line is refused rather than mixed in.
+struct Runs {
+  std::unique_ptr<Runner> runner;
+  std::string checkpoint;
+  bool implied = false;  // beside an output, not named: removed once the answer is written
+  JournalInfo info;
+};
+
+std::unique_ptr<Runs> make_runs(const SearchArgs& a, const Design& d, const std::string& output,
+                                const std::string& identity) {
+  auto r = std::make_unique<Runs>();
+  r->checkpoint = a.checkpoint;
+  if (r->checkpoint.empty() && !output.empty()) {
+    r->checkpoint = output + ".checkpoint";
+    r->implied = true;
+  }
+  if (a.resume && r->checkpoint.empty())
+    throw UsageError(
+        "--resume: needs --checkpoint FILE (or --csv/--report, beside which the checkpoint is kept)");
+  r->runner = make_runner(a.common);  // this process's threads, or the MPI ranks
+  if (!r->checkpoint.empty()) {
+    if (a.resume && !std::filesystem::exists(r->checkpoint))
+      fmt::print(stderr, "pdamp: --resume: no checkpoint {}; starting from the beginning\n",
+                 one_line(r->checkpoint));
+    try {
+      r->runner = with_journal(std::move(r->runner), r->checkpoint,
+                               fmt::format("{}\n{}\n{}", identity, d.raw.dump(), d.simulation.seed), a.resume,
+                               &r->info);
+    } catch (const std::runtime_error& e) {
+      throw UsageError(one_line(e.what()));
+    }
+  }
+  return r;
+}
+
+// After the answer is written: say what the checkpoint did, and remove an implied one unless
+// the run was stopped (then it is what --resume continues from).
+void finish_runs(Runs& r, bool stopped) {
+  if (r.checkpoint.empty()) return;
+  if (r.info.reused > 0)
+    fmt::print(stderr, "pdamp: {} simulations from the checkpoint {}, {} run now\n", r.info.reused,
+               one_line(r.checkpoint), r.info.appended);
+  r.runner.reset();  // closes the file
+  if (stopped)
+    fmt::print(stderr,
+               "pdamp: stopped; the finished simulations are in {}: rerun with --resume to continue\n",
+               one_line(r.checkpoint));
+  else if (r.implied)
+    std::filesystem::remove(r.checkpoint);
+}
+
+// The design's search settings with the command line's on top. Throws DesignError/UsageError.
+SearchSpec spec_of(const Design& d, const SearchArgs& a) {
+  SearchSpec s = read_search_spec(d);
+  if (!a.algorithm.empty()) s.algorithm = parse_algorithm(a.algorithm, "--algorithm");
+  if (a.max_evals) {
+    if (*a.max_evals < 1)
+      throw UsageError(fmt::format("--max-evals: must be at least 1 (got {})", *a.max_evals));
+    s.max_evals = *a.max_evals;
+  }
+  if (a.time_limit) {
+    if (!(*a.time_limit >= 0))
+      throw UsageError(fmt::format("--time-limit: must be >= 0 seconds (got {})", *a.time_limit));
+    s.time_limit = *a.time_limit;
+  }
+  return s;
+}
+
+std::string extra_flags(const SearchArgs& a) {
+  std::string x;
+  if (!a.algorithm.empty()) x += fmt::format(" --algorithm {}", a.algorithm);
+  if (a.max_evals) x += fmt::format(" --max-evals {}", *a.max_evals);
+  if (a.time_limit) x += fmt::format(" --time-limit {}", *a.time_limit);
+  if (a.no_amplitude) x += " --no-amplitude";
+  return x.empty() ? x : x.substr(1);
+}
+
+// One status line on stderr, rewritten in place; only when stderr is a terminal.
+std::function<void(const HistoryEntry&, const OptimizeResult&)> progress_printer(const SearchSpec& s,
+                                                                                 std::string prefix) {
+  if (!stderr_is_terminal()) return {};
+  const int expected =
+      s.max_evals + s.robustness.max_evals + (s.robustness.amplitude ? s.robustness.amplitude_evals : 0);
+  return [s, expected, prefix](const HistoryEntry& h, const OptimizeResult&) {
+    const int done = h.index + 1;
+    double left = 0;
+    if (s.time_limit > 0)
+      left = std::max(0.0, s.time_limit - h.seconds);
+    else
+      left = std::max(0, expected - done) * h.seconds / done;
+    fmt::print(stderr,
+               "\r\033[K{}{} evaluation{} [{}] N={} dx={:.3f} mm R={:.4f}+-{:.4f} | best {:.4f} | {:.0f} s, "
+               "{}{:.0f} s left",
+               prefix, done, done > 1 ? "s" : "", h.phase, h.point.count, 1e3 * h.point.length, h.ratio,
+               h.ratio_stderr, h.best_so_far, h.seconds, s.time_limit > 0 ? "" : "~", left);
+  };
+}
+
+void end_progress() {
+  if (stderr_is_terminal()) fmt::print(stderr, "\r\033[K");
+}
+
+int run_optimize(SearchArgs& a) {
+  const Design d = load(a.common);
+  const SearchSpec s = spec_of(d, a);
+  check_outputs(a.common.design_path, {{"--report", a.report}, {"--checkpoint", a.checkpoint}});
+  check_search_limits(a.common, d, s);
+  std::unique_ptr<Runs> runs = make_runs(a, d, a.report, "optimize " + extra_flags(a));
+  RunOptions ro;
+  ro.threads = a.common.threads;
+  ro.stop = &stop_flag();
+  ro.runner = runs->runner.get();
+  ro.amplitude = !a.no_amplitude;
+  ro.on_eval = progress_printer(s, "optimize: ");
+  const OptimizeResult r = optimize_design(d, s, ro);
+  end_progress();
+  const std::string repro = reproduce_line("optimize", a.common, extra_flags(a));
+  if (a.common.json)
+    std::cout << result_json(r, repro).dump(2) << "\n";
+  else
+    std::cout << text_report(r, repro);
+  if (!a.report.empty()) {
+    for (const std::string& f : write_markdown_report(r, a.report, repro, a.pictures))
+      fmt::print(a.common.json ? stderr : stdout, "  wrote       {}\n", f);
+  }
+  finish_runs(*runs, stop_flag().load());
+  // Stopped comes first: a search stopped before its first evaluation found nothing, and that
+  // is the stop, not a design without an answer.
+  if (stop_flag().load()) return exit_signal;
+  return r.found ? 0 : 1;
+}
+
+int run_trade(TradeArgs& t) {
+  SearchArgs& a = t.search;
+  const Design d = load(a.common);
+  if (t.mass_ratios.empty()) throw UsageError("--mass-ratios: give at least one mass ratio");
+  for (double mu : t.mass_ratios)
+    if (!(mu > 0) || !std::isfinite(mu))
+      throw UsageError(fmt::format("--mass-ratios: must be positive (got {})", mu));
+  const SearchSpec base = spec_of(d, a);
+  check_outputs(a.common.design_path,
+                {{"--report", a.report}, {"--csv", t.csv}, {"--checkpoint", a.checkpoint}});
+  std::string list;
+  for (double mu : t.mass_ratios) list += fmt::format("{}{}", list.empty() ? "" : ",", mu);
+  std::unique_ptr<Runs> runs = make_runs(a, d, !t.csv.empty() ? t.csv : a.report,
+                                         fmt::format("trade --mass-ratios {} {}", list, extra_flags(a)));
+  auto spec_for = [&](double mu) {
+    Design dm = d;
+    dm.search["mass_ratio"] = mu;
+    SearchSpec s = spec_of(dm, a);
+    return s;
+  };
+  for (double mu : t.mass_ratios) check_search_limits(a.common, d, spec_for(mu));
+  RunOptions ro;
+  ro.threads = a.common.threads;
+  ro.stop = &stop_flag();
+  ro.runner = runs->runner.get();
+  ro.amplitude = false;  // the trade table needs the clearance margin; the amplitude scan is optimize's
+  ro.curve = false;      // the trade report shows R against mu, not response curves
+  std::string prefix;
+  std::function<void(const HistoryEntry&, const OptimizeResult&)> inner;
+  ro.on_eval = [&](const HistoryEntry& h, const OptimizeResult& r) {
+    if (inner) inner(h, r);
+  };
+  const TradeResult tr = trade_study(d, t.mass_ratios, spec_for, ro, [&](double mu, int k, int n) {
+    end_progress();
+    inner = progress_printer(base, fmt::format("trade mu={:.4g} ({}/{}): ", mu, k + 1, n));
+  });
+  end_progress();
+  const std::string ex = extra_flags(a);
+  const std::string repro =
+      reproduce_line("trade", a.common, fmt::format("--mass-ratios {}{}{}", list, ex.empty() ? "" : " ", ex));
+  if (a.common.json)
+    std::cout << trade_json(tr, repro).dump(2) << "\n";
+  else
+    std::cout << trade_text(tr, repro);
+  if (!a.report.empty())
+    for (const std::string& f : write_trade_report(tr, a.report, repro, a.pictures))
+      fmt::print(a.common.json ? stderr : stdout, "  wrote {}\n", f);
+  // A stopped trade writes no CSV: its rows would look like an answer. The checkpoint holds
+  // what was finished.
+  if (!t.csv.empty() && !stop_flag().load()) {
+    write_file_atomic(t.csv, trade_csv(tr));
+    fmt::print(a.common.json ? stderr : stdout, "  wrote {}\n", t.csv);
+  }
+  finish_runs(*runs, stop_flag().load());
+  if (stop_flag().load()) return exit_signal;
+  for (const TradeRow& r : tr.rows)
+    if (!r.result.found) return 1;
+  return 0;
+}
+
+}  // namespace
+
+void add_optimize_commands(CLI::App& app, std::vector<std::function<int()>>& runners,
+                           const RunnerFactory& runner_factory) {
+  auto oa = std::make_shared<SearchArgs>();
+  CLI::App* o =
+      app.add_subcommand("optimize", "Find the particle damper that minimises R, with its robustness margin");
+  add_search_options(o, *oa);
+  oa->common.runner_factory = runner_factory;
+  o->add_flag("--no-amplitude", oa->no_amplitude, "Skip the excitation-amplitude robustness scan");
+  runners.push_back([o, oa] { return o->parsed() ? run_optimize(*oa) : -1; });
+
+  auto ta = std::make_shared<TradeArgs>();
+  CLI::App* t = app.add_subcommand("trade", "Mass-budget trade study: the optimum R against the mass ratio");
+  add_search_options(t, ta->search);
+  ta->search.common.runner_factory = runner_factory;
+  t->add_option("--mass-ratios", ta->mass_ratios, "Mass ratios to optimise at, comma-separated")
+      ->required()
+      ->delimiter(',');
+  t->add_option("--csv", ta->csv,
+                "Write the trade table as CSV (numbers only; a checkpoint CSV.checkpoint while it runs)");
+  runners.push_back([t, ta] { return t->parsed() ? run_trade(*ta) : -1; });
+}
+
+}  // namespace pdamp::cli

@@ -1,0 +1,76 @@
+// Where simulations run. Every multi-run command reduces to tasks (a design, a frequency, a
+// replicate) whose results depend on nothing else, so the commands hand their tasks to a Runner
+// and never ask where or in which order they ran: on this process's threads (local_runner),
+// from a checkpoint of an earlier run (with_journal), or on other MPI ranks (exec/mpi.h).
+// Results come back in task order, so every number is the same whichever runner produced it.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "sim/design.h"
+#include "sim/run.h"
+
+namespace pdamp::opt {
+
+struct RunTask {
+  const Design* design = nullptr;  // alive until run() returns
+  double frequency = 0;            // [Hz]
+  int replicate = 0;               // seed = replicate_seed(design->simulation.seed, replicate)
+  std::uint64_t seed() const { return replicate_seed(design->simulation.seed, replicate); }
+};
+
+// Thrown by run() when the stop flag ended it before every task finished.
+class StoppedError : public StopRequested {
+ public:
+  StoppedError() : StopRequested("stopped before the runs finished") {}
+};
+
+class Runner {
+ public:
+  virtual ~Runner() = default;
+  // Runs every task and returns the results in task order. Safe to call from several threads
+  // at once. `stop`, when set, abandons what has not finished (StoppedError). A task that fails
+  // makes run() throw the error of the first failed task in task order once the others ended;
+  // `done` (serialised, any thread) is called for each task that finished, failed ones not.
+  virtual std::vector<RunResult> run(const std::vector<RunTask>& tasks, const std::atomic<bool>* stop,
+                                     const std::function<void(size_t index, const RunResult&)>& done = {}) = 0;
+  // How many tasks it runs at once (threads, times ranks).
+  virtual int slots() const = 0;
+};
+
+// Tasks on `threads` threads of this process (0: all cores), a pool per call.
+std::unique_ptr<Runner> local_runner(int threads);
+
+// One task as the local runner runs it: the model compiled at the frequency, run_one from the
+// replicate's seed. Throws DesignError or SimulationError.
+RunResult run_task(const Design& d, double frequency, int replicate, const std::atomic<bool>* stop);
+
+// The identity of a task: a hash of everything that decides its result (the design's physics
+// and simulation settings, the frequency, the seed), 16 hex digits.
+std::string task_key(const RunTask& t);
+
+// RunResult to and from JSON, exactly (doubles round-trip, so a result read back is the result).
+nlohmann::json result_to_json(const RunResult& r);
+// An impact tally's counts and impulses, as result_to_json writes them.
+nlohmann::json tally_json(const ImpactTally& t);
+RunResult result_from_json(const nlohmann::json& j);
+
+// A checkpoint of finished runs: a file of one JSON line per run (its task_key and result),
+// after a header line naming the tool version and `identity` (the command's design and
+// settings). Tasks found in it are not run again; new results are appended as they finish and
+// flushed, so a run killed at any point loses only the runs in progress. `resume` false starts
+// a new file (an existing one is replaced); true reads it first and refuses (UsageError-like
+// std::runtime_error naming the file) one written for another identity or version.
+struct JournalInfo {
+  int reused = 0;    // tasks answered from the file
+  int appended = 0;  // tasks run and written
+};
+std::unique_ptr<Runner> with_journal(std::unique_ptr<Runner> inner, const std::string& path,
+                                     const std::string& identity, bool resume, JournalInfo* info = nullptr);
+
+}  // namespace pdamp::opt
