@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "app/cli_common.h"
+#include "exec/hash.h"
 #include "exec/limits.h"
 #include "exec/output.h"
 #include "exec/runner.h"
@@ -263,11 +264,7 @@ std::string checkpoint_path(const std::string& csv) {
 }
 
 std::string sweep_key(const Design& d, int points) {
-  // FNV-1a, 64 bits: stable across platforms and standard libraries (std::hash is neither).
-  const std::string text = fmt::format("{}\n{}\n{}", PDAMP_VERSION, d.raw.dump(), points);
-  std::uint64_t h = 0xcbf29ce484222325ULL;
-  for (unsigned char ch : text) h = (h ^ ch) * 0x100000001b3ULL;
-  return fmt::format("{:016x}", h);
+  return fmt::format("{:016x}", fnv1a(fmt::format("{}\n{}\n{}", PDAMP_VERSION, d.raw.dump(), points)));
 }
 
 json point_json(int index, const FrequencyResult& p) {

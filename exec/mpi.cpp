@@ -1,5 +1,7 @@
 #include "exec/mpi.h"
 
+#include "exec/hash.h"
+
 #include <mpi.h>
 #include <sched.h>
 
@@ -84,12 +86,10 @@ struct Reader {
   }
 };
 
-// FNV-1a, 64 bits: the identity of a design on the wire. A collision between two designs of
-// one command (about 2^-64 per pair) would run a task on the wrong design.
-std::uint64_t fnv1a(const void* data, size_t n, std::uint64_t h = 0xcbf29ce484222325ULL) {
-  const auto* p = static_cast<const std::uint8_t*>(data);
-  for (size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001b3ULL;
-  return h;
+// The identity of a design on the wire (exec/hash.h). A collision between two designs of one
+// command (about 2^-64 per pair) would run a task on the wrong design.
+std::uint64_t wire_hash(const void* data, size_t n, std::uint64_t h = kFnvOffset) {
+  return fnv1a(std::string_view(static_cast<const char*>(data), n), h);
 }
 
 // What became of one task: its result, or the error it threw as kind, message and path, so a
@@ -315,7 +315,7 @@ std::shared_ptr<const Shipped> ship(const Design& d) {
   auto s = std::make_shared<Shipped>();
   s->design = std::make_shared<const Design>(d);
   s->wire = json::to_cbor(design_to_json(d));
-  s->hash = fnv1a(d.source.data(), d.source.size(), fnv1a(s->wire.data(), s->wire.size()));
+  s->hash = wire_hash(d.source.data(), d.source.size(), wire_hash(s->wire.data(), s->wire.size()));
   return s;
 }
 

@@ -9,15 +9,12 @@
 #include <stdexcept>
 #include <thread>
 
+#include "exec/hash.h"
+
 namespace pdamp::opt {
 namespace {
 
 using nlohmann::json;
-
-std::uint64_t fnv1a(const std::string& s, std::uint64_t h = 1469598103934665603ULL) {
-  for (unsigned char c : s) h = (h ^ c) * 1099511628211ULL;
-  return h;
-}
 
 class LocalRunner final : public Runner {
  public:
@@ -27,32 +24,20 @@ class LocalRunner final : public Runner {
                              const std::function<void(size_t, const RunResult&)>& done) override {
     const size_t n = tasks.size();
     std::vector<RunResult> results(n);
-    std::vector<std::exception_ptr> errors(n);
-    std::atomic<size_t> next{0};
     std::mutex mu;
-    auto worker = [&] {
-      for (size_t t; (t = next.fetch_add(1)) < n;) {
-        if (stop && stop->load()) break;
-        try {
+    const std::exception_ptr error = parallel_for(
+        n, threads_,
+        [&](size_t t) {
           results[t] = run_task(*tasks[t].design, tasks[t].frequency, tasks[t].replicate, stop);
           if (done) {
             std::lock_guard<std::mutex> lock(mu);
             done(t, results[t]);
           }
-        } catch (...) {
-          errors[t] = std::current_exception();
-        }
-      }
-    };
-    const int threads = static_cast<int>(std::min<size_t>(static_cast<size_t>(threads_), n));
-    std::vector<std::thread> pool;
-    for (int i = 1; i < threads; ++i) pool.emplace_back(worker);
-    if (n > 0) worker();
-    for (auto& t : pool) t.join();
+        },
+        stop);
     // A run the stop flag abandoned throws too; report the stop, not that.
     if (stop && stop->load()) throw StoppedError();
-    for (auto& e : errors)
-      if (e) std::rethrow_exception(e);
+    if (error) std::rethrow_exception(error);
     return results;
   }
   int slots() const override { return threads_; }

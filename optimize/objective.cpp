@@ -121,15 +121,7 @@ void pool(FrequencyResult& into, const FrequencyResult& more) {
   into.energy_balance_error = std::max(into.energy_balance_error, more.energy_balance_error);
   into.max_overlap = std::max(into.max_overlap, more.max_overlap);
   for (const RunResult& r : more.replicates) into.replicates.push_back(r);
-  const double n = static_cast<double>(into.replicates.size());
-  double sum = 0, sum_batch_se = 0;
-  for (const RunResult& r : into.replicates) sum += r.sigma_x, sum_batch_se += r.sigma_x_stderr;
-  into.sigma_x = sum / n;
-  double var = 0;
-  for (const RunResult& r : into.replicates) var += (r.sigma_x - into.sigma_x) * (r.sigma_x - into.sigma_x);
-  const double se_seeds = n > 1 ? std::sqrt(var / (n - 1) / n) : 0;
-  const double se_batch = sum_batch_se / n / std::sqrt(n);
-  into.sigma_x_stderr = std::max(se_seeds, se_batch);
+  set_sigma_from_replicates(into);
 }
 
 Objective::Objective(Design base, ObjectiveOptions opt) : base_(std::move(base)), opt_(std::move(opt)) {

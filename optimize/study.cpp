@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "optimize/objective.h"
+#include "exec/hash.h"
 #include "exec/output.h"
 #include "sim/response.h"
 #include "sim/run.h"
@@ -57,12 +58,6 @@ bool is_cylinder(const json& j) {
   return s && s->is_string() && s->get<std::string>() == "cylinder";
 }
 
-
-std::uint64_t fnv1a(const std::string& s) {
-  std::uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
-  return h;
-}
 
 
 // The result columns, in CSV order. Each reads and writes one PointResult member.
@@ -636,42 +631,37 @@ StudyResult run_study(const Study& s, const StudyOptions& o) {
   const int workers = std::max(1, std::min(cores, n));
   const int per_point = std::max(1, cores / workers);
   std::mutex mu;
-  std::atomic<size_t> next{0};
-  std::exception_ptr error;
+  std::atomic<bool> failed{false};
   StudyProgress prog;
   prog.total = static_cast<int>(g.size());
   prog.reused = res.reused;
   prog.refused = res.refused;
   prog.done = res.reused + res.refused;
-  auto worker = [&] {
-    for (size_t t; (t = next.fetch_add(1)) < todo.size();) {
-      if ((o.stop && o.stop->load()) || error) return;
-      const size_t i = todo[t];
-      try {
-        PointResult r = evaluate_point(s, g[i], per_point, o.stop, o.runner);
-        std::lock_guard<std::mutex> lock(mu);
-        if (journal.is_open()) {
-          journal << csv_row(s, r, res.hash);
-          journal.flush();
+  const std::exception_ptr error = parallel_for(
+      todo.size(), workers,
+      [&](size_t t) {
+        if (failed.load()) return;  // the first failure ends the study: start no more points
+        const size_t i = todo[t];
+        try {
+          PointResult r = evaluate_point(s, g[i], per_point, o.stop, o.runner);
+          std::lock_guard<std::mutex> lock(mu);
+          if (journal.is_open()) {
+            journal << csv_row(s, r, res.hash);
+            journal.flush();
+          }
+          out[i] = r;
+          ++res.computed;
+          ++prog.done;
+          prog.last = &*out[i];
+          prog.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+          if (o.progress) o.progress(prog);
+        } catch (...) {
+          if (o.stop && o.stop->load()) return;  // a run abandoned by the stop flag: not an error
+          failed = true;
+          throw;
         }
-        out[i] = r;
-        ++res.computed;
-        ++prog.done;
-        prog.last = &*out[i];
-        prog.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        if (o.progress) o.progress(prog);
-      } catch (...) {
-        if (o.stop && o.stop->load()) return;  // a run abandoned by the stop flag: not an error
-        std::lock_guard<std::mutex> lock(mu);
-        if (!error) error = std::current_exception();
-        return;
-      }
-    }
-  };
-  std::vector<std::thread> threads;
-  for (int k = 1; k < workers; ++k) threads.emplace_back(worker);
-  worker();
-  for (auto& t : threads) t.join();
+      },
+      o.stop);
   if (journal.is_open()) journal.close();
   if (error) std::rethrow_exception(error);
   res.stopped = o.stop && o.stop->load() && res.computed < n;

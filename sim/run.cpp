@@ -10,6 +10,7 @@
 #include "sim/free_flight.h"
 #include "sim/integrate.h"
 #include "sim/response.h"
+#include "sim/stats.h"
 
 namespace pdamp {
 
@@ -342,8 +343,6 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
   return r;
 }
 
-int default_threads() { return std::max(1u, std::thread::hardware_concurrency()); }
-
 std::vector<double> band_frequencies(const Design& d, int points) {
   std::vector<double> f(points);
   const double lo = d.excitation.band_lo, hi = d.excitation.band_hi;
@@ -356,24 +355,26 @@ FrequencyResult frequency_result(const Design& d, double frequency, std::vector<
   FrequencyResult fr;
   fr.frequency = frequency;
   fr.sigma_x0 = sigma_x0(fr.frequency, d.structure.natural_frequency, d.structure.damping_ratio, d.excitation.amplitude);
-  double sum = 0, sum_batch_se = 0;
   for (RunResult& r : replicates) {
-    sum += r.sigma_x;
-    sum_batch_se += r.sigma_x_stderr;
     fr.eme += r.eme / reps;
     fr.impacts += r.impacts;
     fr.energy_balance_error = std::max(fr.energy_balance_error, r.energy.closing_error());
     fr.max_overlap = std::max(fr.max_overlap, r.max_overlap);
     fr.replicates.push_back(std::move(r));
   }
-  fr.sigma_x = sum / reps;
-  // Between-seed standard error; never below the within-run (batch) error of the mean.
-  double var = 0;
-  for (const RunResult& r : fr.replicates) var += (r.sigma_x - fr.sigma_x) * (r.sigma_x - fr.sigma_x);
-  const double se_seeds = reps > 1 ? std::sqrt(var / (reps - 1) / reps) : 0;
-  const double se_batch = sum_batch_se / reps / std::sqrt(static_cast<double>(reps));
-  fr.sigma_x_stderr = std::max(se_seeds, se_batch);
+  set_sigma_from_replicates(fr);
   return fr;
+}
+
+void set_sigma_from_replicates(FrequencyResult& fr) {
+  const size_t n = fr.replicates.size();
+  const SampleMean seeds = sample_mean(fr.replicates.data(), n, [](const RunResult& r) { return r.sigma_x; });
+  double sum_batch_se = 0;
+  for (const RunResult& r : fr.replicates) sum_batch_se += r.sigma_x_stderr;
+  fr.sigma_x = seeds.mean;
+  // Between-seed standard error; never below the within-run (batch) error of the mean.
+  const double se_batch = sum_batch_se / static_cast<double>(n) / std::sqrt(static_cast<double>(n));
+  fr.sigma_x_stderr = std::max(seeds.stderr_, se_batch);
 }
 
 std::vector<FrequencyResult> run_frequencies(const Design& d, const std::vector<double>& frequencies,
@@ -384,30 +385,23 @@ std::vector<FrequencyResult> run_frequencies(const Design& d, const std::vector<
   models.reserve(frequencies.size());
   for (double f : frequencies) models.push_back(compile_model(d, f));  // may throw before any work
   std::vector<RunResult> results(tasks);
-  std::vector<std::exception_ptr> errors(tasks);
-  std::atomic<int> next{0}, done{0};
-  auto worker = [&] {
-    for (int t; (t = next.fetch_add(1)) < tasks;) {
-      if (opt.stop && opt.stop->load()) break;
-      const int fi = t / reps, ri = t % reps;
-      try {
-        RunControl ctl = (t == 0 && opt.first) ? *opt.first : RunControl{};
-        ctl.stop = opt.stop;
-        results[t] = run_one(models[fi], replicate_seed(d.simulation.seed, ri), ctl);
-      } catch (...) {
-        errors[t] = std::current_exception();
-      }
-      const int k = done.fetch_add(1) + 1;
-      if (opt.progress) opt.progress(k, tasks);
-    }
-  };
-  const int nthreads = std::max(1, std::min(opt.threads > 0 ? opt.threads : default_threads(), tasks));
-  std::vector<std::thread> pool;
-  for (int i = 1; i < nthreads; ++i) pool.emplace_back(worker);
-  worker();
-  for (auto& th : pool) th.join();
-  for (auto& e : errors)
-    if (e) std::rethrow_exception(e);
+  std::atomic<int> done{0};
+  const std::exception_ptr error = parallel_for(
+      static_cast<size_t>(tasks), opt.threads,
+      [&](size_t t) {
+        const int fi = static_cast<int>(t) / reps, ri = static_cast<int>(t) % reps;
+        try {
+          RunControl ctl = (t == 0 && opt.first) ? *opt.first : RunControl{};
+          ctl.stop = opt.stop;
+          results[t] = run_one(models[fi], replicate_seed(d.simulation.seed, ri), ctl);
+        } catch (...) {
+          if (opt.progress) opt.progress(done.fetch_add(1) + 1, tasks);
+          throw;
+        }
+        if (opt.progress) opt.progress(done.fetch_add(1) + 1, tasks);
+      },
+      opt.stop);
+  if (error) std::rethrow_exception(error);
   if (opt.stop && opt.stop->load()) throw StopRequested("stopped before the sweep finished");
 
   std::vector<FrequencyResult> out;

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "sim/parallel.h"
 #include "sim/design.h"
 #include "sim/forces.h"
 #include "sim/model.h"
@@ -112,6 +113,8 @@ struct ParallelOptions {
 // seeds (never below the batch-means error), the tallies summed. run_frequencies' reduction,
 // for callers that run the replicates elsewhere (a Runner), so their numbers are the same.
 FrequencyResult frequency_result(const Design& d, double frequency, std::vector<RunResult> replicates);
+// sigma_x and its standard error from fr.replicates (frequency_result's and pooling's rule).
+void set_sigma_from_replicates(FrequencyResult& fr);
 
 // Runs every (frequency, replicate) pair of a design in parallel; results in input order, so
 // the numbers do not depend on the thread count.
@@ -123,6 +126,5 @@ SweepResult sweep(const Design& d, int points, const ParallelOptions& opt = {});
 SweepResult summarize(const Design& d, std::vector<FrequencyResult> points);
 
 std::vector<double> band_frequencies(const Design& d, int points);
-int default_threads();
 
 }  // namespace pdamp

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <vector>
 
+#include "exec/hash.h"
 #include "sim/run.h"
 #include "tests/physics_scene.h"
 
@@ -32,15 +33,14 @@ Design scene(int count) {
   return design_from_json(j, "<determinism scene>");
 }
 
-// FNV-1a over the bytes of every number in the state.
+// FNV-1a (exec/hash.h) over the little-endian bytes of every number in the state.
 struct Hash {
-  std::uint64_t h = 1469598103934665603ULL;
+  std::uint64_t h = kFnvOffset;
   void add(double x) {
     const auto bits = std::bit_cast<std::uint64_t>(x);
-    for (int b = 0; b < 8; ++b) {
-      h ^= (bits >> (8 * b)) & 0xff;
-      h *= 1099511628211ULL;
-    }
+    char bytes[8];
+    for (int b = 0; b < 8; ++b) bytes[b] = static_cast<char>((bits >> (8 * b)) & 0xff);
+    h = fnv1a(std::string_view(bytes, 8), h);
   }
   void add(const Vec3& v) {
     for (int k = 0; k < 3; ++k) add(v[k]);
