@@ -134,7 +134,7 @@ int run_simulate(SimArgs& a) {
     const long every = a.dump_every > 0 ? a.dump_every : std::max<long>(1, m.steps_per_period / 20);
     ctl.watchers.push_back(
         {every, [&o = dump->stream()](const Model& mm, const State& s) {
-           // LAMMPS text dump: OVITO and ParaView read it as is.
+           // LAMMPS text dump: OVITO reads it as is.
            o << "ITEM: TIMESTEP\n" << s.step << "\nITEM: NUMBER OF ATOMS\n" << mm.n << "\n";
            o << "ITEM: BOX BOUNDS ff ff ff\n"
              << fmt::format("{:.9g} {:.9g}\n0 {:.9g}\n0 {:.9g}\n", s.x, s.x + mm.dx, mm.dy, mm.dz);

@@ -21,7 +21,8 @@ std::string shown(const json& v) {
 // One JSON object of the search section; every key is taken or finish() reports it unknown.
 class Reader {
  public:
-  Reader(const json& j, std::string path, const std::string& source) : j_(j), path_(std::move(path)), source_(source) {
+  Reader(const json& j, std::string path, const std::string& source, std::set<std::string>* keys_read = nullptr)
+      : j_(j), path_(std::move(path)), source_(source), keys_read_(keys_read) {
     if (!j_.is_object()) fail(path_, "must be a JSON object", j_);
   }
   [[noreturn]] void fail(const std::string& path, const std::string& what, const json& v) const {
@@ -30,6 +31,7 @@ class Reader {
   std::string at(const std::string& key) const { return path_ + "." + key; }
   const json* find(const std::string& key) {
     seen_.insert(key);
+    if (keys_read_) keys_read_->insert(at(key));
     auto it = j_.find(key);
     return it == j_.end() ? nullptr : &*it;
   }
@@ -77,7 +79,7 @@ class Reader {
   Reader sub(const std::string& key) {
     static const json empty = json::object();
     const json* v = find(key);
-    return Reader(v ? *v : empty, at(key), source_);
+    return Reader(v ? *v : empty, at(key), source_, keys_read_);
   }
   void finish() const {
     for (auto it = j_.begin(); it != j_.end(); ++it)
@@ -93,6 +95,7 @@ class Reader {
   const json& j_;
   std::string path_;
   const std::string& source_;
+  std::set<std::string>* keys_read_;  // every path looked up, for the design-file reference's test
   std::set<std::string> seen_;
 };
 
@@ -149,9 +152,11 @@ double density_for(const Design& d, double mu, int n, double dp) {
   return 6 * mu * d.structure.mass / (n * d.container.units * std::numbers::pi * dp * dp * dp);
 }
 
-SearchSpec read_search_spec(const Design& d) {
+SearchSpec read_search_spec(const Design& d) { return read_search_spec(d, nullptr); }
+
+SearchSpec read_search_spec(const Design& d, std::set<std::string>* keys_read) {
   SearchSpec s;
-  Reader r(d.search, "search", d.source);
+  Reader r(d.search, "search", d.source, keys_read);
   s.mass_ratio = r.number("mass_ratio", mass_ratio(d), 0, 100, true);
   const std::string mat = r.text("material", "fixed");
   if (mat == "fixed") s.material = Material::fixed;

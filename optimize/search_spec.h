@@ -176,6 +176,8 @@ struct SearchSpec {
 // Reads and validates design.search against the design (mass ratio fits, bounds non-empty,
 // algorithm known). Throws DesignError: "FILE: search.PATH: problem (got VALUE)".
 SearchSpec read_search_spec(const Design& d);
+// The same, adding to `keys_read` the dotted path of every key it looks up (see design_from_json).
+SearchSpec read_search_spec(const Design& d, std::set<std::string>* keys_read);
 
 // The settings as JSON, for reports and reproduction.
 nlohmann::json to_json(const SearchSpec& s);

@@ -49,8 +49,8 @@ constexpr std::pair<const char*, PairChoice> kPairChoices[] = {{"auto", PairChoi
 
 class Section {
  public:
-  Section(const json& j, std::string path, const std::string& source)
-      : j_(j), path_(std::move(path)), source_(source) {
+  Section(const json& j, std::string path, const std::string& source, std::set<std::string>* keys_read = nullptr)
+      : j_(j), path_(std::move(path)), source_(source), keys_read_(keys_read) {
     if (!j_.is_object()) fail(path_.empty() ? "<root>" : path_, "must be a JSON object", j_);
   }
 
@@ -64,6 +64,7 @@ class Section {
 
   const json* find(const std::string& key) {
     seen_.insert(key);
+    if (keys_read_) keys_read_->insert(at(key));
     auto it = j_.find(key);
     return it == j_.end() ? nullptr : &*it;
   }
@@ -147,7 +148,7 @@ class Section {
   Section sub(const std::string& key, bool required) {
     static const json empty = json::object();
     const json* v = required ? &need(key) : find(key);
-    return Section(v ? *v : empty, at(key), source_);
+    return Section(v ? *v : empty, at(key), source_, keys_read_);
   }
   // Every key must have been read. `hint` names keys that belong to another variant of this
   // section (a box's "length" in a cylinder), with what to say about them.
@@ -164,6 +165,7 @@ class Section {
   const json& j_;
   std::string path_;
   const std::string& source_;
+  std::set<std::string>* keys_read_;  // every path looked up, for the design-file reference's test
   std::set<std::string> seen_;
 };
 
@@ -213,11 +215,13 @@ void apply_overrides(json& j, const std::vector<Override>& overrides, const std:
   }
 }
 
-Design design_from_json(const json& j, const std::string& source) {
+Design design_from_json(const json& j, const std::string& source) { return design_from_json(j, source, nullptr); }
+
+Design design_from_json(const json& j, const std::string& source, std::set<std::string>* keys_read) {
   Design d;
   d.source = source;
   d.raw = j;
-  Section root(j, "", source);
+  Section root(j, "", source, keys_read);
   d.name = root.text("name", "unnamed");
   d.description = root.text("description", "");
 

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -153,6 +154,9 @@ void apply_overrides(nlohmann::json& j, const std::vector<Override>& overrides, 
 
 // Builds and validates a Design from JSON. `source` names the file in messages.
 Design design_from_json(const nlohmann::json& j, const std::string& source);
+// The same, adding to `keys_read` the dotted path of every key the reader looks up (present or
+// not, sections included): the keys a design of this kind may hold.
+Design design_from_json(const nlohmann::json& j, const std::string& source, std::set<std::string>* keys_read);
 
 // The design as JSON that design_from_json reads back to the same Design (every field written,
 // doubles exactly); `search` and `raw` are left out. For task identities and for sending a
