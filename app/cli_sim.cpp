@@ -200,6 +200,8 @@ int run_simulate(SimArgs& a) {
               {"coarse_steps", steps_coarse},
               {"coarse_rejected", coarse_rejected},
               {"window_periods", window_periods},
+              {"settled", fr.unsettled == 0},
+              {"unsettled_runs", fr.unsettled},
               {"stderr_basis", stderr_basis(nrep)},
               {"reproduce", repro}};
     json seeds = json::array(), energy = json::array(), runs = json::array();
@@ -211,6 +213,8 @@ int run_simulate(SimArgs& a) {
                       {"sigma_x", r.sigma_x},
                       {"sigma_x_stderr", r.sigma_x_stderr},
                       {"window_periods", r.window_periods},
+                      {"settled", r.settled},
+                      {"settle_periods", r.settle_periods},
                       {"flown_steps", r.flown_steps},
                       {"coarse_steps", r.coarse_steps},
                       {"batch_sigma", r.batch_sigma}});
@@ -234,6 +238,10 @@ int run_simulate(SimArgs& a) {
     fmt::print("  sigma_x0  {:.4e} m  (bare structure, closed form)\n", s0);
     fmt::print("  ratio     {}\n", ratio_text(fr.sigma_x, s0, "{:.4f}"));
     fmt::print("  EME       {:.4f}\n", fr.eme);
+    if (fr.unsettled > 0)
+      fmt::print("  NOT SETTLED: {} of {} runs still trend at the end of the settling budget "
+                 "(simulation.settle_periods); sigma_x is not of the steady state\n",
+                 fr.unsettled, nrep);
     fmt::print("  impacts   {} useful, {} harmful, {} total\n", fr.impacts.useful, fr.impacts.harmful,
                fr.impacts.total());
     fmt::print("  energy ledger closing error {:.2e}\n", fr.energy_balance_error);
@@ -277,7 +285,8 @@ json point_json(int index, const FrequencyResult& p) {
           {"eme", p.eme},
           {"impacts", opt::tally_json(t)},
           {"energy_balance_error", p.energy_balance_error},
-          {"max_overlap", p.max_overlap}};
+          {"max_overlap", p.max_overlap},
+          {"unsettled", p.unsettled}};
 }
 
 FrequencyResult point_from_json(const json& j) {
@@ -296,6 +305,7 @@ FrequencyResult point_from_json(const json& j) {
   p.impacts.j_harmful = t.at("j_harmful").get<double>();
   p.energy_balance_error = j.at("energy_balance_error").get<double>();
   p.max_overlap = j.at("max_overlap").get<double>();
+  p.unsettled = j.at("unsettled").get<int>();
   return p;
 }
 
@@ -445,6 +455,8 @@ int run_sweep(SweepArgs& a) {
     write_file_atomic(a.csv, out);
     std::remove(ckpt.c_str());  // the answer is in place; the checkpoint has served
   }
+  int unsettled = 0;
+  for (const FrequencyResult& p : s.points) unsettled += p.unsettled;
   if (a.common.json) {
     json pts = json::array();
     for (const FrequencyResult& p : s.points)
@@ -455,11 +467,13 @@ int run_sweep(SweepArgs& a) {
                      {"ratio", ratio_json(p.sigma_x, p.sigma_x0)},
                      {"eme", p.eme},
                      {"impacts", impacts_json(p.impacts)},
-                     {"energy_balance_error", p.energy_balance_error}});
+                     {"energy_balance_error", p.energy_balance_error},
+                     {"settled", p.unsettled == 0}});
     json j = {{"design", d.name},
               {"ratio", s.sigma_x0_max > 0 ? json(s.ratio) : json(nullptr)},
               {"ratio_stderr", s.sigma_x0_max > 0 ? json(s.ratio_stderr) : json(nullptr)},
               {"peak_frequency_hz", s.peak_frequency},
+              {"settled", unsettled == 0},
               {"sigma_x0_max", s.sigma_x0_max},
               {"sigma_x0_peak_frequency_hz", s.sigma_x0_peak_frequency},
               {"points", pts},
@@ -483,10 +497,12 @@ int run_sweep(SweepArgs& a) {
           "  R = max sigma_x / max sigma_x0 = {:.4f} +- {:.4f} (peak at {:.4g} Hz; bare peak {:.4e} m at "
           "{:.4g} Hz)\n",
           s.ratio, s.ratio_stderr, s.peak_frequency, s.sigma_x0_max, s.sigma_x0_peak_frequency);
-    if (d.simulation.replicates == 1)
-      fmt::print("{}", kOneRunCaveat);
     else
       fmt::print("  R undefined: the bare structure does not move (excitation.amplitude = 0)\n");
+    if (d.simulation.replicates == 1) fmt::print("{}", kOneRunCaveat);
+    if (unsettled > 0)
+      fmt::print("  NOT SETTLED: {} run(s) still trend at the end of the settling budget (simulation.settle_periods)\n",
+                 unsettled);
     fmt::print("  wall time {:.2f} s; reproduce: {}\n", s.wall_seconds, repro);
   }
   return 0;

@@ -9,11 +9,11 @@
 #include <limits>
 #include <numbers>
 #include <random>
-#include <thread>
 
 #include "sim/design.h"
 #include "sim/forces.h"
 #include "sim/model.h"
+#include "sim/parallel.h"
 #include "sim/state.h"
 
 namespace pdamp::stress {
@@ -349,19 +349,10 @@ std::vector<Case> sweep() {
 
 std::vector<Outcome> run_all(const std::vector<Case>& cases, int threads, const std::atomic<bool>* stop) {
   std::vector<Outcome> out(cases.size());
-  std::atomic<size_t> next{0};
-  auto worker = [&] {
-    for (size_t i; (i = next.fetch_add(1)) < cases.size();) {
-      if (stop && stop->load()) return;
-      out[i] = run_case(cases[i], stop);
-    }
-  };
-  const int nt =
-      std::max(1, std::min(threads > 0 ? threads : default_threads(), static_cast<int>(cases.size())));
-  std::vector<std::thread> pool;
-  for (int i = 1; i < nt; ++i) pool.emplace_back(worker);
-  worker();
-  for (auto& t : pool) t.join();
+  // run_case records its own failures; a stop leaves the cases not yet begun without a run.
+  if (const std::exception_ptr e = parallel_for(
+          cases.size(), threads, [&](std::size_t i) { out[i] = run_case(cases[i], stop); }, stop))
+    std::rethrow_exception(e);
   return out;
 }
 

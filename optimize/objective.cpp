@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "sim/response.h"
+#include "sim/state.h"
 
 namespace pdamp::opt {
 
@@ -120,6 +121,7 @@ void pool(FrequencyResult& into, const FrequencyResult& more) {
   into.impacts += more.impacts;
   into.energy_balance_error = std::max(into.energy_balance_error, more.energy_balance_error);
   into.max_overlap = std::max(into.max_overlap, more.max_overlap);
+  into.unsettled += more.unsettled;
   for (const RunResult& r : more.replicates) into.replicates.push_back(r);
   set_sigma_from_replicates(into);
 }
@@ -162,7 +164,8 @@ bool Objective::placeable(const DesignPoint& p) const {
   d.particles.count = p.count;
   d.particles.diameter = p.diameter;
   const ContainerSpec& c = d.container;
-  return p.diameter < c.length && p.diameter < c.width && p.diameter < c.height && filling_ratio(d) <= 0.5;
+  return p.diameter < c.length && p.diameter < c.width && p.diameter < c.height && filling_ratio(d) <= 0.5 &&
+         lattice_capacity(c.shape, c.length, c.width, c.height, 0.5 * p.diameter) >= p.count;
 }
 
 const Evaluation* Objective::find(const DesignPoint& p) const {

@@ -9,6 +9,7 @@
 #include <numbers>
 
 #include "sim/response.h"
+#include "sim/state.h"
 
 namespace pdamp::opt {
 namespace {
@@ -39,6 +40,32 @@ double length_for_filling(const Design& d, int n, double dp, double fmax) {
 double ceil_res(double x) { return std::ceil(x / kRes - 1e-9) * kRes; }
 double floor_res(double x) { return std::floor(x / kRes + 1e-9) * kRes; }
 
+// The phase of the first evaluation of p ("search" where the history does not have it).
+std::string phase_of(const std::vector<HistoryEntry>& history, const DesignPoint& p) {
+  for (const HistoryEntry& h : history)
+    if (h.point == p) return h.phase;
+  return "search";
+}
+
+// Whether n particles of dp can be placed in the cavity of length dx (the start's lattice).
+bool holds(const Design& d, double dx, int n, double dp) {
+  const ContainerSpec& c = d.container;
+  const double dy = c.shape == ContainerShape::cylinder ? dx : c.width;
+  return lattice_capacity(c.shape, dx, dy, c.height, 0.5 * dp) >= n;
+}
+
+// The smallest dx in [lo, hi] (on the search's grid) whose cavity holds n particles of dp; the
+// capacity grows with dx, so by bisection. +inf when even hi does not hold them.
+double length_to_hold(const Design& d, int n, double dp, double lo, double hi) {
+  if (holds(d, lo, n, dp)) return lo;
+  if (!(lo <= hi) || !holds(d, hi, n, dp)) return std::numeric_limits<double>::infinity();
+  while (hi - lo > kRes) {
+    const double mid = 0.5 * (lo + hi);
+    (holds(d, mid, n, dp) ? hi : lo) = mid;
+  }
+  return ceil_res(hi);
+}
+
 }  // namespace
 
 std::vector<std::string> violations(const Design& d, const SearchSpec& s, const DesignPoint& p) {
@@ -61,6 +88,17 @@ std::vector<std::string> violations(const Design& d, const SearchSpec& s, const 
   if (p.length < s.length.lo * (1 - 1e-9) || p.length > s.length.hi * (1 + 1e-9))
     v.push_back(fmt::format("dx = {:.6g} m outside [{}, {}] m", p.length, s.length.lo, s.length.hi));
   return v;
+}
+
+const Evaluation* lower_than(const std::vector<const Evaluation*>& all, const Evaluation& current, double noise_factor,
+                             const std::function<bool(const Evaluation&)>& eligible) {
+  const Evaluation* best = nullptr;
+  for (const Evaluation* e : all)
+    if (!(e->point == current.point) && eligible(*e) &&
+        e->ratio + 2 * noise_factor * std::hypot(e->ratio_stderr, current.ratio_stderr) < current.ratio &&
+        (!best || e->ratio < best->ratio))
+      best = e;
+  return best;
 }
 
 OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunOptions& o) {
@@ -145,10 +183,23 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
       else if (!(dp < box.height))
         cs.note = fmt::format("d = {:.4g} mm does not fit the height {:.4g} mm", 1e3 * dp, 1e3 * box.height);
       dx_lo = ceil_res(std::max({s.length.lo, dp * (1 + kGap), length_for_filling(d, n, dp, s.filling_max)}));
+      if (cs.note.empty() && dx_lo <= dx_hi) {
+        const double hold = length_to_hold(d, n, dp, dx_lo, dx_hi);
+        if (hold > dx_lo) {
+          res.notes.push_back(fmt::format("N = {}: the lower bound on dx is raised from {:.4g} to {:.4g} mm, the "
+                                          "shortest cavity that holds {} particles of {:.4g} mm",
+                                          n, 1e3 * dx_lo, 1e3 * hold, n, 1e3 * dp));
+          cs.clamped_from = dx_lo;
+          dx_lo = hold;  // +inf: the count is skipped below
+        }
+      }
       pb.lower = {dx_lo};
       pb.upper = {dx_hi};
       pb.start = {std::clamp(dp + c0, dx_lo, std::max(dx_lo, dx_hi))};
       pb.xtol = {len_tol};
+      pb.buildable = [&obj, n, dp, rho_fixed, a](const std::vector<double>& x) {
+        return obj.placeable(obj.rounded(DesignPoint{x[0], n, dp, rho_fixed, a}));
+      };
       pb.f = [&, n, dp](const std::vector<double>& x) {
         const DesignPoint p{x[0], n, dp, rho_fixed, a};
         const bool fresh = !obj.cached(p);
@@ -172,6 +223,10 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
       pb.upper = {dx_hi, std::max(d_lo, d_hi)};
       pb.start = {std::clamp(dp0 + c0, dx_lo, std::max(dx_lo, dx_hi)), dp0};
       pb.xtol = {len_tol, s.diameter_tolerance > 0 ? s.diameter_tolerance : 0.02 * dp0};
+      pb.buildable = [&obj, &d, mu, n, d_lo, d_hi, a](const std::vector<double>& x) {
+        const double dp = std::clamp(std::round(x[1] / kRes) * kRes, d_lo, d_hi);
+        return obj.placeable(obj.rounded(DesignPoint{x[0], n, dp, density_for(d, mu, n, dp), a}));
+      };
       pb.f = [&, n, d_lo, d_hi](const std::vector<double>& x) {
         const double dp = std::clamp(std::round(x[1] / kRes) * kRes, d_lo, d_hi);
         const DesignPoint p{x[0], n, dp, density_for(d, mu, n, dp), a};
@@ -185,7 +240,10 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
         return (filling_at(d, x[0], n, x[1]) - s.filling_max) / s.filling_max;
       });
     }
-    if (cs.note.empty() && dx_lo > dx_hi)
+    if (cs.note.empty() && !std::isfinite(dx_lo))
+      cs.note = fmt::format("no dx up to the bound {:.4g} mm holds {} particles of {:.4g} mm", 1e3 * s.length.hi, n,
+                            1e3 * cs.diameter);
+    else if (cs.note.empty() && dx_lo > dx_hi)
       cs.note = fmt::format("needs dx >= {:.4g} mm (d < dx, filling <= {}), above the bound {:.4g} mm", 1e3 * dx_lo,
                             s.filling_max, 1e3 * s.length.hi);
     count_bounds.push_back({dx_lo, dx_hi});
@@ -267,37 +325,84 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
       res.confirmations[chosen].chosen = true;
     }
   }
-  const DesignPoint opt_point = best->point;
+  DesignPoint opt_point = best->point;
 
-  // 3. Robustness: clearance, then amplitude.
-  size_t count_index = 0;
-  for (size_t k = 0; k < s.counts.size(); ++k)
-    if (s.counts[k] == opt_point.count) count_index = k;
-  if (!stopped()) {
-    ScanLimits sl;
-    sl.max_evals = s.robustness.max_evals;
-    sl.deadline = phase_end(0.85);
-    sl.on_eval = record;
-    const double step = s.robustness.clearance_step > 0 ? s.robustness.clearance_step : 0.5 * sigma0;
-    const double lo = s.material == Material::fixed ? count_bounds[count_index].first
-                                                    : ceil_res(std::max(s.length.lo, opt_point.diameter * (1 + kGap)));
-    if (!guarded([&] {
-          res.clearance = clearance_margin(obj, *obj.find(opt_point), lo, count_bounds[count_index].second,
-                                           s.robustness.tolerance, step, 2 * len_tol, sl);
-        }))
-      res.notes.push_back("clearance scan interrupted: no margin");
-    if (res.clearance.truncated) res.notes.push_back("clearance scan cut short by the time limit");
-  }
-  if (s.robustness.amplitude && o.amplitude && s.robustness.amplitude_evals > 0 && !stopped()) {
-    ScanLimits sl;
-    sl.max_evals = s.robustness.amplitude_evals;
-    sl.deadline = phase_end(0.95);
-    sl.on_eval = record;
-    res.have_amplitude = guarded([&] {
-      res.amplitude = amplitude_margin(obj, *obj.find(opt_point), s.robustness.tolerance, s.robustness.amplitude_factor, sl);
+  // 3. Robustness: clearance, then amplitude, around the optimum.
+  auto robustness = [&] {
+    size_t count_index = 0;
+    for (size_t k = 0; k < s.counts.size(); ++k)
+      if (s.counts[k] == opt_point.count) count_index = k;
+    if (!stopped()) {
+      ScanLimits sl;
+      sl.max_evals = s.robustness.max_evals;
+      sl.deadline = phase_end(0.85);
+      sl.on_eval = record;
+      const double step = s.robustness.clearance_step > 0 ? s.robustness.clearance_step : 0.5 * sigma0;
+      const double lo = s.material == Material::fixed ? count_bounds[count_index].first
+                                                      : ceil_res(std::max(s.length.lo, opt_point.diameter * (1 + kGap)));
+      if (!guarded([&] {
+            res.clearance = clearance_margin(obj, *obj.find(opt_point), lo, count_bounds[count_index].second,
+                                             s.robustness.tolerance, step, 2 * len_tol, sl);
+          }))
+        res.notes.push_back("clearance scan interrupted: no margin");
+      if (res.clearance.truncated) res.notes.push_back("clearance scan cut short by the time limit");
+    }
+    if (s.robustness.amplitude && o.amplitude && s.robustness.amplitude_evals > 0 && !stopped()) {
+      ScanLimits sl;
+      sl.max_evals = s.robustness.amplitude_evals;
+      sl.deadline = phase_end(0.95);
+      sl.on_eval = record;
+      res.have_amplitude = guarded([&] {
+        res.amplitude =
+            amplitude_margin(obj, *obj.find(opt_point), s.robustness.tolerance, s.robustness.amplitude_factor, sl);
+      });
+      if (res.amplitude.truncated) res.notes.push_back("amplitude scan cut short by the time limit");
+    }
+  };
+  robustness();
+
+  // 3b. Every evaluation at the design's amplitude is a candidate, whichever phase made it (a
+  //     robustness scan can step onto a better design than the search's). One that reads lower
+  //     than the optimum by more than the noise is confirmed with more seeds; if it still reads
+  //     lower it becomes the optimum and the margins are scanned again around it.
+  for (int round = 0; round < std::max(1, s.confirm_candidates) && !stopped(); ++round) {
+    const Evaluation& cur = *obj.find(opt_point);
+    const Evaluation* challenger = lower_than(obj.evaluations(), cur, s.noise_factor, [&](const Evaluation& e) {
+      return e.point.amplitude == a && violations(d, s, e.point).empty();
     });
-    if (res.amplitude.truncated) res.notes.push_back("amplitude scan cut short by the time limit");
+    if (!challenger) break;
+    if (!fits(phase_end(0.9))) {
+      res.notes.push_back(fmt::format("an evaluation reads lower than the optimum (R = {:.4f} at dx = {:.6g} mm) but "
+                                      "the time limit leaves no room to confirm it",
+                                      challenger->ratio, 1e3 * challenger->point.length));
+      break;
+    }
+    const DesignPoint cp = challenger->point;
+    Confirmation c{cp, challenger->ratio, challenger->ratio_stderr, challenger->replicates};
+    const int extra = std::max(1, s.confirm_replicates);
+    if (!guarded([&] {
+          if (cur.replicates < challenger->replicates + extra) obj.top_up(opt_point, extra);
+          obj.top_up(cp, extra);
+        }))
+      break;
+    const Evaluation& ce = *obj.find(cp);
+    c.ratio = ce.ratio;
+    c.ratio_stderr = ce.ratio_stderr;
+    c.peak_frequency = ce.peak_frequency;
+    c.replicates = ce.replicates;
+    const bool holds_up = ce.ratio < obj.find(opt_point)->ratio;
+    c.chosen = holds_up;
+    if (holds_up) {
+      for (Confirmation& q : res.confirmations) q.chosen = false;
+      res.notes.push_back(fmt::format("the {} phase found a better design than the search (R = {:.4f} against {:.4f} "
+                                      "on pooled seeds): it is the optimum, its margins scanned around it",
+                                      phase_of(res.history, cp), ce.ratio, obj.find(opt_point)->ratio));
+      opt_point = cp;
+      robustness();
+    }
+    res.confirmations.push_back(c);
   }
+  res.best.found_in = phase_of(res.history, opt_point);
 
   // 4. The optimum's response over the band, for the report.
   const Evaluation& be = *obj.find(opt_point);
@@ -330,6 +435,12 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
   if (be.peak_at_band_edge) res.notes.push_back("the optimum's response peaks at the band's edge");
 
   res.best.eval = be;
+  if (const FrequencyResult* top = deciding_sample(be); top && top->unsettled > 0) {
+    res.best.settled = false;
+    res.notes.push_back(fmt::format("NOT SETTLED: {} of the optimum's {} runs at its peak still trend at the end of "
+                                    "the settling budget (simulation.settle_periods): R is not of the steady state",
+                                    top->unsettled, top->replicates.size()));
+  }
   const DesignPoint& p = be.point;
   res.best.gap_clearance = p.clearance();
   res.best.gap_clearance_normalized = p.clearance() / be.sigma_x0_max;
@@ -338,6 +449,29 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
                         d.structure.mass;
   res.best.violations = violations(d, s, p);
   res.best.feasible = res.best.violations.empty();
+  // On a bound the designer set: within the search's length tolerance of search.length's ends
+  // (where those are the bound, not a physical limit), or at the first or last candidate count.
+  {
+    size_t ci = 0;
+    for (size_t k = 0; k < s.counts.size(); ++k)
+      if (s.counts[k] == p.count) ci = k;
+    const double lo = count_bounds[ci].first, hi = count_bounds[ci].second;
+    if (p.length - lo <= len_tol && lo <= ceil_res(s.length.lo) + kRes)
+      res.best.on_bound.push_back(fmt::format("search.length lower bound {:.4g} mm", 1e3 * s.length.lo));
+    if (hi - p.length <= len_tol)
+      res.best.on_bound.push_back(fmt::format("search.length upper bound {:.4g} mm", 1e3 * s.length.hi));
+    int feasible_counts = 0, first = -1, last = -1;
+    for (const CountSearch& cs : res.counts)
+      if (cs.feasible) {
+        ++feasible_counts;
+        if (first < 0) first = cs.count;
+        last = cs.count;
+      }
+    if (feasible_counts > 1 && p.count == last && last == s.counts.back())
+      res.best.on_bound.push_back(fmt::format("search.counts largest count {}", last));
+    if (feasible_counts > 1 && p.count == first && first == s.counts.front() && first > 1)
+      res.best.on_bound.push_back(fmt::format("search.counts smallest count {}", first));
+  }
   for (const Evaluation* e : obj.evaluations())
     if (e->point.count == p.count && e->point.diameter == p.diameter && e->point.density == p.density &&
         e->point.amplitude == p.amplitude)

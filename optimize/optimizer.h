@@ -51,6 +51,7 @@ struct CountSearch {
   bool feasible = false;
   std::string note;  // why a count was skipped
   double diameter = 0, density = 0;  // fixed material: what N implies
+  double clamped_from = 0;  // > 0: search.length's lower bound, raised to what holds the particles [m]
   Outcome outcome;
 };
 
@@ -60,6 +61,11 @@ struct Optimum {
   double filling_ratio = 0, mass_ratio = 0;
   bool feasible = false;
   std::vector<std::string> violations;  // empty when feasible
+  bool settled = true;  // every run of the sample that decides R settled
+  std::string found_in = "search";      // the phase whose evaluation it is: search, clearance, amplitude
+  // Where the optimum sits on a bound of the search a designer can widen ("search.length lower
+  // bound 10 mm"), one entry per bound; empty when it is inside.
+  std::vector<std::string> on_bound;
 };
 
 // A candidate of the confirmation step: its R as the search read it, and on the pooled seeds after
@@ -108,6 +114,11 @@ struct RunOptions {
 
 // Constraint check of a point against the spec (docs/model.md section 5); empty when feasible.
 std::vector<std::string> violations(const Design& d, const SearchSpec& s, const DesignPoint& p);
+
+// Of `all`, the eligible evaluation with the lowest R among those that read lower than `current`
+// by more than the noise (2 noise_factor combined standard errors); null when none does.
+const Evaluation* lower_than(const std::vector<const Evaluation*>& all, const Evaluation& current, double noise_factor,
+                             const std::function<bool(const Evaluation&)>& eligible);
 
 OptimizeResult optimize_design(const Design& d, const SearchSpec& s, const RunOptions& o = {});
 

@@ -69,6 +69,10 @@ struct Run {
     ++out.proposals;
     const double v = violation(x);
     if (v > 0) return (out.found ? worst + 1 : 1e6) + 10 * v;
+    if (p.buildable && !p.buildable(x)) {
+      ++out.unbuildable;
+      return (out.found ? worst + 1 : 1e6) + 10;
+    }
     Sample s;
     try {
       s = p.f(x);

@@ -38,6 +38,9 @@ struct Problem {
   std::vector<double> xtol;  // absolute tolerance per variable (default: 1e-4 of the box)
   std::function<Sample(const std::vector<double>&)> f;
   std::vector<std::function<double(const std::vector<double>&)>> constraints;  // feasible: c(x) <= 0
+  // A point that satisfies the constraints but cannot be built (its particles cannot be placed):
+  // the function is not called there; the search sees the penalty of a unit violation.
+  std::function<bool(const std::vector<double>&)> buildable;
 };
 
 struct Limits {
@@ -67,6 +70,7 @@ struct Outcome {
   int evaluations = 0;  // fresh evaluations
   int calls = 0;        // function calls, cached ones included
   int proposals = 0;    // points proposed, infeasible ones included
+  int unbuildable = 0;  // proposals Problem::buildable refused
   std::vector<Step> history;  // every feasible call, in order
   std::string stop_reason;
   std::string nlopt_result;  // what NLopt itself said

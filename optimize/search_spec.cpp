@@ -186,7 +186,11 @@ SearchSpec read_search_spec(const Design& d, std::set<std::string>* keys_read) {
       std::sort(s.counts.begin(), s.counts.end());
       s.counts.erase(std::unique(s.counts.begin(), s.counts.end()), s.counts.end());
     } else {
+      // Powers of two up to the design's own count, and that count: the designer's count is the
+      // most balls budgeted for (a run's cost grows with N), fewer larger balls of the same mass
+      // the alternatives (the paper's Figure 11 compares 1 to 128).
       if (d.particles.count < 1) r.fail("search.count", "the design has no particles; give count [lo, hi]", json(0));
+      for (int n = 1; n < d.particles.count; n *= 2) s.counts.push_back(n);
       s.counts.push_back(d.particles.count);
     }
   }

@@ -207,7 +207,10 @@ nlohmann::json result_json(const OptimizeResult& r, const std::string& reproduce
                {"frequencies", e.samples.size()},
                {"grid_fallback", e.grid_fallback},
                {"feasible", r.best.feasible},
-               {"violations", r.best.violations}};
+               {"violations", r.best.violations},
+               {"found_in", r.best.found_in},
+               {"settled", r.best.settled},
+               {"on_bound", r.best.on_bound}};
   if (const auto pk = peak_physics(e)) {
     const ImpactTally& t = pk->impacts;
     j["best"]["at_peak"] = {{"frequency_hz", pk->frequency},
@@ -364,6 +367,9 @@ std::string text_report(const OptimizeResult& r, const std::string& reproduce) {
         "  confirmed   N = {}, dx = {} mm: R {:.4f} +- {:.4f} ({} replicates) -> {:.4f} +- {:.4f} ({}){}\n",
         c.point.count, fmt_mm(c.point.length), c.ratio_before, c.ratio_stderr_before, c.replicates_before,
         c.ratio, c.ratio_stderr, c.replicates, c.chosen ? ": the optimum" : "");
+  if (r.best.found_in != "search") s += fmt::format("  found in    the {} phase\n", r.best.found_in);
+  for (const std::string& b : r.best.on_bound)
+    s += fmt::format("  ON BOUND    the optimum is on the {}: widen it, the optimum may lie beyond\n", b);
   for (const std::string& n : r.notes) s += fmt::format("  note        {}\n", n);
   if (!r.best.feasible)
     for (const std::string& v : r.best.violations) s += fmt::format("  VIOLATION   {}\n", v);
@@ -532,6 +538,12 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
   }
   m += fmt::format("\n{} design evaluations, {} simulations, {} cache hits, wall time {:.0f} s.\n", r.evaluations,
                    r.simulations, r.cache_hits, r.wall_seconds);
+  if (r.best.found_in != "search")
+    m += fmt::format("\nThe optimum is an evaluation of the {} phase: it read lower than the search's choice and "
+                     "held on more seeds.\n",
+                     r.best.found_in);
+  for (const std::string& b : r.best.on_bound)
+    m += fmt::format("\n**On a bound:** the optimum is on the {}; widen it, the optimum may lie beyond.\n", b);
   for (const std::string& n : r.notes) m += fmt::format("\n*Note:* {}\n", n);
   m += "\n## Reproduce\n\n```\n" + reproduce + "\n```\n\n";
   m += fmt::format("Simulation settings of every evaluation: {} periods, the first {} discarded; frequencies screened "

@@ -343,6 +343,10 @@ Design design_from_json(const json& j, const std::string& source, std::set<std::
     d.simulation.target_stderr = s.in_range("target_stderr", false, 0, 0, 1, false, "must be in [0, 1]");
     d.simulation.batch_periods = s.in_range("batch_periods", false, 0, 0, 1e6, false, "must be in [0, 1e6]");
     d.simulation.min_batches = static_cast<int>(s.integer("min_batches", false, 8, 2, 10000));
+    d.simulation.settle_periods =
+        s.in_range("settle_periods", false, -1, -1, 1e7, false, "must be -1 (automatic) or in [0, 1e7]");
+    if (d.simulation.settle_periods < 0 && d.simulation.settle_periods != -1)
+      s.fail(s.at("settle_periods"), "must be -1 (automatic) or in [0, 1e7]", json(d.simulation.settle_periods));
     d.simulation.free_flight = s.boolean("free_flight", false);
     // compile_model lowers it where the contacts allow fewer (omega K dt <= 1).
     d.simulation.rest_steps = static_cast<int>(s.integer("rest_steps", false, 1, 1, 16));
@@ -491,6 +495,7 @@ json design_to_json(const Design& d) {
   // Written only when not the default, so that a design that leaves these options at their
   // defaults keeps the identity (task keys, study hashes) of one written without them.
   if (s.start == Start::orbit) j["simulation"]["start"] = "orbit";
+  if (s.settle_periods != -1) j["simulation"]["settle_periods"] = s.settle_periods;
   if (s.orbit_damping_ratio != 0) j["simulation"]["orbit_damping_ratio"] = s.orbit_damping_ratio;
   if (s.free_flight) j["simulation"]["free_flight"] = true;
   if (s.rest_steps != 1) j["simulation"]["rest_steps"] = s.rest_steps;

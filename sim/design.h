@@ -88,6 +88,9 @@ struct SimulationSpec {
   std::uint64_t seed = 1;         // initial positions; replicate r uses a seed derived from (seed, r)
   int replicates = 1;             // independent starts, run in parallel
   Integrator integrator = Integrator::verlet;
+  // rest: the paper's start, everything at rest. orbit: the structure on its bare steady orbit,
+  // the particles moving with the container; it can lead the particles into another steady state
+  // (a high-energy impact regime) than a start from rest does, so it is not the default.
   Start start = Start::rest;
   // With start = orbit: the orbit of the structure with this damping ratio instead of its own (0),
   // the damped steady state of an equivalent linear structure (zeta / R puts it at the peak).
@@ -95,6 +98,13 @@ struct SimulationSpec {
   double time_step = 0;           // [s]; 0: contact duration / steps_per_contact
   double steps_per_contact = 50;  // resolution of the stiffest contact when time_step is 0
   int batches = 10;               // batch means for the standard error of sigma_x
+  // Settling: a window whose batch means still trend (a slope beyond 3 standard errors that
+  // moves sigma_x by more than 0.1 % across the window) has not settled; its first half becomes
+  // transient and the run goes on, by at most settle_periods in all. A run still trending then
+  // says so (RunResult::settled). -1: ln(1000) / (2 pi zeta), the periods the bare structure's
+  // start-up transient takes to fall to 0.1 % (periods when zeta is 0); 0: the fixed window
+  // (the paper's).
+  double settle_periods = -1;
   // Stop the window early once the relative standard error of sigma_x (batch means) is at most
   // this; 0 runs the full `periods`. Batches are then `batch_periods` long (0: 5 periods), and
   // at least `min_batches` of them are needed before the first check.

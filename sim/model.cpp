@@ -176,6 +176,13 @@ Model compile_model(const Design& d, double frequency_hz) {
   m.total_steps = static_cast<std::int64_t>(std::llround(d.simulation.periods * m.steps_per_period));
   m.transient_steps = static_cast<std::int64_t>(std::llround(d.simulation.transient_periods * m.steps_per_period));
   m.batches = d.simulation.batches;
+  {
+    const double zeta = d.structure.damping_ratio;
+    const double settle = d.simulation.settle_periods >= 0 ? d.simulation.settle_periods
+                          : zeta > 0                        ? std::log(1000.0) / (2 * std::numbers::pi * zeta)
+                                                            : d.simulation.periods;
+    m.settle_steps = static_cast<std::int64_t>(std::llround(std::ceil(settle) * m.steps_per_period));
+  }
   m.target_stderr = d.simulation.target_stderr;
   m.min_batches = d.simulation.min_batches;
   const double bp = d.simulation.batch_periods > 0 ? d.simulation.batch_periods : 5.0;

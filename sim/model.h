@@ -88,6 +88,7 @@ struct Model {
   double sin_wdt = 0, cos_wdt = 1;  // rotation of the excitation phase over one step
   std::int64_t total_steps = 0, transient_steps = 0;
   int batches = 10;
+  std::int64_t settle_steps = 0;  // SimulationSpec::settle_periods in steps: the most the window may move
   // Early stop (SimulationSpec::target_stderr): 0 = off.
   double target_stderr = 0;
   std::int64_t batch_steps = 0;  // batch length when early stop is on

@@ -57,18 +57,64 @@ std::int64_t steps_to_watched(const RunControl& control, const State& s, std::in
   return limit;
 }
 
+ImpactTally minus(const ImpactTally& a, const ImpactTally& b) {
+  ImpactTally d;
+  d.useful = a.useful - b.useful;
+  d.harmful = a.harmful - b.harmful;
+  d.other_wall = a.other_wall - b.other_wall;
+  d.particle = a.particle - b.particle;
+  d.j_useful = a.j_useful - b.j_useful;
+  d.j_harmful = a.j_harmful - b.j_harmful;
+  return d;
+}
+
+// A change of the mean square across the window below this (0.1 % in sigma_x, a tenth of the
+// 1 % the tool resolves R to) is no trend worth moving the window for: the integrator's own
+// orbit differs from the closed form's by about that much and drifts to it at the structure's rate.
+constexpr double kSettleDrift = 2e-3;
+
+// Whether batch mean squares y[0..n) show a linear trend: a least-squares slope beyond 3 of its
+// standard errors that changes the mean square by more than kSettleDrift across the window.
+// Fewer than 4 batches cannot tell: no trend.
+bool trending(const double* sum_x2, const std::int64_t* count, int n) {
+  if (n < 4) return false;
+  double tm = 0, ym = 0;
+  for (int i = 0; i < n; ++i) tm += i, ym += sum_x2[i] / count[i];
+  tm /= n, ym /= n;
+  double sxx = 0, sxy = 0;
+  for (int i = 0; i < n; ++i) sxx += (i - tm) * (i - tm), sxy += (i - tm) * (sum_x2[i] / count[i] - ym);
+  const double slope = sxy / sxx;
+  double sse = 0;
+  for (int i = 0; i < n; ++i) {
+    const double e = sum_x2[i] / count[i] - ym - slope * (i - tm);
+    sse += e * e;
+  }
+  const double se = std::sqrt(sse / (n - 2) / sxx);
+  return std::fabs(slope) > 3 * se && std::fabs(slope) * n > kSettleDrift * std::fabs(ym);
+}
+
 // The measurement: whole excitation periods after the transient, cut into batches. With an
 // accuracy target the batches have a fixed length and the window ends at the first batch
-// boundary where the batch-means standard error of sigma_x is small enough.
+// boundary where the batch-means standard error of sigma_x is small enough. A window whose batch
+// means still trend has not settled: while the settling budget allows, its first half becomes
+// transient and as many steps are added at its end (move()).
 struct Window {
   bool early = false;
   int batches = 0, b = 0, used = 0;
+  std::int64_t start = 0, end = 0;  // the window's first and one-past-last base step
+  std::int64_t last_end = 0;        // the latest end the settling budget allows
   std::vector<double> sum_x2;
   std::vector<std::int64_t> count;
   std::vector<std::int64_t> batch_end;  // steps from the window's start to each batch's end
-  double excitation_momentum = 0;
+  std::vector<double> momentum;         // integral |fbase| dt per batch
+  std::vector<ImpactTally> tally_at;    // the run's tally where each batch began
+  bool settle = false;  // the settling check is on (a budget above 0)
+  bool settled = true;
+  std::int64_t moved = 0;  // steps the window moved to settle
 
-  explicit Window(const Model& m) {
+  explicit Window(const Model& m) : start(m.transient_steps), end(m.total_steps) {
+    last_end = m.total_steps + m.settle_steps;
+    settle = m.settle_steps > 0;
     const std::int64_t window = m.total_steps - m.transient_steps;
     const std::int64_t periods = std::max<std::int64_t>(1, window / m.steps_per_period);
     early = m.target_stderr > 0;
@@ -77,6 +123,8 @@ struct Window {
     used = batches;
     sum_x2.assign(batches, 0.0);
     count.assign(batches, 0);
+    momentum.assign(batches, 0.0);
+    tally_at.assign(batches, ImpactTally{});
     batch_end.resize(batches);
     for (int i = 0; i < batches; ++i)
       batch_end[i] = i + 1 == batches ? window
@@ -84,25 +132,59 @@ struct Window {
                                       : (i + 1) * periods / batches * m.steps_per_period;
   }
 
-  // (x, fbase at base step k) => batch sums; true when the accuracy target ends the window here.
-  bool sample(const Model& m, std::int64_t k, double x, double fbase) {
+  // (x, fbase at base step k; the run's tally) => batch sums; true when the window ends here:
+  // the accuracy target is met on a settled window.
+  bool sample(const Model& m, std::int64_t k, double x, double fbase, const ImpactTally& tally) {
     sum_x2[b] += x * x;
     ++count[b];
-    excitation_momentum += std::fabs(fbase) * m.dt;
-    if (k + 1 - m.transient_steps != batch_end[b]) return false;
+    momentum[b] += std::fabs(fbase) * m.dt;
+    if (k + 1 - start != batch_end[b]) return false;
     if (early && b + 1 >= m.min_batches && b + 1 < batches &&
-        relative_stderr(sum_x2.data(), count.data(), b + 1) <= m.target_stderr) {
+        relative_stderr(sum_x2.data(), count.data(), b + 1) <= m.target_stderr &&
+        !(settle && trending(sum_x2.data(), count.data(), b + 1))) {
       used = b + 1;
       return true;
     }
-    if (b + 1 < batches) ++b;
+    if (b + 1 < batches) {
+      ++b;
+      tally_at[b] = tally;
+    } else if (settle && trending(sum_x2.data(), count.data(), batches)) {
+      move(tally);
+    }
     return false;
   }
 
-  // Base steps from k to the end of the transient or of the current batch, whichever is next.
-  std::int64_t to_boundary(const Model& m, std::int64_t k) const {
-    return k < m.transient_steps ? m.transient_steps - k : batch_end[b] - (k - m.transient_steps);
+  // The window has not settled: its first half (as much of it as the budget allows, whole
+  // batches) becomes transient and the window goes on by as many steps, batches of the same
+  // lengths; where the budget allows not even one batch, it ends unsettled.
+  void move(const ImpactTally& tally) {
+    int h = batches / 2;
+    while (h >= 1 && end + batch_end[h - 1] > last_end) --h;
+    if (h < 1) {
+      settled = false;
+      return;
+    }
+    const std::int64_t shift = batch_end[h - 1];
+    std::vector<std::int64_t> len(batches);
+    for (int i = 0; i < batches; ++i) len[i] = batch_end[i] - (i ? batch_end[i - 1] : 0);
+    std::rotate(len.begin(), len.begin() + h, len.end());
+    for (int i = 0; i < batches; ++i) batch_end[i] = len[i] + (i ? batch_end[i - 1] : 0);
+    std::rotate(sum_x2.begin(), sum_x2.begin() + h, sum_x2.end());
+    std::rotate(count.begin(), count.begin() + h, count.end());
+    std::rotate(momentum.begin(), momentum.begin() + h, momentum.end());
+    std::rotate(tally_at.begin(), tally_at.begin() + h, tally_at.end());
+    std::fill(sum_x2.end() - h, sum_x2.end(), 0.0);
+    std::fill(count.end() - h, count.end(), 0);
+    std::fill(momentum.end() - h, momentum.end(), 0.0);
+    b = batches - h;
+    tally_at[b] = tally;
+    start += shift;
+    end += shift;
+    moved += shift;
   }
+
+  // Base steps from k to the end of the transient or of the current batch, whichever is next.
+  std::int64_t to_boundary(std::int64_t k) const { return k < start ? start - k : batch_end[b] - (k - start); }
 };
 
 // The stepping policy: free flight where no particle can touch anything (sim/free_flight.h),
@@ -154,8 +236,8 @@ struct Stepper {
 
   // (Model, State at base step k) => State advanced; returns the base steps taken (K for a
   // coarse step, else 1). `room`: base steps a coarse step from k may cover.
-  int advance(const Model& m, State& s, const RunControl& control, std::int64_t k, std::int64_t room,
-              RunResult& r) {
+  int advance(const Model& m, State& s, const RunControl& control, std::int64_t k, std::int64_t end,
+              std::int64_t room, RunResult& r) {
     if (flight.steps > 0) {
       structure_step(m, s, last);
       if (++flown == flight.steps || flight.over(m, s, flown)) land(m, s, r);
@@ -200,7 +282,7 @@ struct Stepper {
     }
     if (m.free_flight && s.contacts == 0 && --next_plan <= 0) {
       // A flight must end where a watcher looks at the particles.
-      flight = plan_free_flight(m, s, scratch.grid, steps_to_watched(control, s, m.total_steps - k - taken));
+      flight = plan_free_flight(m, s, scratch.grid, steps_to_watched(control, s, end - k - taken));
       // Backing off 1, 2, 4, ... 32 steps after plans that fail keeps a scene that seldom
       // flies (a bed on its floor between impacts) from paying for a plan at every step.
       backoff = flight.steps > 0 ? 0 : std::min(32, std::max(1, 2 * backoff));
@@ -231,7 +313,8 @@ struct Monitor {
   void tick(const Model& m, const State& s, const RunControl& control, std::int64_t k) {
     if (--countdown > 0) return;
     countdown = every;
-    if (control.progress) control.progress(static_cast<double>(k) / static_cast<double>(m.total_steps));
+    if (control.progress)
+      control.progress(std::min(1.0, static_cast<double>(k) / static_cast<double>(m.total_steps)));
     if (control.stop && control.stop->load(std::memory_order_relaxed))
       throw StopRequested("stopped before the run finished");
     for (int i = 0; i < m.n; ++i)
@@ -247,8 +330,12 @@ void reduce(const Model& m, const State& s, Window& w, double e0, const EnergyFl
   w.sum_x2.resize(nb);
   w.count.resize(nb);
   r.steps = k;
-  r.window_periods = static_cast<double>(k - m.transient_steps) / static_cast<double>(m.steps_per_period);
-  r.excitation_momentum = w.excitation_momentum;
+  r.window_periods = static_cast<double>(k - w.start) / static_cast<double>(m.steps_per_period);
+  r.settled = w.settled;
+  r.settle_periods = static_cast<double>(w.moved) / static_cast<double>(m.steps_per_period);
+  r.excitation_momentum = 0;
+  for (int b = 0; b < nb; ++b) r.excitation_momentum += w.momentum[b];
+  r.impacts = minus(r.impacts, w.tally_at[0]);  // the impacts of the window, not of a moved-past start
 
   // Close episodes still open at the end: their impulse so far counts.
   for (const WallEpisode& ep : s.wall)
@@ -307,20 +394,19 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
 
   std::int64_t k = 0;
   bool stopped = false;
-  while (k < m.total_steps && !stopped) {
+  while (k < window.end && !stopped) {
     stepper.track.in_window = k >= m.transient_steps;
-    const std::int64_t room =
-        steps_to_watched(control, s, std::min(m.total_steps - k, window.to_boundary(m, k)));
-    const int taken = stepper.advance(m, s, control, k, room, r);  // (Model, State) => State
+    const std::int64_t room = steps_to_watched(control, s, std::min(window.end - k, window.to_boundary(k)));
+    const int taken = stepper.advance(m, s, control, k, window.end, room, r);  // (Model, State) => State
     if (!std::isfinite(s.x) || !std::isfinite(s.v))
       throw SimulationError(fmt::format("the structure's motion became non-finite at t = {:.6g} s (f = {} Hz)", s.t,
                                         m.frequency));
     for (int j = 0; j < taken && !stopped; ++j, ++k) {
-      if (k >= m.transient_steps) {
+      if (k >= window.start) {
         const double w = static_cast<double>(j + 1) / taken;  // within a coarse step: linear
         const double x = taken == 1 ? s.x : stepper.x0 + w * (s.x - stepper.x0);
         const double fbase = taken == 1 ? s.fbase : stepper.fbase0 + w * (s.fbase - stepper.fbase0);
-        if (window.sample(m, k, x, fbase)) {
+        if (window.sample(m, k, x, fbase, r.impacts)) {
           stopped = true;
           continue;
         }
@@ -360,6 +446,7 @@ FrequencyResult frequency_result(const Design& d, double frequency, std::vector<
     fr.impacts += r.impacts;
     fr.energy_balance_error = std::max(fr.energy_balance_error, r.energy.closing_error());
     fr.max_overlap = std::max(fr.max_overlap, r.max_overlap);
+    fr.unsettled += r.settled ? 0 : 1;
     fr.replicates.push_back(std::move(r));
   }
   set_sigma_from_replicates(fr);

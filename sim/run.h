@@ -57,6 +57,10 @@ struct RunResult {
   // back because a contact began or ended in them.
   std::int64_t coarse_steps = 0, coarse_rejected = 0;
   double window_periods = 0;  // measurement window actually used (early stop may shorten it)
+  // Settling (SimulationSpec::settle_periods): whether the window's batch means showed no trend
+  // by the end, and how many periods the window moved to get there.
+  bool settled = true;
+  double settle_periods = 0;
   double wall_seconds = 0;
 };
 
@@ -90,6 +94,7 @@ struct FrequencyResult {
   ImpactTally impacts;                     // summed over replicates
   double energy_balance_error = 0;         // worst over replicates
   double max_overlap = 0;
+  int unsettled = 0;  // replicates whose window still trended at the end of the settling budget
   std::vector<RunResult> replicates;
 };
 

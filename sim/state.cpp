@@ -14,14 +14,31 @@ namespace {
 // Uniform double in [0, 1) from 53 random bits: the same on every standard library.
 double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
 
-bool inside_cavity(const Model& m, const Vec3& q, double r) {
-  if (q.z() < r || q.z() > m.dz - r) return false;
-  if (m.shape == ContainerShape::cylinder) {
-    const double R = 0.5 * m.dx;
+bool inside_cavity(ContainerShape shape, double dx, double dy, double dz, const Vec3& q, double r) {
+  if (q.z() < r || q.z() > dz - r) return false;
+  if (shape == ContainerShape::cylinder) {
+    const double R = 0.5 * dx;
     const double ex = q.x() - R, ey = q.y() - R;
     return std::sqrt(ex * ex + ey * ey) <= R - r;
   }
-  return q.x() >= r && q.x() <= m.dx - r && q.y() >= r && q.y() <= m.dy - r;
+  return q.x() >= r && q.x() <= dx - r && q.y() >= r && q.y() <= dy - r;
+}
+
+bool inside_cavity(const Model& m, const Vec3& q, double r) { return inside_cavity(m.shape, m.dx, m.dy, m.dz, q, r); }
+
+constexpr double kPlacementGap = 1.02;  // centres at least 2.04 r apart: no initial overlap
+
+// The start's cubic lattice: sites 2.04 r apart that hold a particle of radius r inside the cavity.
+std::vector<Vec3> lattice_sites(ContainerShape shape, double dx, double dy, double dz, double r) {
+  std::vector<Vec3> sites;
+  const double h = 2 * r * kPlacementGap;
+  for (double z = r * kPlacementGap; z <= dz - r * kPlacementGap; z += h)
+    for (double y = r * kPlacementGap; y <= dy - r * kPlacementGap; y += h)
+      for (double x = r * kPlacementGap; x <= dx - r * kPlacementGap; x += h) {
+        Vec3 q(x, y, z);
+        if (inside_cavity(shape, dx, dy, dz, q, r * kPlacementGap)) sites.push_back(q);
+      }
+  return sites;
 }
 
 // Places one cavity's particles. Random sequential addition first; if the cavity is too full
@@ -29,7 +46,7 @@ bool inside_cavity(const Model& m, const Vec3& q, double r) {
 std::vector<Vec3> place_cavity(const Model& m, int count, double r, std::mt19937_64& rng) {
   std::vector<Vec3> out;
   out.reserve(count);
-  const double gap = 1.02;  // centres at least 2.04 r apart: no initial overlap
+  const double gap = kPlacementGap;
   const double d2 = (2 * r * gap) * (2 * r * gap);
   const long long max_tries = 2000LL * std::max(count, 1) + 10000;
   long long tries = 0;
@@ -48,14 +65,7 @@ std::vector<Vec3> place_cavity(const Model& m, int count, double r, std::mt19937
   }
   if (static_cast<int>(out.size()) == count) return out;
 
-  std::vector<Vec3> sites;
-  const double h = 2 * r * gap;
-  for (double z = r * gap; z <= m.dz - r * gap; z += h)
-    for (double y = r * gap; y <= m.dy - r * gap; y += h)
-      for (double x = r * gap; x <= m.dx - r * gap; x += h) {
-        Vec3 q(x, y, z);
-        if (inside_cavity(m, q, r * gap)) sites.push_back(q);
-      }
+  std::vector<Vec3> sites = lattice_sites(m.shape, m.dx, m.dy, m.dz, r);
   if (static_cast<int>(sites.size()) < count)
     throw DesignError(fmt::format("particles.count: {} particles of diameter {} m do not fit in the cavity "
                                   "(at most {} on a lattice)",
@@ -77,6 +87,11 @@ std::vector<Vec3> place_cavity(const Model& m, int count, double r, std::mt19937
 // (with three slots they would run into the next particle's episodes, and past the array for
 // the last particle).
 int wall_slots(const Model&) { return 6; }
+
+long lattice_capacity(ContainerShape shape, double dx, double dy, double dz, double r) {
+  if (!(r > 0) || !(dx > 2 * r) || !(dy > 2 * r) || !(dz > 2 * r)) return 0;
+  return static_cast<long>(lattice_sites(shape, dx, dy, dz, r).size());
+}
 
 void save_step(const Model& m, const State& s, StepSnapshot& out) {
   out.scalars = s;

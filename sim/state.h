@@ -55,6 +55,10 @@ struct State : StateScalars, ParticleArrays {
   std::vector<std::uint8_t> n_before, n_now;       // counts per particle
 };
 
+// How many particles of radius r a cavity holds on the start's cubic lattice (centres 2.04 r
+// apart): a start of at most this many particles can always be placed; more may not be.
+long lattice_capacity(ContainerShape shape, double dx, double dy, double dz, double r);
+
 // What one step can change, saved to take the step back (mj_getState/mj_setState by parts):
 // the scalars and the particle arrays whole, by type, and the wall episodes open at the save
 // (the only ones a step without an onset or an end touches). The partner lists of the step

@@ -1,22 +1,55 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
+# Tests mirror the libraries' folders (sim/, exec/, optimize/, bench/, app/) and are selected by
+# CTest label: "unit" (fast checks of one module), "validation" (physics against closed forms and
+# references), "slow" (long runs: every test of a suite whose name ends in Slow), "fuzz" (the
+# fuzz targets' corpus replays). `ctest -L unit`, `ctest -LE slow`.
+#
 # A sanitizer stage that runs only some tests builds only their files (the TSan preset: the
-# threaded tests); empty, the default: every *_test.cpp.
-set(PDAMP_TEST_FILES "" CACHE STRING "Test files to build (semicolon list of names in tests/; empty: all)")
+# threaded tests); empty, the default: every file.
+set(PDAMP_TEST_FILES "" CACHE STRING "Test files to build (semicolon list of paths under tests/; empty: all)")
 option(PDAMP_FUZZ_REPLAY "Build the fuzz targets' corpus replays as tests" ON)
-if(PDAMP_TEST_FILES)
-  list(TRANSFORM PDAMP_TEST_FILES PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/ OUTPUT_VARIABLE PDAMP_TEST_SOURCES)
-else()
-  file(GLOB PDAMP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
-endif()
-add_executable(pdamp_tests ${PDAMP_TEST_SOURCES})
-target_link_libraries(pdamp_tests PRIVATE pdamp_cli GTest::gtest_main pdamp_warnings)
-target_compile_definitions(pdamp_tests PRIVATE PDAMP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-                                               PDAMP_BINARY="$<TARGET_FILE:pdamp>")
-add_dependencies(pdamp_tests pdamp)
-# PRE_TEST: the test list is read when ctest runs, not after the link, so a sanitizer build's
-# binary first runs under the environment of its test preset.
-gtest_discover_tests(pdamp_tests DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 600)
+
+# One GoogleTest executable of `files` (paths under tests/), its tests labelled `label`.
+function(pdamp_add_tests name label)
+  set(files ${ARGN})
+  if(PDAMP_TEST_FILES)
+    set(kept "")
+    foreach(f ${files})
+      if(f IN_LIST PDAMP_TEST_FILES)
+        list(APPEND kept ${f})
+      endif()
+    endforeach()
+    set(files ${kept})
+  endif()
+  if(NOT files)
+    return()
+  endif()
+  list(TRANSFORM files PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/)
+  add_executable(${name} ${files})
+  target_link_libraries(${name} PRIVATE pdamp_cli GTest::gtest_main pdamp_warnings)
+  target_compile_definitions(${name} PRIVATE PDAMP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" PDAMP_BINARY="$<TARGET_FILE:pdamp>")
+  add_dependencies(${name} pdamp)
+  # PRE_TEST: the test list is read when ctest runs, not after the link, so a sanitizer build's
+  # binary first runs under the environment of its test preset.
+  gtest_discover_tests(${name} TEST_FILTER "-*Slow.*" DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST
+                       PROPERTIES TIMEOUT 600 LABELS ${label})
+  gtest_discover_tests(${name} TEST_FILTER "*Slow.*" DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST
+                       PROPERTIES TIMEOUT 600 LABELS slow)
+endfunction()
+
+pdamp_add_tests(pdamp_sim_unit_tests unit sim/design_test.cpp sim/determinism_test.cpp sim/skips_test.cpp)
+pdamp_add_tests(pdamp_sim_validation_tests validation sim/contact_test.cpp sim/event_driven_test.cpp
+                sim/free_flight_test.cpp sim/ledger_test.cpp sim/rest_steps_test.cpp sim/special_cases_test.cpp
+                sim/structure_test.cpp)
+pdamp_add_tests(pdamp_exec_unit_tests unit exec/checkpoint_test.cpp)
+pdamp_add_tests(pdamp_optimize_unit_tests unit optimize/optimize_test.cpp optimize/peak_fit_test.cpp
+                optimize/study_test.cpp)
+pdamp_add_tests(pdamp_optimize_validation_tests validation optimize/trust_test.cpp
+                optimize/vertex_placement_test.cpp)
+pdamp_add_tests(pdamp_bench_unit_tests unit bench/bench_reference_test.cpp bench/stress_test.cpp)
+pdamp_add_tests(pdamp_app_unit_tests unit app/cli_test.cpp app/design_files_test.cpp app/reliability_test.cpp)
+
 if(PDAMP_FUZZ_REPLAY)
   add_subdirectory(fuzz)
 endif()

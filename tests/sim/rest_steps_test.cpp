@@ -11,7 +11,7 @@
 #include <fstream>
 #include <numbers>
 
-#include "physics_scene.h"
+#include "tests/physics_scene.h"
 #include "sim/run.h"
 
 namespace pdamp {

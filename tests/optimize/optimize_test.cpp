@@ -87,8 +87,18 @@ TEST(SearchSpec, ReadsTheBaselineSection) {
   const Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/designs/parametric-baseline.json");
   const SearchSpec s = read_search_spec(d);
   EXPECT_NEAR(s.mass_ratio, 0.027, 1e-12);
-  EXPECT_EQ(s.counts, std::vector<int>{16});
+  EXPECT_EQ(s.counts, (std::vector<int>{1, 2, 4, 8, 16, 32, 64, 128}));  // the paper's Figure 11's counts
   EXPECT_NEAR(diameter_for(d, s.mass_ratio, 16, 7800), 0.0061863582, 1e-8);  // the design's own d
+}
+
+// Without a count range the search takes the powers of two below the design's count, and that count.
+TEST(SearchSpec, WithoutACountRangeTheCountsArePowersOfTwoUpToTheDesigns) {
+  json j = json::parse(testing::slurp_file(std::string(PDAMP_SOURCE_DIR) + "/designs/quickstart.json"));
+  j["search"].erase("counts");
+  j["particles"]["count"] = 12;
+  EXPECT_EQ(read_search_spec(design_from_json(j, "q.json")).counts, (std::vector<int>{1, 2, 4, 8, 12}));
+  j["particles"]["count"] = 1;
+  EXPECT_EQ(read_search_spec(design_from_json(j, "q.json")).counts, (std::vector<int>{1}));
 }
 
 TEST(SearchSpec, UnknownKeyNamesFilePathAndValue) {
@@ -521,11 +531,11 @@ TEST(Objective, ABedWithoutAVertexReadsNoScreeningRun) {
 // Warm starts (PeakSpec::warm_transient): after the first round a sample starts on the
 // equivalent linear orbit and discards warm_transient periods instead of the design's transient,
 // with the design's window; only for a cavity of at least bed_particles balls. The transient a
-// run used is its steps x dt x f less its window.
+// run was set is its steps x dt x f less its window and the periods settling moved it by.
 TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
   auto transient = [](const FrequencyResult& s) {
     const RunResult& r = s.replicates[0];
-    return static_cast<double>(r.steps) * r.dt * s.frequency - r.window_periods;
+    return static_cast<double>(r.steps) * r.dt * s.frequency - r.window_periods - r.settle_periods;
   };
   const PeakSpec spec;
   ASSERT_LT(spec.warm_transient, 30.0);
@@ -841,7 +851,7 @@ TEST(Objective, PoolingReplicates) {
 // ---------------------------------------------------------------------------------------------
 // The search on the simulator
 
-TEST(Optimize, CobylaAndSbplxAgreeWithADenseScan) {
+TEST(OptimizeSlow, CobylaAndSbplxAgreeWithADenseScan) {
   const Design d = single();
   SearchSpec s = read_search_spec(d);
   RunOptions ro;
@@ -858,15 +868,10 @@ TEST(Optimize, CobylaAndSbplxAgreeWithADenseScan) {
   ASSERT_TRUE(scan.found);
   const double r_min = scan.best.eval.ratio, c_min = scan.best.gap_clearance;
   EXPECT_NEAR(c_min, 0.0235, 0.003) << "the scan's minimum moved: the test design changed?";
-  // Beyond the minimum the motion turns chaotic and R is noisy from one 0.5 mm step to the next,
-  // so "agrees" means: R within the robustness tolerance of the scan's minimum, the clearance
-  // within 1.5 mm (0.3 sigma_x0) of the scan's, and next to a scan point that is itself within
-  // the tolerance.
-  auto near_good_scan_point = [&](double c) {
-    for (const HistoryEntry& e : scan.history)
-      if (std::fabs(e.point.clearance() - c) <= 0.5e-3 + 1e-9 && e.ratio <= 1.1 * r_min) return true;
-    return false;
-  };
+  // Beyond the minimum the motion turns chaotic and R is noisy from one 0.5 mm step to the next
+  // (a scan point's standard error reaches 0.04 there, and neighbours differ by 0.1), so
+  // "agrees" means: R within the robustness tolerance of the scan's minimum and the clearance
+  // within 1.5 mm (0.3 sigma_x0) of the scan's.
   for (Algorithm a : {Algorithm::cobyla, Algorithm::sbplx}) {
     SearchSpec t = s;
     t.algorithm = a;
@@ -875,7 +880,6 @@ TEST(Optimize, CobylaAndSbplxAgreeWithADenseScan) {
     ASSERT_TRUE(r.found) << algorithm_name(a);
     EXPECT_LE(r.best.eval.ratio, 1.1 * r_min) << algorithm_name(a);
     EXPECT_NEAR(r.best.gap_clearance, c_min, 1.5e-3) << algorithm_name(a);
-    EXPECT_TRUE(near_good_scan_point(r.best.gap_clearance)) << algorithm_name(a) << " " << r.best.gap_clearance;
     EXPECT_LE(r.evaluations, 16);
     EXPECT_TRUE(r.best.feasible);
   }
@@ -958,7 +962,7 @@ TEST(Optimize, RobustnessMarginBracketsTheOptimum) {
   EXPECT_GE(r.amplitude.high, 1.0);
 }
 
-TEST(Optimize, SameSeedsGiveTheSameReport) {
+TEST(OptimizeSlow, SameSeedsGiveTheSameReport) {
   const Design d = single({{"simulation.replicates", 2}});
   SearchSpec s = read_search_spec(d);
   s.max_evals = 6;

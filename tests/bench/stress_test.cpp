@@ -22,7 +22,7 @@
 #include <vector>
 
 #include "bench/stress.h"
-#include "cli_run.h"
+#include "tests/cli_run.h"
 #include "sim/design.h"
 #include "sim/model.h"
 

@@ -104,6 +104,7 @@ TEST(Structure, OrbitStartHasNoTransient) {
     d.simulation.start = Start::orbit;
     EXPECT_NEAR(run_one(compile_model(d, f), 1).sigma_x / exact, 1.0, 1e-3) << "f/fn = " << r;
     d.simulation.start = Start::rest;
+    d.simulation.settle_periods = 0;  // the paper's fixed window: no settling to move it
     if (r == 1.0) {
       EXPECT_LT(run_one(compile_model(d, f), 1).sigma_x / exact, 0.5) << "from rest, still ringing up";
     }

@@ -255,7 +255,7 @@ TEST(StudyCli, SigintThenResumeWritesTheSameCsv) {
   EXPECT_EQ(r.resumed, r.whole);
 }
 
-TEST(StudyCli, TimeLimitStopsCleanlyAndResumeFinishes) {
+TEST(StudyCliSlow, TimeLimitStopsCleanlyAndResumeFinishes) {
   using pdamp::testing::run_cli;
   using pdamp::testing::slurp_file;
   // Long enough runs (a second or more per point) that 0.3 s cannot finish the study on any machine.
@@ -271,7 +271,7 @@ TEST(StudyCli, TimeLimitStopsCleanlyAndResumeFinishes) {
   EXPECT_EQ(slurp_file(part), slurp_file(whole));
 }
 
-TEST(TradeCli, SigintThenResumeWritesTheSameCsv) {
+TEST(TradeCliSlow, SigintThenResumeWritesTheSameCsv) {
   using pdamp::testing::run_cli;
   const std::string design = ball_file();
   const std::string args = fmt::format("trade {} --threads 2 --mass-ratios 0.05,0.02,0.035 --max-evals 3", design);

@@ -5,7 +5,7 @@
 
 #include <cmath>
 
-#include "physics_scene.h"
+#include "tests/physics_scene.h"
 #include "sim/run.h"
 
 namespace pdamp {
@@ -24,7 +24,8 @@ Design shaken(double gravity, bool free_flight) {
        {"particles", {{"diameter", 0.0156}}},
        {"contact", {{"restitution", 0.75}, {"friction", 0.05}, {"wall_stiffness", 1.3e5}}},
        {"gravity", gravity},
-       {"simulation", {{"periods", 6}, {"transient_periods", 1}, {"free_flight", free_flight}}}});
+       // A fixed window (no settling): the tests compare two stepping paths over the same steps.
+       {"simulation", {{"periods", 6}, {"transient_periods", 1}, {"free_flight", free_flight}, {"settle_periods", 0}}}});
 }
 
 struct Ending {

@@ -337,7 +337,10 @@ TEST(StudyCli, BadInputExitsWithCode2AndOneLine) {
 // search. Measured on this design (R +- its standard error): clearance 0.5 / 3 / 15 sigma_x0:
 // 0.92 +- 0.002 / 0.71 +- 0.005 / 0.93 +- 0.04; two nominally equal designs (the amplitude given
 // directly or through sigma_x0) differed by 0.03, more than their standard errors, so every
-// assertion also needs that much: kNoise.
+// assertion also needs that much: kNoise. The window is the paper's fixed one (settle_periods
+// 0), the method the claims were made with: settled, the middle clearance locks into a periodic
+// regime with as many harmful impacts as useful ones (EME 0.000, R 0.76 +- 0.0001), so the EME
+// half of the Figure 14 claim does not hold on this scene's settled response.
 const char* kClaims = R"({
   "name": "claims",
   "structure":  { "mass": 0.573, "natural_frequency": 11.4, "damping_ratio": 0.02 },
@@ -345,7 +348,7 @@ const char* kClaims = R"({
   "container":  { "length": 0.030, "width": 0.0476, "height": 0.060 },
   "particles":  { "count": 4, "diameter": 0.0098, "density": 7800 },
   "contact":    { "restitution": 0.75, "friction": 0.05, "wall_stiffness": 1.3e5, "particle_stiffness": 1.0e5 },
-  "simulation": { "periods": 40, "transient_periods": 25, "seed": 1, "replicates": 2 },
+  "simulation": { "periods": 40, "transient_periods": 25, "seed": 1, "replicates": 2, "settle_periods": 0 },
   "search":     { "peak": { "max_points": 3, "step": 0.02, "guard": 0 } }
 })";
 constexpr double kNoise = 0.03;
@@ -370,7 +373,7 @@ void expect_higher(const PointResult& worse, const PointResult& better, const st
 
 // Paper Fig. 14 (section 4.2), and Fig. 11(e-h): R has a minimum in the gap clearance, and the
 // point with the lowest R has the highest EME.
-TEST(PaperClaims, RHasAMinimumInTheClearanceWhereEmeIsHighest) {
+TEST(PaperClaimsSlow, RHasAMinimumInTheClearanceWhereEmeIsHighest) {
   const StudyResult r = claim_study({}, {}, {"clearance_normalized=0.5,3,15"});
   ASSERT_EQ(r.points.size(), 3u);
   expect_higher(r.points[0], r.points[1], "small container against the middle one");
@@ -380,7 +383,7 @@ TEST(PaperClaims, RHasAMinimumInTheClearanceWhereEmeIsHighest) {
 }
 
 // Fig. 15 (section 4.3): a higher mass ratio (more of the same balls) lowers R.
-TEST(PaperClaims, HigherMassRatioLowersR) {
+TEST(PaperClaimsSlow, HigherMassRatioLowersR) {
   const StudyResult r = claim_study({}, {fixed("clearance_normalized", 3)}, {"mass_ratio=0.0135,0.054"}, MassBy::count);
   ASSERT_EQ(r.points.size(), 2u);
   EXPECT_EQ(r.points[0].count, 2);
@@ -389,7 +392,7 @@ TEST(PaperClaims, HigherMassRatioLowersR) {
 }
 
 // Fig. 18 (section 4.6): less structural damping, larger reduction (the bare response held).
-TEST(PaperClaims, LessStructuralDampingLowersR) {
+TEST(PaperClaimsSlow, LessStructuralDampingLowersR) {
   const StudyResult r = claim_study({}, {fixed("clearance_normalized", 3), fixed("sigma_x0", 0.0047589)},
                                     {"structure.damping_ratio=0.02,0.05"});
   ASSERT_EQ(r.points.size(), 2u);
@@ -397,7 +400,7 @@ TEST(PaperClaims, LessStructuralDampingLowersR) {
 }
 
 // Fig. 17 (section 4.5): a higher e is worse in a small container and better in a large one.
-TEST(PaperClaims, HigherRestitutionWorseInSmallBetterInLargeContainers) {
+TEST(PaperClaimsSlow, HigherRestitutionWorseInSmallBetterInLargeContainers) {
   const StudyResult r = claim_study({}, {}, {"clearance_normalized=0.5,15", "contact.restitution=0.3,0.95"});
   ASSERT_EQ(r.points.size(), 4u);  // (0.5, 0.3), (15, 0.3), (0.5, 0.95), (15, 0.95)
   expect_higher(r.points[2], r.points[0], "small container: e = 0.95 against 0.3");
@@ -405,7 +408,7 @@ TEST(PaperClaims, HigherRestitutionWorseInSmallBetterInLargeContainers) {
 }
 
 // Fig. 20 (section 4.8): large friction is detrimental at a low filling ratio (0.018 here).
-TEST(PaperClaims, FrictionIsDetrimentalAtLowFilling) {
+TEST(PaperClaimsSlow, FrictionIsDetrimentalAtLowFilling) {
   const StudyResult r = claim_study({{"simulation.replicates", 3}}, {fixed("clearance_normalized", 6)},
                                     {"contact.friction=0.05,1.0"});
   ASSERT_EQ(r.points.size(), 2u);
