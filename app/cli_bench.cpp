@@ -10,11 +10,11 @@
 #include <map>
 #include <memory>
 
-#include "bench/bench.h"
 #include "app/cli_common.h"
+#include "bench/bench.h"
+#include "bench/stress.h"
 #include "exec/output.h"
 #include "exec/runner.h"
-#include "bench/stress.h"
 #include "sim/run.h"
 
 namespace pdamp::cli {
@@ -32,8 +32,8 @@ struct BenchArgs {
   double max_seconds = 0;  // 0: 600, or 60 with --quick
   double target = 0.01;
   bool json = false, quick = false, list = false, make_reference = false, stress = false;
-  int extend_reference = 0;  // seeds to add at every point of each scene's reference
-  std::vector<double> extend_at;  // ... or at these of its points only
+  int extend_reference = 0;        // seeds to add at every point of each scene's reference
+  std::vector<double> extend_at;   // ... or at these of its points only
   std::vector<double> add_points;  // ... or at these new points (their first seeds)
   // Reference plan.
   bench::ReferencePlan plan;
@@ -280,8 +280,7 @@ int run_bench(BenchArgs& a) {
   std::vector<bench::Scene> scenes;
   if (!peer_only)
     for (const std::string& n : names) scenes.push_back(bench::load_scene(n, dir, ov));
-  const std::string ref_dir =
-      a.reference_dir.empty() ? reference_dir_for(a, dir) : a.reference_dir;
+  const std::string ref_dir = a.reference_dir.empty() ? reference_dir_for(a, dir) : a.reference_dir;
   bench::ProgressSink log{progress, &stop_flag()};
 
   if (a.make_reference) {
@@ -425,7 +424,8 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
   b->add_option("--set", a->sets, "Override a field of every scene, PATH=VALUE (repeatable)");
   b->add_option("--scenes", a->scene_dir,
                 "Scene folder (default: ./bench, else bench/ beside the build folder)");
-  b->add_option("--reference-dir", a->reference_dir, "Reference folder (default: bench/reference, or SCENES/reference with --scenes)");
+  b->add_option("--reference-dir", a->reference_dir,
+                "Reference folder (default: bench/reference, or SCENES/reference with --scenes)");
   b->add_flag("--json", a->json, "Print one JSON object on stdout");
   b->add_option("--csv", a->csv, "Write the table as CSV");
   b->add_option("--plot", a->plot, "Write the Pareto pictures (gnuplot), FILE.svg or FILE.png");

@@ -12,7 +12,9 @@
 
 namespace pdamp::cli {
 
-std::string nonempty(const std::string& value) { return value.empty() ? "must not be empty" : ""; }
+std::string nonempty(const std::string& value) {
+  return value.empty() ? "must not be empty" : "";
+}
 
 void add_common(CLI::App* sub, Common& c) {
   sub->add_option("design", c.design_path, "Design file (JSON)")->required();
@@ -28,14 +30,16 @@ void add_common(CLI::App* sub, Common& c) {
 }
 
 void add_run_limits(CLI::App* sub, Common& c) {
-  sub->add_flag("--force", c.force, "Run even when the estimated memory or particle-steps are over the limits");
+  sub->add_flag("--force", c.force,
+                "Run even when the estimated memory or particle-steps are over the limits");
   sub->add_option("--time-limit", c.time_limit, "Stop cleanly after SECONDS of wall-clock time (0: no limit)")
       ->check(nonempty);
 }
 
 double time_limit_seconds(const Common& c) {
   if (!std::isfinite(c.time_limit) || c.time_limit < 0)
-    throw UsageError(fmt::format("--time-limit: must be a finite number of seconds >= 0 (got {})", c.time_limit));
+    throw UsageError(
+        fmt::format("--time-limit: must be a finite number of seconds >= 0 (got {})", c.time_limit));
   return c.time_limit;
 }
 
@@ -43,10 +47,14 @@ std::string one_line(const std::string& message) {
   std::string out;
   out.reserve(message.size());
   for (unsigned char ch : message) {
-    if (ch == '\n') out += "\\n";
-    else if (ch == '\t') out += "\\t";
-    else if (ch < 0x20 || ch == 0x7f) out += fmt::format("\\x{:02x}", ch);
-    else out += static_cast<char>(ch);
+    if (ch == '\n')
+      out += "\\n";
+    else if (ch == '\t')
+      out += "\\t";
+    else if (ch < 0x20 || ch == 0x7f)
+      out += fmt::format("\\x{:02x}", ch);
+    else
+      out += static_cast<char>(ch);
   }
   return out;
 }
@@ -58,7 +66,8 @@ Design load(const Common& c) {
     if (c.seed) {
       // The design's own range for simulation.seed: seeds travel through JSON, exact to 2^53.
       constexpr std::uint64_t max_seed = std::uint64_t{1} << 53;
-      if (*c.seed > max_seed) throw UsageError(fmt::format("--seed: must be in [0, {}] (got {})", max_seed, *c.seed));
+      if (*c.seed > max_seed)
+        throw UsageError(fmt::format("--seed: must be in [0, {}] (got {})", max_seed, *c.seed));
       ov.push_back({"simulation.seed", nlohmann::json(*c.seed)});
     }
     return load_design(c.design_path, ov);
@@ -91,7 +100,8 @@ void check_output(const std::string& option, const std::string& path) {
   }
 }
 
-void check_outputs(const std::string& design_path, const std::vector<std::pair<std::string, std::string>>& outputs) {
+void check_outputs(const std::string& design_path,
+                   const std::vector<std::pair<std::string, std::string>>& outputs) {
   namespace fs = std::filesystem;
   auto same = [](const std::string& a, const std::string& b) {
     std::error_code ec1, ec2;
@@ -103,11 +113,12 @@ void check_outputs(const std::string& design_path, const std::vector<std::pair<s
     if (path.empty()) continue;
     check_output(option, path);
     if (same(path, design_path))
-      throw UsageError(one_line(fmt::format("{}: {}: is the design file; choose another output", option, path)));
+      throw UsageError(
+          one_line(fmt::format("{}: {}: is the design file; choose another output", option, path)));
     for (size_t k = 0; k < i; ++k)
       if (!outputs[k].second.empty() && same(path, outputs[k].second))
-        throw UsageError(
-            one_line(fmt::format("{}: {}: is also the {} file; choose another output", option, path, outputs[k].first)));
+        throw UsageError(one_line(fmt::format("{}: {}: is also the {} file; choose another output", option,
+                                              path, outputs[k].first)));
   }
 }
 
@@ -120,7 +131,9 @@ std::string reproduce_line(const std::string& command, const Common& c, const st
   return s;
 }
 
-bool stderr_is_terminal() { return isatty(STDERR_FILENO) == 1; }
+bool stderr_is_terminal() {
+  return isatty(STDERR_FILENO) == 1;
+}
 
 std::atomic<bool>& stop_flag() {
   static std::atomic<bool> flag{false};  // the one process-wide fact a signal handler may set
@@ -128,7 +141,9 @@ std::atomic<bool>& stop_flag() {
 }
 
 namespace {
-extern "C" void on_signal(int) { stop_flag().store(true); }
+extern "C" void on_signal(int) {
+  stop_flag().store(true);
+}
 }  // namespace
 
 void install_signal_handlers() {

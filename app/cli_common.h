@@ -32,8 +32,8 @@ struct Common {
   int threads = 0;
   bool json = false;
   // Set by add_run_limits (a command that does not call it keeps these defaults).
-  bool force = false;      // --force: run past the resource limits of exec/limits.h
-  double time_limit = 0;   // --time-limit SECONDS: stop cleanly after this long; 0 for none
+  bool force = false;            // --force: run past the resource limits of exec/limits.h
+  double time_limit = 0;         // --time-limit SECONDS: stop cleanly after this long; 0 for none
   RunnerFactory runner_factory;  // from main, through add_*_commands; empty: local_runner
 };
 
@@ -93,7 +93,8 @@ void check_output(const std::string& option, const std::string& path);
 
 // check_output for each (option, path) with a path, and that no two of them, nor any of them and
 // the design file, are the same file (a trace written over the design would destroy it).
-void check_outputs(const std::string& design_path, const std::vector<std::pair<std::string, std::string>>& outputs);
+void check_outputs(const std::string& design_path,
+                   const std::vector<std::pair<std::string, std::string>>& outputs);
 
 // The command line that reproduces a run, for reports.
 std::string reproduce_line(const std::string& command, const Common& c, const std::string& extra = "");

@@ -9,12 +9,12 @@
 #include <optional>
 
 #include "app/cli_common.h"
-#include "optimize/optimizer.h"
 #include "exec/output.h"
-#include "report/report.h"
 #include "exec/runner.h"
+#include "optimize/optimizer.h"
 #include "optimize/search_spec.h"
 #include "optimize/trade.h"
+#include "report/report.h"
 #include "sim/run.h"
 
 namespace pdamp::cli {

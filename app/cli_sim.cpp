@@ -239,9 +239,10 @@ int run_simulate(SimArgs& a) {
     fmt::print("  ratio     {}\n", ratio_text(fr.sigma_x, s0, "{:.4f}"));
     fmt::print("  EME       {:.4f}\n", fr.eme);
     if (fr.unsettled > 0)
-      fmt::print("  NOT SETTLED: {} of {} runs still trend at the end of the settling budget "
-                 "(simulation.settle_periods); sigma_x is not of the steady state\n",
-                 fr.unsettled, nrep);
+      fmt::print(
+          "  NOT SETTLED: {} of {} runs still trend at the end of the settling budget "
+          "(simulation.settle_periods); sigma_x is not of the steady state\n",
+          fr.unsettled, nrep);
     fmt::print("  impacts   {} useful, {} harmful, {} total\n", fr.impacts.useful, fr.impacts.harmful,
                fr.impacts.total());
     fmt::print("  energy ledger closing error {:.2e}\n", fr.energy_balance_error);
@@ -501,8 +502,10 @@ int run_sweep(SweepArgs& a) {
       fmt::print("  R undefined: the bare structure does not move (excitation.amplitude = 0)\n");
     if (d.simulation.replicates == 1) fmt::print("{}", kOneRunCaveat);
     if (unsettled > 0)
-      fmt::print("  NOT SETTLED: {} run(s) still trend at the end of the settling budget (simulation.settle_periods)\n",
-                 unsettled);
+      fmt::print(
+          "  NOT SETTLED: {} run(s) still trend at the end of the settling budget "
+          "(simulation.settle_periods)\n",
+          unsettled);
     fmt::print("  wall time {:.2f} s; reproduce: {}\n", s.wall_seconds, repro);
   }
   return 0;

@@ -56,7 +56,8 @@ std::optional<StudyFile> read_study_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return std::nullopt;  // load_design reports it
   json j = json::parse(in, nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded() || !j.is_object() || !j.contains("vary") || j.contains("structure")) return std::nullopt;
+  if (j.is_discarded() || !j.is_object() || !j.contains("vary") || j.contains("structure"))
+    return std::nullopt;
   StudyFile f;
   auto fail = [&](const std::string& key, const std::string& what) {
     throw DesignError(fmt::format("{}: {}: {}", path, key, what), key);
@@ -83,9 +84,11 @@ std::optional<StudyFile> read_study_file(const std::string& path) {
       fail(k, "unknown key");
     }
   }
-  if (!j.contains("design")) fail("design", "required key is missing (the design file the study starts from)");
+  if (!j.contains("design"))
+    fail("design", "required key is missing (the design file the study starts from)");
   const fs::path design = j.at("design").get<std::string>();
-  f.design = design.is_absolute() ? design.string() : (fs::path(path).parent_path() / design).lexically_normal().string();
+  f.design = design.is_absolute() ? design.string()
+                                  : (fs::path(path).parent_path() / design).lexically_normal().string();
   strings("set", f.sets);
   strings("vary", f.vary);
   if (j.contains("mass_by")) f.mass_by = j.at("mass_by").get<std::string>();
@@ -113,7 +116,8 @@ Study build_study(const StudyArgs& a, std::string& plot_x) {
       plain.push_back(o);
       continue;
     }
-    if (!o.value.is_number()) throw UsageError(fmt::format("--set {}: must be a number (got {})", o.path, o.value.dump()));
+    if (!o.value.is_number())
+      throw UsageError(fmt::format("--set {}: must be a number (got {})", o.path, o.value.dump()));
     FieldValues fv;
     fv.name = o.path;
     fv.derived = derived_of(o.path);
@@ -122,14 +126,16 @@ Study build_study(const StudyArgs& a, std::string& plot_x) {
   }
   if (a.common.seed) plain.push_back({"simulation.seed", json(*a.common.seed)});
   Design base = load_design(design_path, plain);
-  if (vary.empty()) throw UsageError("--vary: give one or two fields to vary, NAME=FROM:TO:COUNT or NAME=V1,V2,...");
+  if (vary.empty())
+    throw UsageError("--vary: give one or two fields to vary, NAME=FROM:TO:COUNT or NAME=V1,V2,...");
   try {
     std::vector<FieldValues> axes;
     for (const std::string& v : vary) {
       const std::string name = v.substr(0, v.find('='));
       axes.push_back(parse_vary(v, integer_path(base.raw, name)));
     }
-    return naming_design(base, [&] { return make_study(base, fixed, axes, parse_mass_by(mass_by, "--mass-by")); });
+    return naming_design(base,
+                         [&] { return make_study(base, fixed, axes, parse_mass_by(mass_by, "--mass-by")); });
   } catch (const StudyError& e) {
     throw UsageError(e.what());
   }
@@ -186,9 +192,11 @@ int run_study_command(StudyArgs& a) {
       const int fresh = p.done - p.reused - p.refused;
       const int left = p.total - p.done;
       const double eta = fresh > 0 ? p.seconds / fresh * left : 0;
-      fmt::print(stderr, "\r\033[Kstudy: {}/{} points ({} from the CSV, {} refused) | last R = {:.4f} +- {:.4f} | {:.0f} s, ~{:.0f} s left",
-                 p.done, p.total, p.reused, p.refused, p.last ? p.last->ratio : 0.0, p.last ? p.last->ratio_stderr : 0.0,
-                 p.seconds, eta);
+      fmt::print(stderr,
+                 "\r\033[Kstudy: {}/{} points ({} from the CSV, {} refused) | last R = {:.4f} +- {:.4f} | "
+                 "{:.0f} s, ~{:.0f} s left",
+                 p.done, p.total, p.reused, p.refused, p.last ? p.last->ratio : 0.0,
+                 p.last ? p.last->ratio_stderr : 0.0, p.seconds, eta);
       if (left == 0) fmt::print(stderr, "\n");
     };
   StudyResult r;
@@ -201,13 +209,16 @@ int run_study_command(StudyArgs& a) {
   if (r.stopped) {
     if (stderr_is_terminal()) fmt::print(stderr, "\n");
     fmt::print(stderr, "pdamp: study stopped{}: {} of {} points done{}\n",
-               deadline.reached() ? fmt::format(" at the time limit of {} s", time_limit) : "", r.computed + r.reused + r.refused,
-               grid(s).size(), a.csv.empty() ? "" : fmt::format("; their rows are in {}; rerun with --resume", a.csv));
+               deadline.reached() ? fmt::format(" at the time limit of {} s", time_limit) : "",
+               r.computed + r.reused + r.refused, grid(s).size(),
+               a.csv.empty() ? "" : fmt::format("; their rows are in {}; rerun with --resume", a.csv));
     return 130;
   }
   const std::string repro = reproduce_line("study", a.common, extra_flags(a));
-  if (a.common.json) std::cout << study_json(s, r, repro).dump(2) << "\n";
-  else fmt::print("{}  wall time {:.1f} s; reproduce: {}\n", study_table(s, r), r.wall_seconds, repro);
+  if (a.common.json)
+    std::cout << study_json(s, r, repro).dump(2) << "\n";
+  else
+    fmt::print("{}  wall time {:.1f} s; reproduce: {}\n", study_table(s, r), r.wall_seconds, repro);
 
   const std::vector<std::pair<std::string, std::string>> pics = {{a.plot, "ratio"},
                                                                  {a.plot_eme, "eme"},
@@ -224,25 +235,31 @@ int run_study_command(StudyArgs& a) {
 
 }  // namespace
 
-void add_study_commands(CLI::App& app, std::vector<std::function<int()>>& runners, const RunnerFactory& runner_factory) {
+void add_study_commands(CLI::App& app, std::vector<std::function<int()>>& runners,
+                        const RunnerFactory& runner_factory) {
   auto a = std::make_shared<StudyArgs>();
-  CLI::App* s = app.add_subcommand("study", "Parametric study: R, EME, impact and filling ratios over a grid of one or two fields");
+  CLI::App* s = app.add_subcommand(
+      "study", "Parametric study: R, EME, impact and filling ratios over a grid of one or two fields");
   add_common(s, a->common);
   add_run_limits(s, a->common);
   a->common.runner_factory = runner_factory;
   s->add_option("--vary", a->vary,
-                "NAME=FROM:TO:COUNT[:log] or NAME=V1,V2,...: a --set path or sigma_x0, clearance_normalized, length_normalized, "
+                "NAME=FROM:TO:COUNT[:log] or NAME=V1,V2,...: a --set path or sigma_x0, clearance_normalized, "
+                "length_normalized, "
                 "diameter_normalized, width_normalized, mass_ratio (once or twice)");
   s->add_option("--mass-by", a->mass_by,
                 "Particle field that keeps (or reaches) the mass ratio: count, diameter, density or none");
-  s->add_option("--csv", a->csv, "Append each point's row to FILE as it finishes; rewritten in grid order at the end");
-  s->add_flag("--resume", a->resume, "Reuse the rows of --csv FILE (same design and settings) instead of recomputing them");
+  s->add_option("--csv", a->csv,
+                "Append each point's row to FILE as it finishes; rewritten in grid order at the end");
+  s->add_flag("--resume", a->resume,
+              "Reuse the rows of --csv FILE (same design and settings) instead of recomputing them");
   s->add_option("--plot", a->plot, "SVG of R against the first field, one curve per value of the second");
   s->add_option("--plot-eme", a->plot_eme, "SVG of EME against the first field");
   s->add_option("--plot-impacts", a->plot_impacts, "SVG of the useful and harmful impact ratios");
   s->add_option("--plot-filling", a->plot_filling, "SVG of the volumetric filling ratio");
   s->add_option("--plot-min", a->plot_min, "SVG of the smallest R over the first field against the second");
-  s->add_option("--plot-x", a->plot_x, "Abscissa of the pictures: a field or result column (default: the first field)");
+  s->add_option("--plot-x", a->plot_x,
+                "Abscissa of the pictures: a field or result column (default: the first field)");
   runners.push_back([s, a] { return s->parsed() ? run_study_command(*a) : -1; });
 }
 

@@ -68,10 +68,13 @@ double time_step(const Design& d) {
     if (per_unit > 1) w2 = std::max(w2, d.contact.particle_stiffness / (0.5 * mp));
   }
   const double w_max = std::sqrt(std::max(w2, omega_n * omega_n));
-  return d.simulation.time_step > 0 ? d.simulation.time_step : std::numbers::pi / w_max / d.simulation.steps_per_contact;
+  return d.simulation.time_step > 0 ? d.simulation.time_step
+                                    : std::numbers::pi / w_max / d.simulation.steps_per_contact;
 }
 
-double steps_per_period(double f, double dt) { return std::max(1.0, std::ceil(1 / (f * dt) - 1e-9)); }
+double steps_per_period(double f, double dt) {
+  return std::max(1.0, std::ceil(1 / (f * dt) - 1e-9));
+}
 
 }  // namespace
 
@@ -105,7 +108,8 @@ RunEstimate estimate_run(const Design& d, const std::vector<double>& frequencies
   if (per_unit > 4) {
     const double h = 2.2 * r;
     double cells = units;
-    for (double ext : {d.container.length, cyl ? d.container.length : d.container.width, d.container.height}) {
+    for (double ext :
+         {d.container.length, cyl ? d.container.length : d.container.width, d.container.height}) {
       const double along = std::max(1.0, std::floor(ext / h));
       e.grid_axis = std::max(e.grid_axis, along);
       cells *= along;
@@ -141,37 +145,45 @@ RunEstimate estimate_run(const Design& d, const std::vector<double>& frequencies
 
 std::string describe(const RunEstimate& e) {
   const double steps_per_run = e.runs > 0 ? e.steps / e.runs : 0;
-  return fmt::format("{:.3g} particle-steps ({:g} run{} x {:.3g} steps x {:g} particle{}), {} of memory ({:g} run{} at once)",
-                     e.particle_steps, e.runs, e.runs == 1 ? "" : "s", steps_per_run, e.particles,
-                     e.particles == 1 ? "" : "s", human_bytes(e.bytes), e.concurrent, e.concurrent == 1 ? "" : "s");
+  return fmt::format(
+      "{:.3g} particle-steps ({:g} run{} x {:.3g} steps x {:g} particle{}), {} of memory ({:g} run{} at "
+      "once)",
+      e.particle_steps, e.runs, e.runs == 1 ? "" : "s", steps_per_run, e.particles,
+      e.particles == 1 ? "" : "s", human_bytes(e.bytes), e.concurrent, e.concurrent == 1 ? "" : "s");
 }
 
 void check_resources(const RunEstimate& e, const ResourceLimits& limits, bool force) {
   const double steps_per_run = e.runs > 0 ? e.steps / e.runs : 0;
   // Not representable: no --force helps.
   if (!(steps_per_run < max_steps))
-    throw ResourceError(fmt::format("cannot be run: {:.3g} time steps per run is beyond the simulator's step counter "
-                                    "({:.1g}); estimate: {}",
-                                    steps_per_run, max_steps, describe(e)));
+    throw ResourceError(
+        fmt::format("cannot be run: {:.3g} time steps per run is beyond the simulator's step counter "
+                    "({:.1g}); estimate: {}",
+                    steps_per_run, max_steps, describe(e)));
   if (!(e.grid_axis < max_cells))
-    throw ResourceError(fmt::format("cannot be run: the neighbour grid would need {:.3g} cells along one side of the "
-                                    "container, beyond the simulator's cell index ({:.1g}): the particles are tiny "
-                                    "for the container",
-                                    e.grid_axis, max_cells));
+    throw ResourceError(
+        fmt::format("cannot be run: the neighbour grid would need {:.3g} cells along one side of the "
+                    "container, beyond the simulator's cell index ({:.1g}): the particles are tiny "
+                    "for the container",
+                    e.grid_axis, max_cells));
   if (!(e.grid_cells < max_cells))
-    throw ResourceError(fmt::format("cannot be run: the neighbour grid would need {:.3g} cells, beyond the simulator's "
-                                    "cell index ({:.1g}): the particles are tiny for the container",
-                                    e.grid_cells, max_cells));
+    throw ResourceError(
+        fmt::format("cannot be run: the neighbour grid would need {:.3g} cells, beyond the simulator's "
+                    "cell index ({:.1g}): the particles are tiny for the container",
+                    e.grid_cells, max_cells));
   if (force) return;
   auto refuse = [&](const std::string& what) {
-    throw ResourceError(fmt::format("too large to run: {}; estimate: {}; give --force to run it anyway", what, describe(e)));
+    throw ResourceError(
+        fmt::format("too large to run: {}; estimate: {}; give --force to run it anyway", what, describe(e)));
   };
   if (e.particles > limits.max_particles)
     refuse(fmt::format("{:.3g} particles is more than {:.3g}", e.particles, limits.max_particles));
   const double mem = limits.max_bytes > 0 ? limits.max_bytes : machine_memory_bytes();
-  if (mem > 0 && e.bytes > mem) refuse(fmt::format("{} is more than the {} of memory", human_bytes(e.bytes), human_bytes(mem)));
+  if (mem > 0 && e.bytes > mem)
+    refuse(fmt::format("{} is more than the {} of memory", human_bytes(e.bytes), human_bytes(mem)));
   if (e.particle_steps > limits.max_particle_steps)
-    refuse(fmt::format("{:.3g} particle-steps is more than {:.3g}", e.particle_steps, limits.max_particle_steps));
+    refuse(fmt::format("{:.3g} particle-steps is more than {:.3g}", e.particle_steps,
+                       limits.max_particle_steps));
   if (e.placement_work > limits.max_placement_work)
     refuse(fmt::format("placing {:g} particles at random may take {:.3g} pair tests, more than {:.3g}",
                        e.particles, e.placement_work, limits.max_placement_work));
@@ -181,35 +193,39 @@ void check_meaningful(const Design& d, const std::vector<double>& frequencies) {
   const double dt = time_step(d);
   for (double f : frequencies) {
     const double per_period = steps_per_period(f, dt);
-    const double window =
-        std::round(d.simulation.periods * per_period) - std::round(d.simulation.transient_periods * per_period);
+    const double window = std::round(d.simulation.periods * per_period) -
+                          std::round(d.simulation.transient_periods * per_period);
     if (!(window >= 1))
       throw DesignError(
-          fmt::format("{}: simulation.periods: {} periods after {} transient ones leave no time step to measure at "
-                      "{:.6g} Hz (a step is {:.3g} s); sigma_x would read 0",
-                      d.source, d.simulation.periods, d.simulation.transient_periods, f, dt),
+          fmt::format(
+              "{}: simulation.periods: {} periods after {} transient ones leave no time step to measure at "
+              "{:.6g} Hz (a step is {:.3g} s); sigma_x would read 0",
+              d.source, d.simulation.periods, d.simulation.transient_periods, f, dt),
           "simulation.periods");
   }
-  const BandPeak peak = sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
-                                          d.structure.damping_ratio, d.excitation.amplitude);
+  const BandPeak peak =
+      sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
+                        d.structure.damping_ratio, d.excitation.amplitude);
   bool finite = std::isfinite(peak.sigma);
   for (double f : frequencies)
     finite = finite && std::isfinite(sigma_x0(f, d.structure.natural_frequency, d.structure.damping_ratio,
                                               d.excitation.amplitude));
   if (!finite)
-    throw DesignError(fmt::format("{}: structure.damping_ratio: the bare response sigma_x0 is not finite in the band "
-                                  "[{:.6g}, {:.6g}] Hz with damping ratio {} (structure.fixed holds the container, "
-                                  "not the closed form R is measured against)",
-                                  d.source, d.excitation.band_lo, d.excitation.band_hi, d.structure.damping_ratio),
-                      "structure.damping_ratio");
+    throw DesignError(
+        fmt::format("{}: structure.damping_ratio: the bare response sigma_x0 is not finite in the band "
+                    "[{:.6g}, {:.6g}] Hz with damping ratio {} (structure.fixed holds the container, "
+                    "not the closed form R is measured against)",
+                    d.source, d.excitation.band_lo, d.excitation.band_hi, d.structure.damping_ratio),
+        "structure.damping_ratio");
 }
 
 Deadline::Deadline(double seconds, std::atomic<bool>& flag) : seconds_(seconds) {
   if (!(seconds > 0)) return;
   thread_ = std::thread([this, &flag, seconds] {
     std::unique_lock<std::mutex> lock(mu_);
-    const auto until = std::chrono::steady_clock::now() +
-                       std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(std::min(seconds, 1e9)));
+    const auto until =
+        std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                               std::chrono::duration<double>(std::min(seconds, 1e9)));
     if (!cv_.wait_until(lock, until, [this] { return cancel_; })) {
       reached_.store(true);
       flag.store(true);

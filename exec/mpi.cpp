@@ -1,7 +1,5 @@
 #include "exec/mpi.h"
 
-#include "exec/hash.h"
-
 #include <mpi.h>
 #include <sched.h>
 
@@ -18,6 +16,8 @@
 #include <type_traits>
 #include <unordered_map>
 #include <unordered_set>
+
+#include "exec/hash.h"
 
 namespace pdamp::opt {
 namespace {
@@ -131,10 +131,14 @@ Outcome failure(std::uint64_t id) {
 
 [[noreturn]] void rethrow(const Outcome& o) {
   switch (o.status) {
-    case Status::stopped: throw StoppedError();
-    case Status::design_error: throw DesignError(o.message, o.path);
-    case Status::simulation_error: throw SimulationError(o.message);
-    default: throw std::runtime_error(o.message);
+    case Status::stopped:
+      throw StoppedError();
+    case Status::design_error:
+      throw DesignError(o.message, o.path);
+    case Status::simulation_error:
+      throw SimulationError(o.message);
+    default:
+      throw std::runtime_error(o.message);
   }
 }
 
@@ -194,7 +198,8 @@ class Outbox {
   void post(int dest, int tag, Bytes b) {
     sends_.push_back({std::move(b), MPI_REQUEST_NULL});
     Send& s = sends_.back();
-    MPI_Isend(s.bytes.data(), static_cast<int>(s.bytes.size()), MPI_BYTE, dest, tag, MPI_COMM_WORLD, &s.request);
+    MPI_Isend(s.bytes.data(), static_cast<int>(s.bytes.size()), MPI_BYTE, dest, tag, MPI_COMM_WORLD,
+              &s.request);
   }
   void progress() {
     for (auto it = sends_.begin(); it != sends_.end();) {
@@ -351,7 +356,8 @@ struct MpiContext::Coordinator {
     ranks_[0].capacity = threads > 0 ? threads : affinity_cores();
     for (int r = 1; r < size; ++r) MPI_Send(&threads, 1, MPI_INT, r, tag_config, MPI_COMM_WORLD);
     for (int r = 1; r < size; ++r)
-      MPI_Recv(&ranks_[static_cast<size_t>(r)].capacity, 1, MPI_INT, r, tag_hello, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+      MPI_Recv(&ranks_[static_cast<size_t>(r)].capacity, 1, MPI_INT, r, tag_hello, MPI_COMM_WORLD,
+               MPI_STATUS_IGNORE);
     for (const Rank& r : ranks_) slots += r.capacity;
     pool_ = std::make_unique<TaskPool>(ranks_[0].capacity, [this] { poke(); });
     thread_ = std::thread([this] { loop(); });
@@ -401,7 +407,7 @@ struct MpiContext::Coordinator {
  private:
   struct Rank {
     int capacity = 0, busy = 0;
-    std::atomic<int> given{0};  // tasks handed to it (read by other threads)
+    std::atomic<int> given{0};       // tasks handed to it (read by other threads)
     std::deque<std::uint64_t> sent;  // designs it holds, oldest first (rank > 0)
     std::unordered_set<std::uint64_t> holds;
   };
@@ -627,7 +633,8 @@ MpiContext::MpiContext(int* argc, char*** argv) {
   MPI_Comm_size(MPI_COMM_WORLD, &size_);
   if (provided < MPI_THREAD_SERIALIZED) {
     MPI_Finalize();
-    throw std::runtime_error("the MPI library gives no MPI_THREAD_SERIALIZED, which pdamp's coordinator needs");
+    throw std::runtime_error(
+        "the MPI library gives no MPI_THREAD_SERIALIZED, which pdamp's coordinator needs");
   }
 }
 
@@ -638,7 +645,8 @@ MpiContext::~MpiContext() {
     } else {
       // No command asked for a runner: the workers still wait for their configuration.
       for (int r = 1; r < size_; ++r) MPI_Send(nullptr, 0, MPI_BYTE, r, tag_exit, MPI_COMM_WORLD);
-      for (int r = 1; r < size_; ++r) MPI_Recv(nullptr, 0, MPI_BYTE, r, tag_bye, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+      for (int r = 1; r < size_; ++r)
+        MPI_Recv(nullptr, 0, MPI_BYTE, r, tag_bye, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
     }
   }
   coordinator_.reset();
@@ -656,7 +664,9 @@ std::unique_ptr<Runner> MpiContext::runner(int threads) {
   return std::make_unique<MpiRunner>(coordinator_);
 }
 
-std::vector<int> MpiContext::tasks_per_rank() const { return coordinator_ ? coordinator_->given() : std::vector<int>{}; }
+std::vector<int> MpiContext::tasks_per_rank() const {
+  return coordinator_ ? coordinator_->given() : std::vector<int>{};
+}
 
 void MpiContext::serve() {
   if (coordinator()) throw std::logic_error("MpiContext::serve on the coordinator");
@@ -704,7 +714,8 @@ void MpiContext::serve() {
               const std::string source = r.get_string();
               Held h;
               try {
-                h.design = std::make_shared<const Design>(design_from_json(json::from_cbor(r.get_bytes()), source));
+                h.design =
+                    std::make_shared<const Design>(design_from_json(json::from_cbor(r.get_bytes()), source));
               } catch (...) {
                 h.error = failure(0);
               }

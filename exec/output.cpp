@@ -14,11 +14,14 @@ namespace fs = std::filesystem;
 void check_writable(const std::string& path) {
   if (path.empty()) throw std::runtime_error("output path: empty");
   std::error_code ec;
-  if (fs::is_directory(path, ec)) throw std::runtime_error(fmt::format("{}: is a directory, not a file", path));
+  if (fs::is_directory(path, ec))
+    throw std::runtime_error(fmt::format("{}: is a directory, not a file", path));
   fs::path dir = fs::path(path).parent_path();
   if (dir.empty()) dir = ".";
-  if (!fs::is_directory(dir, ec)) throw std::runtime_error(fmt::format("{}: directory {} does not exist", path, dir.string()));
-  if (access(dir.c_str(), W_OK) != 0) throw std::runtime_error(fmt::format("{}: directory {} is not writable", path, dir.string()));
+  if (!fs::is_directory(dir, ec))
+    throw std::runtime_error(fmt::format("{}: directory {} does not exist", path, dir.string()));
+  if (access(dir.c_str(), W_OK) != 0)
+    throw std::runtime_error(fmt::format("{}: directory {} is not writable", path, dir.string()));
 }
 
 AtomicFile::AtomicFile(std::string path) : path_(std::move(path)) {

@@ -111,8 +111,9 @@ class JournalRunner final : public Runner {
     if (h.is_discarded() || !h.is_object() || !h.contains("pdamp_checkpoint"))
       throw std::runtime_error(fmt::format("{}: --resume: not a pdamp checkpoint", path_));
     if (h.value("version", std::string()) != header["version"].get<std::string>())
-      throw std::runtime_error(fmt::format("{}: --resume: the checkpoint was written by pdamp {} (this is {})", path_,
-                                           h.value("version", std::string("?")), header["version"].get<std::string>()));
+      throw std::runtime_error(
+          fmt::format("{}: --resume: the checkpoint was written by pdamp {} (this is {})", path_,
+                      h.value("version", std::string("?")), header["version"].get<std::string>()));
     if (h.value("identity", std::string()) != header["identity"].get<std::string>())
       throw std::runtime_error(
           fmt::format("{}: --resume: the checkpoint is from another design or other settings", path_));
@@ -138,7 +139,9 @@ class JournalRunner final : public Runner {
 
 }  // namespace
 
-std::unique_ptr<Runner> local_runner(int threads) { return std::make_unique<LocalRunner>(threads); }
+std::unique_ptr<Runner> local_runner(int threads) {
+  return std::make_unique<LocalRunner>(threads);
+}
 
 RunResult run_task(const Design& d, double frequency, int replicate, const std::atomic<bool>* stop) {
   const Model m = compile_model(d, frequency);

@@ -37,8 +37,9 @@ class Runner {
   // at once. `stop`, when set, abandons what has not finished (StoppedError). A task that fails
   // makes run() throw the error of the first failed task in task order once the others ended;
   // `done` (serialised, any thread) is called for each task that finished, failed ones not.
-  virtual std::vector<RunResult> run(const std::vector<RunTask>& tasks, const std::atomic<bool>* stop,
-                                     const std::function<void(size_t index, const RunResult&)>& done = {}) = 0;
+  virtual std::vector<RunResult> run(
+      const std::vector<RunTask>& tasks, const std::atomic<bool>* stop,
+      const std::function<void(size_t index, const RunResult&)>& done = {}) = 0;
   // How many tasks it runs at once (threads, times ranks).
   virtual int slots() const = 0;
 };

@@ -15,7 +15,8 @@ namespace pdamp::opt {
 std::vector<PeakPoint> peak_points(const std::vector<FrequencyResult>& samples, size_t replicates) {
   std::vector<PeakPoint> pts;
   for (const FrequencyResult& s : samples)
-    if (replicates == 0 || s.replicates.size() == replicates) pts.push_back({s.frequency, s.sigma_x, s.sigma_x_stderr});
+    if (replicates == 0 || s.replicates.size() == replicates)
+      pts.push_back({s.frequency, s.sigma_x, s.sigma_x_stderr});
   return pts;
 }
 
@@ -115,7 +116,8 @@ double bed_vertex_at(const FrequencyResult& L, const FrequencyResult& C, const F
 }  // namespace
 
 void pool(FrequencyResult& into, const FrequencyResult& more) {
-  const double n1 = static_cast<double>(into.replicates.size()), n2 = static_cast<double>(more.replicates.size());
+  const double n1 = static_cast<double>(into.replicates.size()),
+               n2 = static_cast<double>(more.replicates.size());
   if (n2 == 0) return;
   into.eme = (into.eme * n1 + more.eme * n2) / (n1 + n2);
   into.impacts += more.impacts;
@@ -239,12 +241,15 @@ void Objective::simulate(const DesignPoint& p, const Design& d, const std::vecto
   // Pool in replicate order, so the numbers do not depend on the thread count.
   for (size_t j = 0, t = 0; j < jobs.size(); ++j) {
     std::vector<RunResult> reps;
-    for (; t < static_cast<size_t>(n) && job_of[t] == static_cast<int>(j); ++t) reps.push_back(std::move(results[t]));
+    for (; t < static_cast<size_t>(n) && job_of[t] == static_cast<int>(j); ++t)
+      reps.push_back(std::move(results[t]));
     if (reps.empty()) continue;
     const FrequencyResult more = frequency_result(*design_of[j], jobs[j].frequency, std::move(reps));
     FrequencyResult& into = (jobs[j].guard ? guard_cache_ : freq_cache_)[{p, jobs[j].frequency}];
-    if (into.replicates.empty()) into = more;
-    else pool(into, more);
+    if (into.replicates.empty())
+      into = more;
+    else
+      pool(into, more);
   }
 }
 
@@ -321,8 +326,10 @@ void Objective::sample(Evaluation& e, const Design& d, std::vector<double> f,
       if (const double z = warm_zeta(e, d, x); z > 0) warm_zeta_[{e.point, x}] = z;
     auto it = freq_cache_.find({e.point, x});
     const int got = it == freq_cache_.end() ? 0 : static_cast<int>(it->second.replicates.size());
-    if (got < screen) jobs.push_back({x, got, screen - got});
-    else ++hits_;
+    if (got < screen)
+      jobs.push_back({x, got, screen - got});
+    else
+      ++hits_;
   }
   // Samples it already has come up to `screen` seeds under their own keys, in the same round.
   bool topped = false;
@@ -392,7 +399,8 @@ void Objective::settle(Evaluation& e, const Design& d) {
     // gets the rest of the replicates.
     double top = -1, top_se = 0;
     for (const FrequencyResult& s : e.samples)
-      if (static_cast<int>(s.replicates.size()) >= reps && s.sigma_x > top) top = s.sigma_x, top_se = s.sigma_x_stderr;
+      if (static_cast<int>(s.replicates.size()) >= reps && s.sigma_x > top)
+        top = s.sigma_x, top_se = s.sigma_x_stderr;
     if (top < 0) {
       const int i = argmax(e.samples);
       top = e.samples[i].sigma_x;
@@ -401,7 +409,8 @@ void Objective::settle(Evaluation& e, const Design& d) {
     std::vector<Job> jobs;
     for (const FrequencyResult& s : e.samples) {
       const int got = static_cast<int>(s.replicates.size());
-      if (got < reps && s.sigma_x >= top - z * std::hypot(s.sigma_x_stderr, top_se)) jobs.push_back({s.frequency, got, reps - got});
+      if (got < reps && s.sigma_x >= top - z * std::hypot(s.sigma_x_stderr, top_se))
+        jobs.push_back({s.frequency, got, reps - got});
     }
     if (jobs.empty()) return;
     const int before = runs_;
@@ -431,7 +440,8 @@ void Objective::finish(Evaluation& e) const {
   e.replicates = static_cast<int>(s.replicates.size());
   e.peak_fitted = false;
   if (opt_.peak.estimate == PeakEstimate::fit && e.vertex <= 0) {
-    const PeakFit fit = fit_peak(peak_points(e.samples, most), opt_.peak.step * base_.structure.natural_frequency);
+    const PeakFit fit =
+        fit_peak(peak_points(e.samples, most), opt_.peak.step * base_.structure.natural_frequency);
     if (fit.used) {
       e.ratio = fit.value / e.sigma_x0_max;
       e.ratio_stderr = fit.se / e.sigma_x0_max;
@@ -688,7 +698,8 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   return out;
 }
 
-std::vector<FrequencyResult> Objective::at_frequencies(const DesignPoint& p0, const std::vector<double>& f, int replicates) {
+std::vector<FrequencyResult> Objective::at_frequencies(const DesignPoint& p0, const std::vector<double>& f,
+                                                       int replicates) {
   const DesignPoint p = rounded(p0);
   const Design d = design_at(p);
   const int want = replicates > 0 ? replicates : d.simulation.replicates;
@@ -699,8 +710,10 @@ std::vector<FrequencyResult> Objective::at_frequencies(const DesignPoint& p0, co
     bool dup = false;
     for (const Job& j : jobs) dup |= j.frequency == x;
     if (dup) continue;
-    if (got < want) jobs.push_back({x, got, want - got});
-    else ++hits_;
+    if (got < want)
+      jobs.push_back({x, got, want - got});
+    else
+      ++hits_;
   }
   simulate(p, d, jobs);
   std::vector<FrequencyResult> out;
@@ -750,6 +763,8 @@ std::vector<const Evaluation*> Objective::evaluations() const {
   return v;
 }
 
-double Objective::mean_evaluation_seconds() const { return evals_ ? eval_seconds_ / evals_ : 0; }
+double Objective::mean_evaluation_seconds() const {
+  return evals_ ? eval_seconds_ / evals_ : 0;
+}
 
 }  // namespace pdamp::opt

@@ -42,8 +42,8 @@
 #include <tuple>
 #include <vector>
 
-#include "optimize/peak_fit.h"
 #include "exec/runner.h"
+#include "optimize/peak_fit.h"
 #include "optimize/search_spec.h"
 #include "sim/design.h"
 #include "sim/run.h"
@@ -64,20 +64,20 @@ struct DesignPoint {
 
 struct Evaluation {
   DesignPoint point;
-  double ratio = 0, ratio_stderr = 0;  // R and its standard error
-  double peak_frequency = 0;           // where the largest sample is [Hz]
-  double sigma_x0_max = 0;             // bare band maximum at this amplitude [m]
+  double ratio = 0, ratio_stderr = 0;    // R and its standard error
+  double peak_frequency = 0;             // where the largest sample is [Hz]
+  double sigma_x0_max = 0;               // bare band maximum at this amplitude [m]
   std::vector<FrequencyResult> samples;  // every frequency measured for this point, ascending
   std::vector<FrequencyResult> guards;   // the guard runs, ascending (not samples: one seed, a
                                          // coarse window, never pooled with a full run)
-  bool grid_fallback = false;          // the response was not single-peaked: a grid was used
+  bool grid_fallback = false;            // the response was not single-peaked: a grid was used
   double vertex = 0;  // a bed's last sample, where R is read (PeakSpec::vertex_replicates) [Hz]; 0: none
-  bool peak_fitted = false;            // R is a parabola's maximum (peak.estimate = fit), not a sample's
+  bool peak_fitted = false;  // R is a parabola's maximum (peak.estimate = fit), not a sample's
   bool peak_at_band_edge = false;
-  int replicates = 0;                  // at the peak frequency (more after top_up)
-  int runs = 0;                        // simulations this point cost
+  int replicates = 0;  // at the peak frequency (more after top_up)
+  int runs = 0;        // simulations this point cost
   double wall_seconds = 0;
-  int index = -1;                      // order of first evaluation in this Objective
+  int index = -1;  // order of first evaluation in this Objective
 };
 
 // The sample that decides R: the one at the peak frequency, the one with the most replicates
@@ -116,7 +116,8 @@ class Objective {
 
   // sigma_x at given frequencies with at least `replicates` replicates each (0: the design's);
   // cached, so the peak search's samples are reused.
-  std::vector<FrequencyResult> at_frequencies(const DesignPoint& p, const std::vector<double>& f, int replicates = 0);
+  std::vector<FrequencyResult> at_frequencies(const DesignPoint& p, const std::vector<double>& f,
+                                              int replicates = 0);
 
   // Adds `extra` replicates, continuing the seed sequence, at the frequencies whose samples are
   // within the noise of the maximum, and recomputes R. Returns the number of runs it cost.

@@ -16,8 +16,8 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-constexpr double kGap = 1e-3;   // d < dx is enforced as dx >= d (1 + kGap)
-constexpr double kRes = 1e-6;   // lengths are searched on a 1 micrometre grid (objective.h)
+constexpr double kGap = 1e-3;  // d < dx is enforced as dx >= d (1 + kGap)
+constexpr double kRes = 1e-6;  // lengths are searched on a 1 micrometre grid (objective.h)
 
 double cavity_volume_at(const Design& d, double dx) {
   const ContainerSpec& c = d.container;
@@ -37,8 +37,12 @@ double length_for_filling(const Design& d, int n, double dp, double fmax) {
   return v / (c.width * c.height);
 }
 
-double ceil_res(double x) { return std::ceil(x / kRes - 1e-9) * kRes; }
-double floor_res(double x) { return std::floor(x / kRes + 1e-9) * kRes; }
+double ceil_res(double x) {
+  return std::ceil(x / kRes - 1e-9) * kRes;
+}
+double floor_res(double x) {
+  return std::floor(x / kRes + 1e-9) * kRes;
+}
 
 // The phase of the first evaluation of p ("search" where the history does not have it).
 std::string phase_of(const std::vector<HistoryEntry>& history, const DesignPoint& p) {
@@ -72,11 +76,15 @@ std::vector<std::string> violations(const Design& d, const SearchSpec& s, const 
   std::vector<std::string> v;
   const ContainerSpec& c = d.container;
   const double width = c.shape == ContainerShape::cylinder ? p.length : c.width;
-  if (!(p.diameter < p.length)) v.push_back(fmt::format("d = {:.6g} m is not less than dx = {:.6g} m", p.diameter, p.length));
-  if (!(p.diameter < width)) v.push_back(fmt::format("d = {:.6g} m is not less than dy = {:.6g} m", p.diameter, width));
-  if (!(p.diameter < c.height)) v.push_back(fmt::format("d = {:.6g} m is not less than dz = {:.6g} m", p.diameter, c.height));
+  if (!(p.diameter < p.length))
+    v.push_back(fmt::format("d = {:.6g} m is not less than dx = {:.6g} m", p.diameter, p.length));
+  if (!(p.diameter < width))
+    v.push_back(fmt::format("d = {:.6g} m is not less than dy = {:.6g} m", p.diameter, width));
+  if (!(p.diameter < c.height))
+    v.push_back(fmt::format("d = {:.6g} m is not less than dz = {:.6g} m", p.diameter, c.height));
   const double phi = filling_at(d, p.length, p.count, p.diameter);
-  if (phi > s.filling_max * (1 + 1e-9)) v.push_back(fmt::format("filling ratio {:.4f} above {}", phi, s.filling_max));
+  if (phi > s.filling_max * (1 + 1e-9))
+    v.push_back(fmt::format("filling ratio {:.4f} above {}", phi, s.filling_max));
   if (p.density < s.density.lo * (1 - 1e-9) || p.density > s.density.hi * (1 + 1e-9))
     v.push_back(fmt::format("density {:.6g} outside [{}, {}] kg/m^3", p.density, s.density.lo, s.density.hi));
   const double mu = p.count * d.container.units * p.density * std::numbers::pi / 6 * std::pow(p.diameter, 3) /
@@ -90,8 +98,8 @@ std::vector<std::string> violations(const Design& d, const SearchSpec& s, const 
   return v;
 }
 
-const Evaluation* lower_than(const std::vector<const Evaluation*>& all, const Evaluation& current, double noise_factor,
-                             const std::function<bool(const Evaluation&)>& eligible) {
+const Evaluation* lower_than(const std::vector<const Evaluation*>& all, const Evaluation& current,
+                             double noise_factor, const std::function<bool(const Evaluation&)>& eligible) {
   const Evaluation* best = nullptr;
   for (const Evaluation* e : all)
     if (!(e->point == current.point) && eligible(*e) &&
@@ -105,7 +113,8 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
   const auto t0 = Clock::now();
   auto phase_end = [&](double fraction) {
     if (!(s.time_limit > 0)) return Clock::time_point::max();
-    return t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(fraction * s.time_limit));
+    return t0 + std::chrono::duration_cast<Clock::duration>(
+                    std::chrono::duration<double>(fraction * s.time_limit));
   };
   auto seconds = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
   auto stopped = [&] { return o.stop && o.stop->load(); };
@@ -126,8 +135,8 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
   res.design = search_design(d0, s);
   const Design& d = res.design;
   const double a = d.excitation.amplitude;
-  const BandPeak bare =
-      sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency, d.structure.damping_ratio, a);
+  const BandPeak bare = sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi,
+                                          d.structure.natural_frequency, d.structure.damping_ratio, a);
   res.sigma_x0_max = bare.sigma;
   const double sigma0 = bare.sigma;
 
@@ -186,9 +195,10 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
       if (cs.note.empty() && dx_lo <= dx_hi) {
         const double hold = length_to_hold(d, n, dp, dx_lo, dx_hi);
         if (hold > dx_lo) {
-          res.notes.push_back(fmt::format("N = {}: the lower bound on dx is raised from {:.4g} to {:.4g} mm, the "
-                                          "shortest cavity that holds {} particles of {:.4g} mm",
-                                          n, 1e3 * dx_lo, 1e3 * hold, n, 1e3 * dp));
+          res.notes.push_back(
+              fmt::format("N = {}: the lower bound on dx is raised from {:.4g} to {:.4g} mm, the "
+                          "shortest cavity that holds {} particles of {:.4g} mm",
+                          n, 1e3 * dx_lo, 1e3 * hold, n, 1e3 * dp));
           cs.clamped_from = dx_lo;
           dx_lo = hold;  // +inf: the count is skipped below
         }
@@ -207,7 +217,8 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
         if (fresh) record(e, "search");
         return Sample{e.ratio, e.ratio_stderr, fresh};
       };
-      pb.constraints.push_back([dp, sigma0](const std::vector<double>& x) { return (dp * (1 + kGap) - x[0]) / sigma0; });
+      pb.constraints.push_back(
+          [dp, sigma0](const std::vector<double>& x) { return (dp * (1 + kGap) - x[0]) / sigma0; });
       pb.constraints.push_back([&d, &s, n, dp](const std::vector<double>& x) {
         return (filling_at(d, x[0], n, dp) - s.filling_max) / s.filling_max;
       });
@@ -235,17 +246,18 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
         if (fresh) record(e, "search");
         return Sample{e.ratio, e.ratio_stderr, fresh};
       };
-      pb.constraints.push_back([sigma0](const std::vector<double>& x) { return (x[1] * (1 + kGap) - x[0]) / sigma0; });
+      pb.constraints.push_back(
+          [sigma0](const std::vector<double>& x) { return (x[1] * (1 + kGap) - x[0]) / sigma0; });
       pb.constraints.push_back([&d, &s, n](const std::vector<double>& x) {
         return (filling_at(d, x[0], n, x[1]) - s.filling_max) / s.filling_max;
       });
     }
     if (cs.note.empty() && !std::isfinite(dx_lo))
-      cs.note = fmt::format("no dx up to the bound {:.4g} mm holds {} particles of {:.4g} mm", 1e3 * s.length.hi, n,
-                            1e3 * cs.diameter);
+      cs.note = fmt::format("no dx up to the bound {:.4g} mm holds {} particles of {:.4g} mm",
+                            1e3 * s.length.hi, n, 1e3 * cs.diameter);
     else if (cs.note.empty() && dx_lo > dx_hi)
-      cs.note = fmt::format("needs dx >= {:.4g} mm (d < dx, filling <= {}), above the bound {:.4g} mm", 1e3 * dx_lo,
-                            s.filling_max, 1e3 * s.length.hi);
+      cs.note = fmt::format("needs dx >= {:.4g} mm (d < dx, filling <= {}), above the bound {:.4g} mm",
+                            1e3 * dx_lo, s.filling_max, 1e3 * s.length.hi);
     count_bounds.push_back({dx_lo, dx_hi});
     if (!cs.note.empty()) {
       res.notes.push_back(fmt::format("N = {} skipped: {}", n, cs.note));
@@ -265,7 +277,8 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
                        ? end
                        : end - std::chrono::duration_cast<Clock::duration>(
                                    std::chrono::duration<double>(obj.mean_evaluation_seconds()));
-    if (!guarded([&] { cs.outcome = minimize(pb, s.algorithm, lim); })) cs.outcome.stop_reason = "stopped by signal";
+    if (!guarded([&] { cs.outcome = minimize(pb, s.algorithm, lim); }))
+      cs.outcome.stop_reason = "stopped by signal";
     evals_left -= cs.outcome.evaluations;
     res.stop_reason = cs.outcome.stop_reason;
     res.counts.push_back(std::move(cs));
@@ -338,8 +351,9 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
       sl.deadline = phase_end(0.85);
       sl.on_eval = record;
       const double step = s.robustness.clearance_step > 0 ? s.robustness.clearance_step : 0.5 * sigma0;
-      const double lo = s.material == Material::fixed ? count_bounds[count_index].first
-                                                      : ceil_res(std::max(s.length.lo, opt_point.diameter * (1 + kGap)));
+      const double lo = s.material == Material::fixed
+                            ? count_bounds[count_index].first
+                            : ceil_res(std::max(s.length.lo, opt_point.diameter * (1 + kGap)));
       if (!guarded([&] {
             res.clearance = clearance_margin(obj, *obj.find(opt_point), lo, count_bounds[count_index].second,
                                              s.robustness.tolerance, step, 2 * len_tol, sl);
@@ -353,8 +367,8 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
       sl.deadline = phase_end(0.95);
       sl.on_eval = record;
       res.have_amplitude = guarded([&] {
-        res.amplitude =
-            amplitude_margin(obj, *obj.find(opt_point), s.robustness.tolerance, s.robustness.amplitude_factor, sl);
+        res.amplitude = amplitude_margin(obj, *obj.find(opt_point), s.robustness.tolerance,
+                                         s.robustness.amplitude_factor, sl);
       });
       if (res.amplitude.truncated) res.notes.push_back("amplitude scan cut short by the time limit");
     }
@@ -367,14 +381,15 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
   //     lower it becomes the optimum and the margins are scanned again around it.
   for (int round = 0; round < std::max(1, s.confirm_candidates) && !stopped(); ++round) {
     const Evaluation& cur = *obj.find(opt_point);
-    const Evaluation* challenger = lower_than(obj.evaluations(), cur, s.noise_factor, [&](const Evaluation& e) {
-      return e.point.amplitude == a && violations(d, s, e.point).empty();
-    });
+    const Evaluation* challenger = lower_than(
+        obj.evaluations(), cur, s.noise_factor,
+        [&](const Evaluation& e) { return e.point.amplitude == a && violations(d, s, e.point).empty(); });
     if (!challenger) break;
     if (!fits(phase_end(0.9))) {
-      res.notes.push_back(fmt::format("an evaluation reads lower than the optimum (R = {:.4f} at dx = {:.6g} mm) but "
-                                      "the time limit leaves no room to confirm it",
-                                      challenger->ratio, 1e3 * challenger->point.length));
+      res.notes.push_back(
+          fmt::format("an evaluation reads lower than the optimum (R = {:.4f} at dx = {:.6g} mm) but "
+                      "the time limit leaves no room to confirm it",
+                      challenger->ratio, 1e3 * challenger->point.length));
       break;
     }
     const DesignPoint cp = challenger->point;
@@ -394,9 +409,10 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
     c.chosen = holds_up;
     if (holds_up) {
       for (Confirmation& q : res.confirmations) q.chosen = false;
-      res.notes.push_back(fmt::format("the {} phase found a better design than the search (R = {:.4f} against {:.4f} "
-                                      "on pooled seeds): it is the optimum, its margins scanned around it",
-                                      phase_of(res.history, cp), ce.ratio, obj.find(opt_point)->ratio));
+      res.notes.push_back(
+          fmt::format("the {} phase found a better design than the search (R = {:.4f} against {:.4f} "
+                      "on pooled seeds): it is the optimum, its margins scanned around it",
+                      phase_of(res.history, cp), ce.ratio, obj.find(opt_point)->ratio));
       opt_point = cp;
       robustness();
     }
@@ -412,8 +428,10 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
     if (Clock::now() + std::chrono::duration<double>(per_freq * s.curve_points) <= phase_end(1.0)) {
       guarded([&] {
         // Off the peak the curve is for the eye: screened with the screening replicates only.
-        const int screen = s.peak.screen > 0 ? std::min(s.peak.screen, d.simulation.replicates) : d.simulation.replicates;
-        for (FrequencyResult& r : obj.at_frequencies(opt_point, band_frequencies(d, s.curve_points), screen)) {
+        const int screen =
+            s.peak.screen > 0 ? std::min(s.peak.screen, d.simulation.replicates) : d.simulation.replicates;
+        for (FrequencyResult& r :
+             obj.at_frequencies(opt_point, band_frequencies(d, s.curve_points), screen)) {
           bool have = false;
           for (const FrequencyResult& q : res.response) have |= q.frequency == r.frequency;
           if (!have) res.response.push_back(std::move(r));
@@ -430,23 +448,25 @@ OptimizeResult optimize_design(const Design& d0, const SearchSpec& s, const RunO
     if (r.sigma_x > top) top = r.sigma_x, top_se = r.sigma_x_stderr;
   res.response_max_ratio = top / be.sigma_x0_max;
   if (top - be.ratio * be.sigma_x0_max > 2 * std::hypot(top_se, be.ratio_stderr * be.sigma_x0_max))
-    res.notes.push_back(fmt::format("the band grid found a sample above the peak search's maximum: R is at least {:.4f}",
-                                    res.response_max_ratio));
+    res.notes.push_back(
+        fmt::format("the band grid found a sample above the peak search's maximum: R is at least {:.4f}",
+                    res.response_max_ratio));
   if (be.peak_at_band_edge) res.notes.push_back("the optimum's response peaks at the band's edge");
 
   res.best.eval = be;
   if (const FrequencyResult* top = deciding_sample(be); top && top->unsettled > 0) {
     res.best.settled = false;
-    res.notes.push_back(fmt::format("NOT SETTLED: {} of the optimum's {} runs at its peak still trend at the end of "
-                                    "the settling budget (simulation.settle_periods): R is not of the steady state",
-                                    top->unsettled, top->replicates.size()));
+    res.notes.push_back(
+        fmt::format("NOT SETTLED: {} of the optimum's {} runs at its peak still trend at the end of "
+                    "the settling budget (simulation.settle_periods): R is not of the steady state",
+                    top->unsettled, top->replicates.size()));
   }
   const DesignPoint& p = be.point;
   res.best.gap_clearance = p.clearance();
   res.best.gap_clearance_normalized = p.clearance() / be.sigma_x0_max;
   res.best.filling_ratio = filling_at(d, p.length, p.count, p.diameter);
-  res.best.mass_ratio = p.count * d.container.units * p.density * std::numbers::pi / 6 * std::pow(p.diameter, 3) /
-                        d.structure.mass;
+  res.best.mass_ratio = p.count * d.container.units * p.density * std::numbers::pi / 6 *
+                        std::pow(p.diameter, 3) / d.structure.mass;
   res.best.violations = violations(d, s, p);
   res.best.feasible = res.best.violations.empty();
   // On a bound the designer set: within the search's length tolerance of search.length's ends

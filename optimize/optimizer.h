@@ -36,8 +36,8 @@
 namespace pdamp::opt {
 
 struct HistoryEntry {
-  int index = 0;       // evaluation order (fresh evaluations only)
-  std::string phase;   // "search", "clearance", "amplitude"
+  int index = 0;      // evaluation order (fresh evaluations only)
+  std::string phase;  // "search", "clearance", "amplitude"
   DesignPoint point;
   double ratio = 0, ratio_stderr = 0, peak_frequency = 0;
   double best_so_far = 0;  // best feasible R of the search so far
@@ -49,7 +49,7 @@ struct HistoryEntry {
 struct CountSearch {
   int count = 0;
   bool feasible = false;
-  std::string note;  // why a count was skipped
+  std::string note;                  // why a count was skipped
   double diameter = 0, density = 0;  // fixed material: what N implies
   double clamped_from = 0;  // > 0: search.length's lower bound, raised to what holds the particles [m]
   Outcome outcome;
@@ -61,7 +61,7 @@ struct Optimum {
   double filling_ratio = 0, mass_ratio = 0;
   bool feasible = false;
   std::vector<std::string> violations;  // empty when feasible
-  bool settled = true;  // every run of the sample that decides R settled
+  bool settled = true;                  // every run of the sample that decides R settled
   std::string found_in = "search";      // the phase whose evaluation it is: search, clearance, amplitude
   // Where the optimum sits on a bound of the search a designer can widen ("search.length lower
   // bound 10 mm"), one entry per bound; empty when it is inside.
@@ -90,11 +90,11 @@ struct OptimizeResult {
   bool have_amplitude = false;
   std::vector<FrequencyResult> response;  // the optimum over the band (samples and the curve grid)
   double response_max_ratio = 0;          // largest sample of the response curve / sigma_x0 max
-  std::vector<Evaluation> line;            // evaluations on the optimum's clearance line, ascending
+  std::vector<Evaluation> line;           // evaluations on the optimum's clearance line, ascending
   std::vector<HistoryEntry> history;
   std::vector<Confirmation> confirmations;  // in the order confirmed (lowest search reading first)
   bool confirmation_cut = false;            // the time limit stopped it before every candidate
-  std::vector<std::uint64_t> seeds;  // replicates 0 .. replicates + confirm_replicates - 1
+  std::vector<std::uint64_t> seeds;         // replicates 0 .. replicates + confirm_replicates - 1
   int evaluations = 0, simulations = 0, cache_hits = 0;
   double sigma_x0_max = 0;
   double wall_seconds = 0;
@@ -106,9 +106,9 @@ struct RunOptions {
   int threads = 0;
   const std::atomic<bool>* stop = nullptr;
   Runner* runner = nullptr;  // where the runs go (ObjectiveOptions::runner); null: `threads` here
-  bool amplitude = true;  // amplitude scan (if the spec asks for it)
-  bool curve = true;      // response curve of the optimum over the band
-  std::optional<double> start_clearance;  // [m]; default: the design's own
+  bool amplitude = true;     // amplitude scan (if the spec asks for it)
+  bool curve = true;         // response curve of the optimum over the band
+  std::optional<double> start_clearance;                                    // [m]; default: the design's own
   std::function<void(const HistoryEntry&, const OptimizeResult&)> on_eval;  // progress
 };
 
@@ -117,8 +117,8 @@ std::vector<std::string> violations(const Design& d, const SearchSpec& s, const 
 
 // Of `all`, the eligible evaluation with the lowest R among those that read lower than `current`
 // by more than the noise (2 noise_factor combined standard errors); null when none does.
-const Evaluation* lower_than(const std::vector<const Evaluation*>& all, const Evaluation& current, double noise_factor,
-                             const std::function<bool(const Evaluation&)>& eligible);
+const Evaluation* lower_than(const std::vector<const Evaluation*>& all, const Evaluation& current,
+                             double noise_factor, const std::function<bool(const Evaluation&)>& eligible);
 
 OptimizeResult optimize_design(const Design& d, const SearchSpec& s, const RunOptions& o = {});
 

@@ -17,8 +17,8 @@ struct Line {
   double x(double u) const { return log ? std::exp(u) : u; }
 };
 
-Margin scan(Objective& obj, const Evaluation& opt, const Line& line, double tolerance, double step_u, double res_u,
-            const ScanLimits& lim, const char* phase) {
+Margin scan(Objective& obj, const Evaluation& opt, const Line& line, double tolerance, double step_u,
+            double res_u, const ScanLimits& lim, const char* phase) {
   Margin m;
   m.tolerance = tolerance;
   m.threshold = opt.ratio * (1 + tolerance);
@@ -45,8 +45,9 @@ Margin scan(Objective& obj, const Evaluation& opt, const Line& line, double tole
       std::vector<std::pair<double, const Evaluation*>> side_pts;
       for (const auto& [u, e] : pts)
         if ((u - u0) * dir > 0) side_pts.push_back({u, e});
-      std::sort(side_pts.begin(), side_pts.end(),
-                [&](const auto& a, const auto& b) { return std::fabs(a.first - u0) < std::fabs(b.first - u0); });
+      std::sort(side_pts.begin(), side_pts.end(), [&](const auto& a, const auto& b) {
+        return std::fabs(a.first - u0) < std::fabs(b.first - u0);
+      });
       for (const auto& [u, e] : side_pts) {
         if (e->ratio > m.threshold) {
           have_out = true;
@@ -91,7 +92,8 @@ Margin scan(Objective& obj, const Evaluation& opt, const Line& line, double tole
         break;
       }
       const bool out_of_time =
-          std::chrono::steady_clock::now() + std::chrono::duration<double>(obj.mean_evaluation_seconds()) > lim.deadline;
+          std::chrono::steady_clock::now() + std::chrono::duration<double>(obj.mean_evaluation_seconds()) >
+          lim.deadline;
       if (m.evaluations >= budget || out_of_time) {
         m.truncated = m.truncated || out_of_time;
         close("budget");
@@ -113,17 +115,21 @@ Margin scan(Objective& obj, const Evaluation& opt, const Line& line, double tole
   m.high_width = widths[1];
   m.low_bracketed = bracketed[0];
   m.high_bracketed = bracketed[1];
-  if (bracketed[0] && bracketed[1]) m.steeper = (u0 - edge[0]) < (edge[1] - u0) ? "low" : "high";
-  else if (bracketed[0]) m.steeper = "low";
-  else if (bracketed[1]) m.steeper = "high";
-  for (const auto& [u, e] : pts) m.points.push_back({line.x(u), e->ratio, e->ratio_stderr, e->ratio <= m.threshold});
+  if (bracketed[0] && bracketed[1])
+    m.steeper = (u0 - edge[0]) < (edge[1] - u0) ? "low" : "high";
+  else if (bracketed[0])
+    m.steeper = "low";
+  else if (bracketed[1])
+    m.steeper = "high";
+  for (const auto& [u, e] : pts)
+    m.points.push_back({line.x(u), e->ratio, e->ratio_stderr, e->ratio <= m.threshold});
   return m;
 }
 
 }  // namespace
 
-Margin clearance_margin(Objective& obj, const Evaluation& opt, double length_lo, double length_hi, double tolerance,
-                        double step, double resolution, const ScanLimits& lim) {
+Margin clearance_margin(Objective& obj, const Evaluation& opt, double length_lo, double length_hi,
+                        double tolerance, double step, double resolution, const ScanLimits& lim) {
   const DesignPoint o = opt.point;
   Line line;
   line.x0 = o.clearance();
@@ -137,7 +143,8 @@ Margin clearance_margin(Objective& obj, const Evaluation& opt, double length_lo,
   };
   line.on_line = [o](const Evaluation& e, double& x) {
     const DesignPoint& p = e.point;
-    if (p.count != o.count || p.diameter != o.diameter || p.density != o.density || p.amplitude != o.amplitude)
+    if (p.count != o.count || p.diameter != o.diameter || p.density != o.density ||
+        p.amplitude != o.amplitude)
       return false;
     x = p.clearance();
     return true;
@@ -145,7 +152,8 @@ Margin clearance_margin(Objective& obj, const Evaluation& opt, double length_lo,
   return scan(obj, opt, line, tolerance, step, resolution, lim, "clearance");
 }
 
-Margin amplitude_margin(Objective& obj, const Evaluation& opt, double tolerance, double factor, const ScanLimits& lim) {
+Margin amplitude_margin(Objective& obj, const Evaluation& opt, double tolerance, double factor,
+                        const ScanLimits& lim) {
   const DesignPoint o = opt.point;
   Line line;
   line.log = true;
@@ -159,7 +167,8 @@ Margin amplitude_margin(Objective& obj, const Evaluation& opt, double tolerance,
   };
   line.on_line = [o](const Evaluation& e, double& x) {
     const DesignPoint& p = e.point;
-    if (p.count != o.count || p.diameter != o.diameter || p.density != o.density || p.length != o.length) return false;
+    if (p.count != o.count || p.diameter != o.diameter || p.density != o.density || p.length != o.length)
+      return false;
     x = p.amplitude / o.amplitude;
     return true;
   };

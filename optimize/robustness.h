@@ -35,10 +35,10 @@ struct Margin {
   // "budget" (evaluations or time ran out before R left the tolerance).
   std::string low_end, high_end;
   double low_width = 0, high_width = 0;  // width of the final bracket (x units)
-  std::string steeper;                  // "low", "high", or "" when neither side is bracketed
-  std::vector<ScanPoint> points;        // every point on the line through the optimum, ascending
-  int evaluations = 0;                  // fresh evaluations the scan cost
-  bool truncated = false;               // stopped by the time budget
+  std::string steeper;                   // "low", "high", or "" when neither side is bracketed
+  std::vector<ScanPoint> points;         // every point on the line through the optimum, ascending
+  int evaluations = 0;                   // fresh evaluations the scan cost
+  bool truncated = false;                // stopped by the time budget
 };
 
 struct ScanLimits {
@@ -49,11 +49,12 @@ struct ScanLimits {
 
 // Clearance scan through `opt` (N, d, rho, a held) over lengths [length_lo, length_hi].
 // step: first step [m]; resolution: stop bisecting below this [m].
-Margin clearance_margin(Objective& obj, const Evaluation& opt, double length_lo, double length_hi, double tolerance,
-                        double step, double resolution, const ScanLimits& lim);
+Margin clearance_margin(Objective& obj, const Evaluation& opt, double length_lo, double length_hi,
+                        double tolerance, double step, double resolution, const ScanLimits& lim);
 
 // Amplitude scan through `opt` (dx, N, d, rho held): factors a / a_opt stepping by `factor`
 // (geometric), within [1 / factor^4, factor^4].
-Margin amplitude_margin(Objective& obj, const Evaluation& opt, double tolerance, double factor, const ScanLimits& lim);
+Margin amplitude_margin(Objective& obj, const Evaluation& opt, double tolerance, double factor,
+                        const ScanLimits& lim);
 
 }  // namespace pdamp::opt

@@ -16,13 +16,20 @@ using Clock = std::chrono::steady_clock;
 
 const char* result_name(nlopt::result r) {
   switch (r) {
-    case nlopt::SUCCESS: return "success";
-    case nlopt::STOPVAL_REACHED: return "stopval reached";
-    case nlopt::FTOL_REACHED: return "ftol reached";
-    case nlopt::XTOL_REACHED: return "xtol reached";
-    case nlopt::MAXEVAL_REACHED: return "maxeval reached";
-    case nlopt::MAXTIME_REACHED: return "maxtime reached";
-    default: return "other";
+    case nlopt::SUCCESS:
+      return "success";
+    case nlopt::STOPVAL_REACHED:
+      return "stopval reached";
+    case nlopt::FTOL_REACHED:
+      return "ftol reached";
+    case nlopt::XTOL_REACHED:
+      return "xtol reached";
+    case nlopt::MAXEVAL_REACHED:
+      return "maxeval reached";
+    case nlopt::MAXTIME_REACHED:
+      return "maxtime reached";
+    default:
+      return "other";
   }
 }
 
@@ -33,8 +40,8 @@ struct Run {
   const Problem& p;
   const Limits& lim;
   const std::function<void(const Step&)>& on_step;
-  std::vector<int> free;      // indices of the variables that are not fixed
-  std::vector<double> full;   // a full-length point, fixed variables filled in
+  std::vector<int> free;     // indices of the variables that are not fixed
+  std::vector<double> full;  // a full-length point, fixed variables filled in
   Outcome out;
   double best = std::numeric_limits<double>::infinity(), best_se = 0;
   double worst = -std::numeric_limits<double>::infinity();
@@ -44,7 +51,8 @@ struct Run {
 
   std::vector<double> expand(const std::vector<double>& y) {
     std::vector<double> x = full;
-    for (size_t k = 0; k < free.size(); ++k) x[free[k]] = std::clamp(y[k], p.lower[free[k]], p.upper[free[k]]);
+    for (size_t k = 0; k < free.size(); ++k)
+      x[free[k]] = std::clamp(y[k], p.lower[free[k]], p.upper[free[k]]);
     return x;
   }
   double violation(const std::vector<double>& x) const {
@@ -55,12 +63,15 @@ struct Run {
   // Sets out.stop_reason when a limit of ours is reached.
   bool limit_reached() {
     if (!out.stop_reason.empty()) return true;
-    if (lim.stop && lim.stop->load()) out.stop_reason = "stopped by signal";
-    else if (out.evaluations >= lim.max_evals) out.stop_reason = fmt::format("max_evals ({}) reached", lim.max_evals);
-    else if (Clock::now() >= lim.deadline) out.stop_reason = "time limit reached";
+    if (lim.stop && lim.stop->load())
+      out.stop_reason = "stopped by signal";
+    else if (out.evaluations >= lim.max_evals)
+      out.stop_reason = fmt::format("max_evals ({}) reached", lim.max_evals);
+    else if (Clock::now() >= lim.deadline)
+      out.stop_reason = "time limit reached";
     else if (lim.stall > 0 && !grid && since_improvement >= lim.stall)
-      out.stop_reason = fmt::format("no improvement beyond {} standard error(s) in {} evaluations", lim.noise_factor,
-                                    lim.stall);
+      out.stop_reason = fmt::format("no improvement beyond {} standard error(s) in {} evaluations",
+                                    lim.noise_factor, lim.stall);
     return !out.stop_reason.empty();
   }
   // The value NLopt sees at x (full length). Throws nlopt::forced_stop to end the search.
@@ -86,8 +97,10 @@ struct Run {
     if (!std::isfinite(s.value)) s.value = std::numeric_limits<double>::max();
     if (!out.found || s.value < best) {
       const bool real = !out.found || s.value < best - lim.noise_factor * std::hypot(s.se, best_se);
-      if (real) since_improvement = 0;
-      else if (s.fresh) ++since_improvement;
+      if (real)
+        since_improvement = 0;
+      else if (s.fresh)
+        ++since_improvement;
       best = s.value;
       best_se = s.se;
       out.x = x;
@@ -121,7 +134,8 @@ double nlopt_constraint(const std::vector<double>& y, std::vector<double>& /*gra
 void grid_scan(Run& r) {
   const int n = static_cast<int>(r.free.size());
   const int per_axis =
-      n == 1 ? r.lim.max_evals : std::max(2, static_cast<int>(std::floor(std::pow(r.lim.max_evals, 1.0 / n) + 1e-9)));
+      n == 1 ? r.lim.max_evals
+             : std::max(2, static_cast<int>(std::floor(std::pow(r.lim.max_evals, 1.0 / n) + 1e-9)));
   std::vector<int> idx(n, 0);
   for (;;) {
     std::vector<double> y(n);
@@ -140,7 +154,8 @@ void grid_scan(Run& r) {
 
 }  // namespace
 
-Outcome minimize(const Problem& p, Algorithm a, const Limits& lim, const std::function<void(const Step&)>& on_step) {
+Outcome minimize(const Problem& p, Algorithm a, const Limits& lim,
+                 const std::function<void(const Step&)>& on_step) {
   const size_t n = p.lower.size();
   if (p.upper.size() != n || p.start.size() != n || (!p.step.empty() && p.step.size() != n) ||
       (!p.xtol.empty() && p.xtol.size() != n))
@@ -149,7 +164,8 @@ Outcome minimize(const Problem& p, Algorithm a, const Limits& lim, const std::fu
   Run r(p, lim, on_step);
   r.full.resize(n);
   for (size_t i = 0; i < n; ++i) {
-    if (!(p.lower[i] <= p.upper[i])) throw std::invalid_argument(fmt::format("minimize: empty bounds for variable {}", i));
+    if (!(p.lower[i] <= p.upper[i]))
+      throw std::invalid_argument(fmt::format("minimize: empty bounds for variable {}", i));
     r.full[i] = std::clamp(p.start[i], p.lower[i], p.upper[i]);
     if (p.upper[i] > p.lower[i]) r.free.push_back(static_cast<int>(i));
   }
@@ -180,13 +196,15 @@ Outcome minimize(const Problem& p, Algorithm a, const Limits& lim, const std::fu
         first_step[i0] = 0.5 * cell;
         r.since_improvement = 0;
       }
-      nlopt::opt o(a == Algorithm::cobyla ? nlopt::LN_COBYLA : nlopt::LN_SBPLX, static_cast<unsigned>(y.size()));
+      nlopt::opt o(a == Algorithm::cobyla ? nlopt::LN_COBYLA : nlopt::LN_SBPLX,
+                   static_cast<unsigned>(y.size()));
       std::vector<double> lo, hi, step, xtol;
       for (int i : r.free) {
         const double box = p.upper[i] - p.lower[i];
         lo.push_back(p.lower[i]);
         hi.push_back(p.upper[i]);
-        step.push_back(first_step.empty() || !(first_step[i] > 0) ? 0.25 * box : std::min(first_step[i], box));
+        step.push_back(first_step.empty() || !(first_step[i] > 0) ? 0.25 * box
+                                                                  : std::min(first_step[i], box));
         xtol.push_back(p.xtol.empty() || !(p.xtol[i] > 0) ? 1e-4 * box : p.xtol[i]);
       }
       o.set_lower_bounds(lo);
@@ -206,7 +224,8 @@ Outcome minimize(const Problem& p, Algorithm a, const Limits& lim, const std::fu
       double fy = 0;
       const nlopt::result res = o.optimize(y, fy);
       r.out.nlopt_result = result_name(res);
-      if (r.out.stop_reason.empty()) r.out.stop_reason = fmt::format("converged (NLopt: {})", result_name(res));
+      if (r.out.stop_reason.empty())
+        r.out.stop_reason = fmt::format("converged (NLopt: {})", result_name(res));
     }
   } catch (const nlopt::forced_stop&) {
     if (r.out.nlopt_result.empty()) r.out.nlopt_result = "forced stop";

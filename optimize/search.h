@@ -29,7 +29,7 @@ namespace pdamp::opt {
 
 struct Sample {
   double value = 0, se = 0;  // the estimate and its standard error
-  bool fresh = true;  // false: the function had it cached; free
+  bool fresh = true;         // false: the function had it cached; free
 };
 
 struct Problem {
@@ -67,10 +67,10 @@ struct Outcome {
   bool found = false;  // at least one feasible point was evaluated
   std::vector<double> x;
   Sample f;
-  int evaluations = 0;  // fresh evaluations
-  int calls = 0;        // function calls, cached ones included
-  int proposals = 0;    // points proposed, infeasible ones included
-  int unbuildable = 0;  // proposals Problem::buildable refused
+  int evaluations = 0;        // fresh evaluations
+  int calls = 0;              // function calls, cached ones included
+  int proposals = 0;          // points proposed, infeasible ones included
+  int unbuildable = 0;        // proposals Problem::buildable refused
   std::vector<Step> history;  // every feasible call, in order
   std::string stop_reason;
   std::string nlopt_result;  // what NLopt itself said

@@ -21,7 +21,8 @@ std::string shown(const json& v) {
 // One JSON object of the search section; every key is taken or finish() reports it unknown.
 class Reader {
  public:
-  Reader(const json& j, std::string path, const std::string& source, std::set<std::string>* keys_read = nullptr)
+  Reader(const json& j, std::string path, const std::string& source,
+         std::set<std::string>* keys_read = nullptr)
       : j_(j), path_(std::move(path)), source_(source), keys_read_(keys_read) {
     if (!j_.is_object()) fail(path_, "must be a JSON object", j_);
   }
@@ -72,7 +73,8 @@ class Reader {
       fail(at(key), "must be [lo, hi]", *v);
     out.lo = (*v)[0].get<double>();
     out.hi = (*v)[1].get<double>();
-    if (!std::isfinite(out.lo) || !std::isfinite(out.hi) || !(out.lo > 0)) fail(at(key), "bounds must be positive and finite", *v);
+    if (!std::isfinite(out.lo) || !std::isfinite(out.hi) || !(out.lo > 0))
+      fail(at(key), "bounds must be positive and finite", *v);
     if (out.lo > out.hi) fail(at(key), "empty bounds: lo is greater than hi", *v);
     return true;
   }
@@ -87,7 +89,8 @@ class Reader {
   }
   static bool is_int(const json& v) {
     if (v.is_number_integer()) return std::fabs(v.get<double>()) < 2e9;
-    return v.is_number_float() && std::floor(v.get<double>()) == v.get<double>() && std::fabs(v.get<double>()) < 2e9;
+    return v.is_number_float() && std::floor(v.get<double>()) == v.get<double>() &&
+           std::fabs(v.get<double>()) < 2e9;
   }
   const std::string& source() const { return source_; }
 
@@ -106,10 +109,11 @@ std::string misfit(const Design& d, const SearchSpec& s, int n, double dp, doubl
   const double width = c.shape == ContainerShape::cylinder ? max_length : c.width;
   if (!(dp > 0) || !std::isfinite(dp)) return fmt::format("{} particles: no diameter gives this mass", n);
   if (dp >= max_length)
-    return fmt::format("{} particles of {:.4g} mm do not fit a container of length up to {:.4g} mm", n, 1e3 * dp,
-                       1e3 * max_length);
+    return fmt::format("{} particles of {:.4g} mm do not fit a container of length up to {:.4g} mm", n,
+                       1e3 * dp, 1e3 * max_length);
   if (dp >= width)
-    return fmt::format("{} particles of {:.4g} mm do not fit the container width {:.4g} mm", n, 1e3 * dp, 1e3 * width);
+    return fmt::format("{} particles of {:.4g} mm do not fit the container width {:.4g} mm", n, 1e3 * dp,
+                       1e3 * width);
   if (dp >= c.height)
     return fmt::format("{} particles of {:.4g} mm do not fit the container height {:.4g} mm", n, 1e3 * dp,
                        1e3 * c.height);
@@ -120,8 +124,8 @@ std::string misfit(const Design& d, const SearchSpec& s, int n, double dp, doubl
   t.particles.diameter = dp;
   const double phi = filling_ratio(t);
   if (phi > s.filling_max)
-    return fmt::format("{} particles of {:.4g} mm fill {:.3f} of the largest container, above filling_max {}", n,
-                       1e3 * dp, phi, s.filling_max);
+    return fmt::format("{} particles of {:.4g} mm fill {:.3f} of the largest container, above filling_max {}",
+                       n, 1e3 * dp, phi, s.filling_max);
   return {};
 }
 
@@ -129,9 +133,12 @@ std::string misfit(const Design& d, const SearchSpec& s, int n, double dp, doubl
 
 const char* algorithm_name(Algorithm a) {
   switch (a) {
-    case Algorithm::cobyla: return "cobyla";
-    case Algorithm::sbplx: return "sbplx";
-    case Algorithm::grid: return "grid";
+    case Algorithm::cobyla:
+      return "cobyla";
+    case Algorithm::sbplx:
+      return "sbplx";
+    case Algorithm::grid:
+      return "grid";
   }
   return "?";
 }
@@ -140,8 +147,8 @@ Algorithm parse_algorithm(const std::string& name, const std::string& where) {
   if (name == "cobyla") return Algorithm::cobyla;
   if (name == "sbplx") return Algorithm::sbplx;
   if (name == "grid") return Algorithm::grid;
-  throw DesignError(fmt::format("{}: unknown algorithm, must be \"cobyla\", \"sbplx\" or \"grid\" (got \"{}\")", where,
-                                name));
+  throw DesignError(fmt::format(
+      "{}: unknown algorithm, must be \"cobyla\", \"sbplx\" or \"grid\" (got \"{}\")", where, name));
 }
 
 double diameter_for(const Design& d, double mu, int n, double rho) {
@@ -152,16 +159,21 @@ double density_for(const Design& d, double mu, int n, double dp) {
   return 6 * mu * d.structure.mass / (n * d.container.units * std::numbers::pi * dp * dp * dp);
 }
 
-SearchSpec read_search_spec(const Design& d) { return read_search_spec(d, nullptr); }
+SearchSpec read_search_spec(const Design& d) {
+  return read_search_spec(d, nullptr);
+}
 
 SearchSpec read_search_spec(const Design& d, std::set<std::string>* keys_read) {
   SearchSpec s;
   Reader r(d.search, "search", d.source, keys_read);
   s.mass_ratio = r.number("mass_ratio", mass_ratio(d), 0, 100, true);
   const std::string mat = r.text("material", "fixed");
-  if (mat == "fixed") s.material = Material::fixed;
-  else if (mat == "free") s.material = Material::free;
-  else r.fail("search.material", "must be \"fixed\" or \"free\"", json(mat));
+  if (mat == "fixed")
+    s.material = Material::fixed;
+  else if (mat == "free")
+    s.material = Material::free;
+  else
+    r.fail("search.material", "must be \"fixed\" or \"free\"", json(mat));
 
   // Particle counts.
   {
@@ -177,7 +189,8 @@ SearchSpec read_search_spec(const Design& d, std::set<std::string>* keys_read) {
       if (hi - lo > 200) r.fail("search.count", "at most 201 candidate counts (use counts [list])", *c);
       for (int n = lo; n <= hi; ++n) s.counts.push_back(n);
     } else if (cs) {
-      if (!cs->is_array() || cs->empty()) r.fail("search.counts", "must be a non-empty list of integers", *cs);
+      if (!cs->is_array() || cs->empty())
+        r.fail("search.counts", "must be a non-empty list of integers", *cs);
       for (const json& v : *cs) {
         if (!Reader::is_int(v) || v.get<double>() < 1 || v.get<double>() > 1e6)
           r.fail("search.counts", "every count must be an integer in [1, 1000000]", v);
@@ -189,7 +202,8 @@ SearchSpec read_search_spec(const Design& d, std::set<std::string>* keys_read) {
       // Powers of two up to the design's own count, and that count: the designer's count is the
       // most balls budgeted for (a run's cost grows with N), fewer larger balls of the same mass
       // the alternatives (the paper's Figure 11 compares 1 to 128).
-      if (d.particles.count < 1) r.fail("search.count", "the design has no particles; give count [lo, hi]", json(0));
+      if (d.particles.count < 1)
+        r.fail("search.count", "the design has no particles; give count [lo, hi]", json(0));
       for (int n = 1; n < d.particles.count; n *= 2) s.counts.push_back(n);
       s.counts.push_back(d.particles.count);
     }
@@ -199,8 +213,12 @@ SearchSpec read_search_spec(const Design& d, std::set<std::string>* keys_read) {
   const bool has_diameter = r.range("diameter", s.diameter);
   const bool has_density = r.range("density", s.density);
   if (s.material == Material::fixed) {
-    if (has_diameter) r.fail("search.diameter", "only with material \"free\" (fixed material: d follows from N)", d.search["diameter"]);
-    if (has_density) r.fail("search.density", "only with material \"free\" (fixed material: particles.density)", d.search["density"]);
+    if (has_diameter)
+      r.fail("search.diameter", "only with material \"free\" (fixed material: d follows from N)",
+             d.search["diameter"]);
+    if (has_density)
+      r.fail("search.density", "only with material \"free\" (fixed material: particles.density)",
+             d.search["density"]);
     s.density = {d.particles.density, d.particles.density};
   } else {
     if (!has_density) s.density = {d.particles.density, d.particles.density};
@@ -213,8 +231,9 @@ SearchSpec read_search_spec(const Design& d, std::set<std::string>* keys_read) {
   if (!r.range("length", s.length)) {
     double dmax = 0;
     for (int n : s.counts)
-      dmax = std::max(dmax, s.material == Material::fixed ? diameter_for(d, s.mass_ratio, n, s.density.lo)
-                                                          : std::min(s.diameter.hi, diameter_for(d, s.mass_ratio, n, s.density.lo)));
+      dmax = std::max(dmax, s.material == Material::fixed
+                                ? diameter_for(d, s.mass_ratio, n, s.density.lo)
+                                : std::min(s.diameter.hi, diameter_for(d, s.mass_ratio, n, s.density.lo)));
     s.length = {std::min(1.02 * dmax, d.container.length), std::max(2 * d.container.length, 1.1 * dmax)};
   }
 
@@ -241,11 +260,12 @@ SearchSpec read_search_spec(const Design& d, std::set<std::string>* keys_read) {
     s.simulation.steps_per_contact = m.number("steps_per_contact", 0, 1, 1e6);
     m.finish();
     const double periods = s.simulation.periods > 0 ? s.simulation.periods : d.simulation.periods;
-    const double transient = s.simulation.transient_periods >= 0 ? s.simulation.transient_periods
-                                                                 : std::min(d.simulation.transient_periods, 0.5 * periods);
+    const double transient = s.simulation.transient_periods >= 0
+                                 ? s.simulation.transient_periods
+                                 : std::min(d.simulation.transient_periods, 0.5 * periods);
     if (transient >= periods)
-      m.fail("search.simulation.transient_periods", fmt::format("must be less than the periods ({})", periods),
-             json(transient));
+      m.fail("search.simulation.transient_periods",
+             fmt::format("must be less than the periods ({})", periods), json(transient));
   }
   {
     Reader p = r.sub("peak");
@@ -302,13 +322,15 @@ SearchSpec read_search_spec(const Design& d, std::set<std::string>* keys_read) {
       const double lo = std::max(s.diameter.lo, diameter_for(d, s.mass_ratio, n, s.density.hi));
       const double hi = std::min(s.diameter.hi, diameter_for(d, s.mass_ratio, n, s.density.lo));
       if (lo > hi * (1 + 1e-12))
-        w = fmt::format("{} particles: no diameter in [{:.4g}, {:.4g}] mm gives a density in [{}, {}] kg/m^3", n,
-                        1e3 * s.diameter.lo, 1e3 * s.diameter.hi, s.density.lo, s.density.hi);
+        w = fmt::format("{} particles: no diameter in [{:.4g}, {:.4g}] mm gives a density in [{}, {}] kg/m^3",
+                        n, 1e3 * s.diameter.lo, 1e3 * s.diameter.hi, s.density.lo, s.density.hi);
       else
         w = misfit(d, s, n, lo, s.length.hi);
     }
-    if (w.empty()) ++fits;
-    else why = w;
+    if (w.empty())
+      ++fits;
+    else
+      why = w;
   }
   if (fits == 0)
     r.fail("search.mass_ratio", fmt::format("the particle mass cannot fit: {}", why), json(s.mass_ratio));
@@ -373,8 +395,10 @@ nlohmann::json to_json(const SearchSpec& s) {
 Design search_design(const Design& d, const SearchSpec& s) {
   Design t = d;
   if (s.simulation.periods > 0) t.simulation.periods = s.simulation.periods;
-  if (s.simulation.transient_periods >= 0) t.simulation.transient_periods = s.simulation.transient_periods;
-  else t.simulation.transient_periods = std::min(d.simulation.transient_periods, 0.5 * t.simulation.periods);
+  if (s.simulation.transient_periods >= 0)
+    t.simulation.transient_periods = s.simulation.transient_periods;
+  else
+    t.simulation.transient_periods = std::min(d.simulation.transient_periods, 0.5 * t.simulation.periods);
   if (s.simulation.replicates > 0) t.simulation.replicates = s.simulation.replicates;
   if (s.simulation.steps_per_contact > 0) t.simulation.steps_per_contact = s.simulation.steps_per_contact;
   return t;

@@ -137,19 +137,19 @@ struct PeakSpec {
 };
 
 struct RobustnessSpec {
-  double tolerance = 0.1;       // R <= R_opt (1 + tolerance) defines the margin (docs/model.md section 5)
-  double clearance_step = 0;    // first step of the clearance scan [m]; 0: 0.5 sigma_x0
-  int max_evals = 8;            // clearance scan evaluations, both sides together
-  bool amplitude = true;        // also scan the excitation amplitude (paper Figure 16)
+  double tolerance = 0.1;         // R <= R_opt (1 + tolerance) defines the margin (docs/model.md section 5)
+  double clearance_step = 0;      // first step of the clearance scan [m]; 0: 0.5 sigma_x0
+  int max_evals = 8;              // clearance scan evaluations, both sides together
+  bool amplitude = true;          // also scan the excitation amplitude (paper Figure 16)
   double amplitude_factor = 1.5;  // geometric step of the amplitude scan
-  int amplitude_evals = 4;      // amplitude scan evaluations, both sides together
+  int amplitude_evals = 4;        // amplitude scan evaluations, both sides together
 };
 
 struct SimulationOverride {
-  double periods = 0;            // 0: the design's own
+  double periods = 0;             // 0: the design's own
   double transient_periods = -1;  // < 0: the design's own
-  int replicates = 0;            // 0: the design's own
-  double steps_per_contact = 0;  // 0: the design's own (a coarser step for the search only)
+  int replicates = 0;             // 0: the design's own
+  double steps_per_contact = 0;   // 0: the design's own (a coarser step for the search only)
 };
 
 struct SearchSpec {

@@ -12,9 +12,9 @@
 #include <sstream>
 #include <thread>
 
-#include "optimize/objective.h"
 #include "exec/hash.h"
 #include "exec/output.h"
+#include "optimize/objective.h"
 #include "sim/response.h"
 #include "sim/run.h"
 
@@ -25,7 +25,7 @@ using nlohmann::json;
 
 // Integer design paths (an absent key is still an integer field).
 const std::set<std::string>& integer_paths() {
-  static const std::set<std::string> p = {"particles.count",    "container.units",    "simulation.seed",
+  static const std::set<std::string> p = {"particles.count",       "container.units",    "simulation.seed",
                                           "simulation.replicates", "simulation.batches", "simulation.points",
                                           "simulation.min_batches"};
   return p;
@@ -58,8 +58,6 @@ bool is_cylinder(const json& j) {
   return s && s->is_string() && s->get<std::string>() == "cylinder";
 }
 
-
-
 // The result columns, in CSV order. Each reads and writes one PointResult member.
 struct Column {
   const char* name;
@@ -72,16 +70,25 @@ struct Column {
     return p.*flag ? 1 : 0;
   }
   void set(PointResult& p, double v) const {
-    if (real) p.*real = v;
-    else if (whole) p.*whole = static_cast<int>(std::llround(v));
-    else p.*flag = v != 0;
+    if (real)
+      p.*real = v;
+    else if (whole)
+      p.*whole = static_cast<int>(std::llround(v));
+    else
+      p.*flag = v != 0;
   }
   bool integer() const { return real == nullptr; }
 };
 
-Column R(const char* n, double PointResult::*m) { return {n, m, nullptr, nullptr}; }
-Column I(const char* n, int PointResult::*m) { return {n, nullptr, m, nullptr}; }
-Column B(const char* n, bool PointResult::*m) { return {n, nullptr, nullptr, m}; }
+Column R(const char* n, double PointResult::*m) {
+  return {n, m, nullptr, nullptr};
+}
+Column I(const char* n, int PointResult::*m) {
+  return {n, nullptr, m, nullptr};
+}
+Column B(const char* n, bool PointResult::*m) {
+  return {n, nullptr, nullptr, m};
+}
 
 const std::vector<Column>& result_columns() {
   static const std::vector<Column> c = {
@@ -128,8 +135,10 @@ std::vector<std::string> split(const std::string& s, char sep) {
   std::vector<std::string> out;
   std::string cur;
   for (char c : s) {
-    if (c == sep) out.push_back(cur), cur.clear();
-    else cur += c;
+    if (c == sep)
+      out.push_back(cur), cur.clear();
+    else
+      cur += c;
   }
   out.push_back(cur);
   return out;
@@ -156,9 +165,6 @@ std::string key_of(const Study& s, const std::vector<double>& values) {
   }
   return k;
 }
-
-
-
 
 }  // namespace
 
@@ -190,18 +196,25 @@ json peak_json(const PeakSpec& p) {
 void put_results(const Study& s, const PointResult& p, nlohmann::json& x) {
   for (const Column& c : result_columns()) {
     const std::string name = result_name(s, c);
-    if (c.flag) x[name] = p.*c.flag;
-    else if (c.whole) x[name] = p.*c.whole;
-    else x[name] = p.*c.real;
+    if (c.flag)
+      x[name] = p.*c.flag;
+    else if (c.whole)
+      x[name] = p.*c.whole;
+    else
+      x[name] = p.*c.real;
   }
 }
 
 const char* mass_by_name(MassBy m) {
   switch (m) {
-    case MassBy::none: return "none";
-    case MassBy::count: return "count";
-    case MassBy::diameter: return "diameter";
-    case MassBy::density: return "density";
+    case MassBy::none:
+      return "none";
+    case MassBy::count:
+      return "count";
+    case MassBy::diameter:
+      return "diameter";
+    case MassBy::density:
+      return "density";
   }
   return "?";
 }
@@ -211,7 +224,8 @@ MassBy parse_mass_by(const std::string& text, const std::string& where) {
   if (text == "count") return MassBy::count;
   if (text == "diameter") return MassBy::diameter;
   if (text == "density") return MassBy::density;
-  throw StudyError(fmt::format("{}: must be \"count\", \"diameter\", \"density\" or \"none\" (got \"{}\")", where, text));
+  throw StudyError(
+      fmt::format("{}: must be \"count\", \"diameter\", \"density\" or \"none\" (got \"{}\")", where, text));
 }
 
 Derived derived_of(const std::string& name) {
@@ -243,7 +257,8 @@ FieldValues parse_vary(const std::string& text, bool integer) {
   if (spec.find(':') != std::string::npos) {
     const std::vector<std::string> parts = split(spec, ':');
     if (parts.size() != 3 && !(parts.size() == 4 && parts[3] == "log"))
-      throw StudyError(fmt::format("{}: expected FROM:TO:COUNT or FROM:TO:COUNT:log (got \"{}\")", what, spec));
+      throw StudyError(
+          fmt::format("{}: expected FROM:TO:COUNT or FROM:TO:COUNT:log (got \"{}\")", what, spec));
     const double from = parse_number(parts[0], what + " FROM"), to = parse_number(parts[1], what + " TO");
     const double countd = parse_number(parts[2], what + " COUNT");
     if (countd != std::floor(countd) || countd < 1 || countd > 1000)
@@ -251,7 +266,8 @@ FieldValues parse_vary(const std::string& text, bool integer) {
     const int count = static_cast<int>(countd);
     const bool log = parts.size() == 4;
     if (log && !(from > 0 && to > 0))
-      throw StudyError(fmt::format("{}: a geometric range needs FROM and TO positive (got \"{}\")", what, spec));
+      throw StudyError(
+          fmt::format("{}: a geometric range needs FROM and TO positive (got \"{}\")", what, spec));
     if (count == 1 && from != to)
       throw StudyError(fmt::format("{}: one value but FROM != TO (got \"{}\")", what, spec));
     for (int i = 0; i < count; ++i) {
@@ -281,16 +297,18 @@ double sigma_x0_of_json(const json& j) {
   const double fn = num(j, "structure.natural_frequency"), zeta = num(j, "structure.damping_ratio");
   const double a = num(j, "excitation.amplitude");
   double lo = 0.8 * fn, hi = 1.2 * fn;
-  if (const json* b = at_path(j, "excitation.band"); b && b->is_array() && b->size() == 2 && (*b)[0].is_number() &&
-                                                     (*b)[1].is_number())
+  if (const json* b = at_path(j, "excitation.band");
+      b && b->is_array() && b->size() == 2 && (*b)[0].is_number() && (*b)[1].is_number())
     lo = (*b)[0].get<double>(), hi = (*b)[1].get<double>();
-  if (!std::isfinite(fn) || !std::isfinite(zeta) || !std::isfinite(a) || !(fn > 0) || !(lo < hi)) return std::nan("");
+  if (!std::isfinite(fn) || !std::isfinite(zeta) || !std::isfinite(a) || !(fn > 0) || !(lo < hi))
+    return std::nan("");
   return sigma_x0_band_max(lo, hi, fn, zeta, a).sigma;
 }
 
 double mass_ratio_of_json(const json& j) {
   const double n = num(j, "particles.count"), units = num(j, "container.units", 1.0);
-  const double d = num(j, "particles.diameter"), rho = num(j, "particles.density"), m = num(j, "structure.mass");
+  const double d = num(j, "particles.diameter"), rho = num(j, "particles.density"),
+               m = num(j, "structure.mass");
   return n * units * rho * std::numbers::pi * d * d * d / (6 * m);
 }
 
@@ -304,16 +322,20 @@ Study make_study(Design base, std::vector<FieldValues> fixed, std::vector<FieldV
     if (!names.insert(f.name).second) throw StudyError(fmt::format("--vary {}: given twice", f.name));
   }
   for (const FieldValues& f : fixed) {
-    if (f.values.size() != 1) throw StudyError(fmt::format("--set {}: a derived field takes one value", f.name));
+    if (f.values.size() != 1)
+      throw StudyError(fmt::format("--set {}: a derived field takes one value", f.name));
     if (f.derived == Derived::none) throw StudyError(fmt::format("--set {}: not a derived field", f.name));
     if (!names.insert(f.name).second)
       throw StudyError(fmt::format("--set {}: also varied or set twice; give it once", f.name));
   }
   // Which fields a point assigns, plain or derived, to find conflicts.
   auto assigned = [&](const std::string& n) { return names.count(n) > 0; };
-  const bool length_by_clearance = assigned("clearance_normalized"), length_by_ratio = assigned("length_normalized");
-  if (length_by_clearance + length_by_ratio + assigned("container.length") + assigned("container.diameter") > 1)
-    throw StudyError("clearance_normalized, length_normalized and container.length all set dx: give only one");
+  const bool length_by_clearance = assigned("clearance_normalized"),
+             length_by_ratio = assigned("length_normalized");
+  if (length_by_clearance + length_by_ratio + assigned("container.length") + assigned("container.diameter") >
+      1)
+    throw StudyError(
+        "clearance_normalized, length_normalized and container.length all set dx: give only one");
   if (assigned("diameter_normalized") && assigned("particles.diameter"))
     throw StudyError("diameter_normalized and particles.diameter both set d: give only one");
   if (assigned("width_normalized") && assigned("container.width"))
@@ -327,9 +349,11 @@ Study make_study(Design base, std::vector<FieldValues> fixed, std::vector<FieldV
   if (mass_by == MassBy::count && assigned("particles.count"))
     throw StudyError("--mass-by count: the count follows the mass ratio, so it cannot also be varied or set");
   if (mass_by == MassBy::diameter && (assigned("particles.diameter") || assigned("diameter_normalized")))
-    throw StudyError("--mass-by diameter: the diameter follows the mass ratio, so it cannot also be varied or set");
+    throw StudyError(
+        "--mass-by diameter: the diameter follows the mass ratio, so it cannot also be varied or set");
   if (mass_by == MassBy::density && assigned("particles.density"))
-    throw StudyError("--mass-by density: the density follows the mass ratio, so it cannot also be varied or set");
+    throw StudyError(
+        "--mass-by density: the density follows the mass ratio, so it cannot also be varied or set");
   for (const FieldValues& f : vary)
     if (f.derived == Derived::none && f.name.rfind("search.", 0) == 0)
       throw StudyError(fmt::format("--vary {}: the search section is settings, not a design field", f.name));
@@ -367,14 +391,18 @@ json point_json(const Study& s, const std::vector<double>& values) {
   for (const FieldValues& f : s.fixed) derived[f.derived] = f.values[0];
   for (size_t i = 0; i < s.vary.size(); ++i) {
     const FieldValues& f = s.vary[i];
-    if (f.derived != Derived::none) derived[f.derived] = values[i];
-    else if (f.integer) put(j, f.name, json(static_cast<long long>(std::llround(values[i]))));
-    else put(j, f.name, json(values[i]));
+    if (f.derived != Derived::none)
+      derived[f.derived] = values[i];
+    else if (f.integer)
+      put(j, f.name, json(static_cast<long long>(std::llround(values[i]))));
+    else
+      put(j, f.name, json(values[i]));
   }
   auto sigma0 = [&] {
     const double s0 = sigma_x0_of_json(j);
     if (!(s0 > 0) || !std::isfinite(s0))
-      throw StudyError(fmt::format("{}: a field normalised by sigma_x0 needs sigma_x0 > 0 (got {})", s.base.source, s0));
+      throw StudyError(
+          fmt::format("{}: a field normalised by sigma_x0 needs sigma_x0 > 0 (got {})", s.base.source, s0));
     return s0;
   };
   auto has = [&](Derived d) { return derived.count(d) > 0; };
@@ -384,26 +412,39 @@ json point_json(const Study& s, const std::vector<double>& values) {
     if (!(want > 0)) throw StudyError(fmt::format("sigma_x0: must be positive (got {})", want));
     put(j, "excitation.amplitude", json(num(j, "excitation.amplitude") * want / sigma0()));
   }
-  if (has(Derived::diameter_normalized)) put(j, "particles.diameter", json(derived[Derived::diameter_normalized] * sigma0()));
+  if (has(Derived::diameter_normalized))
+    put(j, "particles.diameter", json(derived[Derived::diameter_normalized] * sigma0()));
   if (s.mass_by != MassBy::none) {
     const double mu = has(Derived::mass_ratio) ? derived[Derived::mass_ratio] : mass_ratio(s.base);
-    if (!(mu > 0) || !std::isfinite(mu)) throw StudyError(fmt::format("mass_ratio: must be positive (got {})", mu));
+    if (!(mu > 0) || !std::isfinite(mu))
+      throw StudyError(fmt::format("mass_ratio: must be positive (got {})", mu));
     const double n = num(j, "particles.count"), units = num(j, "container.units", 1.0);
-    const double d = num(j, "particles.diameter"), rho = num(j, "particles.density"), m = num(j, "structure.mass");
+    const double d = num(j, "particles.diameter"), rho = num(j, "particles.density"),
+                 m = num(j, "structure.mass");
     const double mass = mu * m / units;  // per cavity [kg]
     const double pi = std::numbers::pi;
     switch (s.mass_by) {
-      case MassBy::count: put(j, "particles.count", json(std::max(1LL, std::llround(6 * mass / (rho * pi * d * d * d))))); break;
-      case MassBy::diameter: put(j, "particles.diameter", json(std::cbrt(6 * mass / (n * rho * pi)))); break;
-      case MassBy::density: put(j, "particles.density", json(6 * mass / (n * pi * d * d * d))); break;
-      case MassBy::none: break;
+      case MassBy::count:
+        put(j, "particles.count", json(std::max(1LL, std::llround(6 * mass / (rho * pi * d * d * d)))));
+        break;
+      case MassBy::diameter:
+        put(j, "particles.diameter", json(std::cbrt(6 * mass / (n * rho * pi))));
+        break;
+      case MassBy::density:
+        put(j, "particles.density", json(6 * mass / (n * pi * d * d * d)));
+        break;
+      case MassBy::none:
+        break;
     }
   }
-  if (has(Derived::width_normalized)) put(j, "container.width", json(derived[Derived::width_normalized] * sigma0()));
+  if (has(Derived::width_normalized))
+    put(j, "container.width", json(derived[Derived::width_normalized] * sigma0()));
   const std::string length_key = is_cylinder(j) ? "container.diameter" : "container.length";
   if (has(Derived::clearance_normalized))
-    put(j, length_key, json(num(j, "particles.diameter") + derived[Derived::clearance_normalized] * sigma0()));
-  if (has(Derived::length_normalized)) put(j, length_key, json(derived[Derived::length_normalized] * sigma0()));
+    put(j, length_key,
+        json(num(j, "particles.diameter") + derived[Derived::clearance_normalized] * sigma0()));
+  if (has(Derived::length_normalized))
+    put(j, length_key, json(derived[Derived::length_normalized] * sigma0()));
   return j;
 }
 
@@ -412,15 +453,17 @@ std::string misfit_of_json(const json& j) {
   const double d = num(j, "particles.diameter"), n = num(j, "particles.count");
   const double dx = num(j, cyl ? "container.diameter" : "container.length");
   const double dy = cyl ? dx : num(j, "container.width"), dz = num(j, "container.height");
-  if (!std::isfinite(d) || !std::isfinite(dx) || !std::isfinite(dy) || !std::isfinite(dz) || !std::isfinite(n)) return {};
+  if (!std::isfinite(d) || !std::isfinite(dx) || !std::isfinite(dy) || !std::isfinite(dz) ||
+      !std::isfinite(n))
+    return {};
   if (!(dx > d)) return fmt::format("d = {:.4g} mm does not fit dx = {:.4g} mm", 1e3 * d, 1e3 * dx);
   if (!(dy > d)) return fmt::format("d = {:.4g} mm does not fit dy = {:.4g} mm", 1e3 * d, 1e3 * dy);
   if (!(dz > d)) return fmt::format("d = {:.4g} mm does not fit dz = {:.4g} mm", 1e3 * d, 1e3 * dz);
   const double volume = cyl ? std::numbers::pi / 4 * dx * dx * dz : dx * dy * dz;
   const double phi = n * std::numbers::pi * d * d * d / 6 / volume;
   if (phi > max_filling_ratio)
-    return fmt::format("{} particles of {:.4g} mm fill {:.3f} of the cavity (at most {:.2f})", static_cast<long long>(n),
-                       1e3 * d, phi, max_filling_ratio);
+    return fmt::format("{} particles of {:.4g} mm fill {:.3f} of the cavity (at most {:.2f})",
+                       static_cast<long long>(n), 1e3 * d, phi, max_filling_ratio);
   return {};
 }
 
@@ -429,7 +472,10 @@ Design point_design(const Study& s, const std::vector<double>& values) {
 }
 
 std::string study_hash(const Study& s) {
-  json id = {{"version", 1}, {"design", s.base.raw}, {"mass_by", mass_by_name(s.mass_by)}, {"peak", peak_json(s.peak)}};
+  json id = {{"version", 1},
+             {"design", s.base.raw},
+             {"mass_by", mass_by_name(s.mass_by)},
+             {"peak", peak_json(s.peak)}};
   json fixed = json::array(), axes = json::array();
   for (const FieldValues& f : s.fixed) fixed.push_back({f.name, f.values[0]});
   for (const FieldValues& f : s.vary) axes.push_back(f.name);
@@ -492,8 +538,8 @@ std::optional<double> column_value(const Study& s, const PointResult& p, const s
   return std::nullopt;
 }
 
-PointResult evaluate_point(const Study& s, const std::vector<double>& values, int threads, const std::atomic<bool>* stop,
-                           Runner* runner) {
+PointResult evaluate_point(const Study& s, const std::vector<double>& values, int threads,
+                           const std::atomic<bool>* stop, Runner* runner) {
   const auto t0 = std::chrono::steady_clock::now();
   PointResult r;
   r.values = values;
@@ -549,9 +595,9 @@ std::map<std::string, std::string> read_study_csv(const Study& s, const std::str
   const std::string header = csv_header(s), hash = study_hash(s);
   if (text.rfind(header, 0) != 0) {
     const std::string first = text.substr(0, text.find('\n'));
-    throw StudyError(fmt::format("--resume: {}: its columns are not this study's (got \"{}\", expected \"{}\")", path,
-                                 first.size() > 120 ? first.substr(0, 117) + "..." : first,
-                                 header.substr(0, header.size() - 1)));
+    throw StudyError(fmt::format(
+        "--resume: {}: its columns are not this study's (got \"{}\", expected \"{}\")", path,
+        first.size() > 120 ? first.substr(0, 117) + "..." : first, header.substr(0, header.size() - 1)));
   }
   size_t pos = header.size();
   int line = 1;
@@ -571,9 +617,10 @@ std::map<std::string, std::string> read_study_csv(const Study& s, const std::str
     }
     const std::string row_hash = row.substr(row.rfind(',') + 1, row.size() - row.rfind(',') - 2);
     if (row_hash != hash)
-      throw StudyError(fmt::format("--resume: {}: line {} is from another design or other settings (hash {}, this "
-                                   "study {}); write to another file or drop --resume",
-                                   path, line, row_hash, hash));
+      throw StudyError(
+          fmt::format("--resume: {}: line {} is from another design or other settings (hash {}, this "
+                      "study {}); write to another file or drop --resume",
+                      path, line, row_hash, hash));
     rows[key_of(s, p.values)] = row;
   }
   return rows;

@@ -55,7 +55,15 @@ class StudyError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-enum class Derived { none, sigma_x0, clearance_normalized, length_normalized, diameter_normalized, width_normalized, mass_ratio };
+enum class Derived {
+  none,
+  sigma_x0,
+  clearance_normalized,
+  length_normalized,
+  diameter_normalized,
+  width_normalized,
+  mass_ratio
+};
 enum class MassBy { none, count, diameter, density };
 
 const char* mass_by_name(MassBy m);
@@ -64,7 +72,7 @@ MassBy parse_mass_by(const std::string& text, const std::string& where);
 
 // One field with the values it takes.
 struct FieldValues {
-  std::string name;     // as written: a --set path or a derived name
+  std::string name;  // as written: a --set path or a derived name
   Derived derived = Derived::none;
   bool integer = false;  // an integer field (particles.count, ...): values are whole numbers
   std::vector<double> values;
@@ -90,11 +98,11 @@ double sigma_x0_of_json(const nlohmann::json& j);
 double mass_ratio_of_json(const nlohmann::json& j);
 
 struct Study {
-  Design base;                       // the design with plain --set overrides applied
-  std::vector<FieldValues> fixed;    // one value each: derived fields given with --set
-  std::vector<FieldValues> vary;     // the grid's axes, one or two
+  Design base;                     // the design with plain --set overrides applied
+  std::vector<FieldValues> fixed;  // one value each: derived fields given with --set
+  std::vector<FieldValues> vary;   // the grid's axes, one or two
   MassBy mass_by = MassBy::none;
-  PeakSpec peak;                     // the objective's peak search (design's search.peak)
+  PeakSpec peak;  // the objective's peak search (design's search.peak)
 };
 
 // Builds a Study: checks the axes (one or two, distinct, not also fixed), the derived fields'
@@ -129,8 +137,8 @@ struct PointResult {
   double sigma_x0_max = 0, peak_frequency = 0;
   int replicates = 0, frequencies = 0, runs = 0;
   bool grid_fallback = false;
-  bool reused = false;       // read from the CSV, not computed by this run
-  double wall_seconds = 0;   // this run's time (not in the CSV: it is not reproducible)
+  bool reused = false;      // read from the CSV, not computed by this run
+  double wall_seconds = 0;  // this run's time (not in the CSV: it is not reproducible)
 };
 
 // The columns of a study's CSV and the text of a point's row.
@@ -157,8 +165,8 @@ struct StudyOptions {
   const std::atomic<bool>* stop = nullptr;  // finish no more points once set
   // Where the runs go; null: `threads` of this process, shared by the points in progress.
   Runner* runner = nullptr;
-  std::string csv;                          // rows appended here as points finish; "" for none
-  bool resume = false;                      // reuse the CSV's rows (else it is started afresh)
+  std::string csv;                                     // rows appended here as points finish; "" for none
+  bool resume = false;                                 // reuse the CSV's rows (else it is started afresh)
   std::function<void(const StudyProgress&)> progress;  // after each point, from any worker (serialised)
 };
 

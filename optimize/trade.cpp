@@ -47,9 +47,11 @@ TradeResult trade_study(const Design& d, const std::vector<double>& mass_ratios,
     if (drop <= 2 * se || r.gain_per_mass < 0.3 * steepest) {
       r.diminishing = true;
       t.warnings.push_back(fmt::format(
-          "from mu = {:.4g} to {:.4g} R falls only from {:.4f} to {:.4f} ({}): a larger mass buys little", p.mass_ratio,
-          r.mass_ratio, p.result.best.eval.ratio, r.result.best.eval.ratio,
-          drop <= 2 * se ? "within the noise" : fmt::format("{:.2f} per unit mu, against {:.2f} at best", r.gain_per_mass, steepest)));
+          "from mu = {:.4g} to {:.4g} R falls only from {:.4f} to {:.4f} ({}): a larger mass buys little",
+          p.mass_ratio, r.mass_ratio, p.result.best.eval.ratio, r.result.best.eval.ratio,
+          drop <= 2 * se
+              ? "within the noise"
+              : fmt::format("{:.2f} per unit mu, against {:.2f} at best", r.gain_per_mass, steepest)));
     }
   }
   t.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -34,7 +34,12 @@ std::string run_gnuplot(const std::string& body, const std::string& out, Picture
   FILE* g = popen(fmt::format("gnuplot 2>{}", err_sh).c_str(), "w");
   if (!g) return "gnuplot could not be started";
   const bool png = out.size() > 4 && out.compare(out.size() - 4, 4, ".png") == 0;
-  const int w = size.width > 0 ? size.width : png ? 900 : 760, h = size.height > 0 ? size.height : png ? 540 : 460;
+  const int w = size.width > 0 ? size.width
+                : png          ? 900
+                               : 760,
+            h = size.height > 0 ? size.height
+                : png           ? 540
+                                : 460;
   const std::string terminal =
       png ? fmt::format("set terminal pngcairo size {},{} font 'sans,11' background rgb 'white'\n", w, h)
           : fmt::format("set terminal svg size {},{} font 'sans,12' background rgb 'white'\n", w, h);
@@ -52,7 +57,8 @@ std::string run_gnuplot(const std::string& body, const std::string& out, Picture
       fs::file_size(tmp, ec) == 0) {
     fs::remove(tmp, ec);
     if (status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 127) return "gnuplot is not installed";
-    return fmt::format("gnuplot failed (status {}){}{}", status, first_error.empty() ? "" : ": ", first_error);
+    return fmt::format("gnuplot failed (status {}){}{}", status, first_error.empty() ? "" : ": ",
+                       first_error);
   }
   fs::rename(tmp, out, ec);
   if (ec) {

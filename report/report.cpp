@@ -11,8 +11,8 @@
 #include <optional>
 
 #include "exec/output.h"
-#include "report/gnuplot.h"
 #include "exec/runner.h"
+#include "report/gnuplot.h"
 #include "sim/response.h"
 
 namespace pdamp::opt {
@@ -21,11 +21,13 @@ namespace {
 using nlohmann::json;
 namespace fs = std::filesystem;
 
-double margin_of(const Margin& m) { return m.high - m.low; }
+double margin_of(const Margin& m) {
+  return m.high - m.low;
+}
 
 json point_json(const DesignPoint& p) {
-  return {{"length_x", p.length}, {"count", p.count}, {"diameter", p.diameter}, {"density", p.density},
-          {"amplitude", p.amplitude}, {"gap_clearance", p.clearance()}};
+  return {{"length_x", p.length}, {"count", p.count},         {"diameter", p.diameter},
+          {"density", p.density}, {"amplitude", p.amplitude}, {"gap_clearance", p.clearance()}};
 }
 
 // How a side of a margin ended, as a sentence; empty when bisected to the resolution.
@@ -36,19 +38,21 @@ std::string edge_note(const Margin& m, bool low, bool clearance) {
   if (end.empty()) return fmt::format("the {} side was not scanned", side);
   if (end == "coarse") {
     const double w = low ? m.low_width : m.high_width;
-    return fmt::format("the {} edge is interpolated across a bracket of {}: the scan ran out of evaluations or time "
-                       "before bisecting it",
-                       side, clearance ? fmt::format("{:.2f} mm", 1e3 * w) : fmt::format("{:.2f} a", w));
+    return fmt::format(
+        "the {} edge is interpolated across a bracket of {}: the scan ran out of evaluations or time "
+        "before bisecting it",
+        side, clearance ? fmt::format("{:.2f} mm", 1e3 * w) : fmt::format("{:.2f} a", w));
   }
   if (end == "budget")
-    return fmt::format("the {} edge was not reached: the scan ran out of evaluations or time first, so the margin is a "
-                       "lower bound",
-                       side);
-  return fmt::format("R stayed within the tolerance to the end of the scan's range on the {} side, so the margin is a "
-                     "lower bound",
-                     side);
+    return fmt::format(
+        "the {} edge was not reached: the scan ran out of evaluations or time first, so the margin is a "
+        "lower bound",
+        side);
+  return fmt::format(
+      "R stayed within the tolerance to the end of the scan's range on the {} side, so the margin is a "
+      "lower bound",
+      side);
 }
-
 
 std::string stem_of(const std::string& path) {
   fs::path p(path);
@@ -77,9 +81,11 @@ std::string response_script(const OptimizeResult& r) {
   s += "set title 'Response of the optimum against the bare structure'\n"
        "set xlabel 'excitation frequency f [Hz]'\nset ylabel 'r.m.s. displacement [mm]'\n"
        "set logscale y\nset grid\nset key top right\n";
-  s += fmt::format("plot $bare using 1:2 with lines lw 2 lc rgb '#888888' title 'bare structure σ_{{x0}} (closed form)', "
-                   "$opt using 1:2:3 with yerrorlines lw 2 pt 7 lc rgb '#1f5fbf' title 'optimum σ_x (N = {}, gap {:.2f} mm)'\n",
-                   e.point.count, 1e3 * e.point.clearance());
+  s += fmt::format(
+      "plot $bare using 1:2 with lines lw 2 lc rgb '#888888' title 'bare structure σ_{{x0}} (closed form)', "
+      "$opt using 1:2:3 with yerrorlines lw 2 pt 7 lc rgb '#1f5fbf' title 'optimum σ_x (N = {}, gap {:.2f} "
+      "mm)'\n",
+      e.point.count, 1e3 * e.point.clearance());
   return s;
 }
 
@@ -89,33 +95,41 @@ std::string clearance_script(const OptimizeResult& r) {
   for (const Evaluation& e : r.line)
     s += fmt::format("{:.6g} {:.6g} {:.6g}\n", e.point.clearance() / s0, e.ratio, e.ratio_stderr);
   s += "EOD\n$opt << EOD\n";
-  s += fmt::format("{:.6g} {:.6g} {:.6g}\n", r.best.gap_clearance_normalized, r.best.eval.ratio, r.best.eval.ratio_stderr);
+  s += fmt::format("{:.6g} {:.6g} {:.6g}\n", r.best.gap_clearance_normalized, r.best.eval.ratio,
+                   r.best.eval.ratio_stderr);
   s += "EOD\n";
-  s += fmt::format("set title 'R against the gap clearance (N = {}, d = {:.3f} mm)'\n", r.best.eval.point.count,
-                   1e3 * r.best.eval.point.diameter);
+  s += fmt::format("set title 'R against the gap clearance (N = {}, d = {:.3f} mm)'\n",
+                   r.best.eval.point.count, 1e3 * r.best.eval.point.diameter);
   s += "set xlabel 'normalised gap clearance (d_x - d) / σ_{x0}'\nset ylabel 'R = max σ_x / max σ_{x0}'\n"
        "set grid\nset key below\n";
-  s += fmt::format("set arrow from graph 0, first {0:.6g} to graph 1, first {0:.6g} nohead dt 2 lc rgb '#c03030'\n",
-                   r.clearance.threshold);
-  s += fmt::format("set arrow from first {0:.6g}, graph 0 to first {0:.6g}, graph 1 nohead dt 3 lc rgb '#308030'\n",
-                   r.clearance.low / s0);
-  s += fmt::format("set arrow from first {0:.6g}, graph 0 to first {0:.6g}, graph 1 nohead dt 3 lc rgb '#308030'\n",
-                   r.clearance.high / s0);
-  s += fmt::format("plot $line using 1:2:3 with yerrorlines lw 2 pt 7 lc rgb '#1f5fbf' title 'evaluated designs', "
-                   "$opt using 1:2:3 with yerrorbars pt 9 ps 2 lc rgb '#c03030' title 'optimum; dashed: R_{{opt}} (1 + {}); dotted: margin'\n",
-                   r.clearance.tolerance);
+  s += fmt::format(
+      "set arrow from graph 0, first {0:.6g} to graph 1, first {0:.6g} nohead dt 2 lc rgb '#c03030'\n",
+      r.clearance.threshold);
+  s += fmt::format(
+      "set arrow from first {0:.6g}, graph 0 to first {0:.6g}, graph 1 nohead dt 3 lc rgb '#308030'\n",
+      r.clearance.low / s0);
+  s += fmt::format(
+      "set arrow from first {0:.6g}, graph 0 to first {0:.6g}, graph 1 nohead dt 3 lc rgb '#308030'\n",
+      r.clearance.high / s0);
+  s += fmt::format(
+      "plot $line using 1:2:3 with yerrorlines lw 2 pt 7 lc rgb '#1f5fbf' title 'evaluated designs', "
+      "$opt using 1:2:3 with yerrorbars pt 9 ps 2 lc rgb '#c03030' title 'optimum; dashed: R_{{opt}} (1 + "
+      "{}); dotted: margin'\n",
+      r.clearance.tolerance);
   return s;
 }
 
 std::string convergence_script(const OptimizeResult& r) {
   std::string s = "$search << EOD\n";
   for (const HistoryEntry& h : r.history)
-    if (h.phase == "search") s += fmt::format("{} {:.6g} {:.6g} {:.6g}\n", h.index + 1, h.ratio, h.ratio_stderr, h.best_so_far);
+    if (h.phase == "search")
+      s += fmt::format("{} {:.6g} {:.6g} {:.6g}\n", h.index + 1, h.ratio, h.ratio_stderr, h.best_so_far);
   s += "EOD\n$other << EOD\n";
   for (const HistoryEntry& h : r.history)
     if (h.phase != "search") s += fmt::format("{} {:.6g} {:.6g}\n", h.index + 1, h.ratio, h.ratio_stderr);
   s += "EOD\n";
-  s += "set title 'Convergence history'\nset xlabel 'evaluation'\nset ylabel 'R'\nset grid\nset key top right\n";
+  s += "set title 'Convergence history'\nset xlabel 'evaluation'\nset ylabel 'R'\nset grid\nset key top "
+       "right\n";
   bool other = false;
   for (const HistoryEntry& h : r.history) other |= h.phase != "search";
   s += "plot $search using 1:2:3 with yerrorbars pt 7 lc rgb '#1f5fbf' title 'search evaluations', "
@@ -124,7 +138,9 @@ std::string convergence_script(const OptimizeResult& r) {
   return s + "\n";
 }
 
-std::string fmt_mm(double m) { return fmt::format("{:.3f}", 1e3 * m); }
+std::string fmt_mm(double m) {
+  return fmt::format("{:.3f}", 1e3 * m);
+}
 
 // What the particles do at the optimum's deciding sample, over its replicates: the impacts in
 // the measurement window (docs/model.md section 4's kinds and EME) and where the energy went over
@@ -178,7 +194,6 @@ std::string search_summary(const OptimizeResult& r) {
 }
 
 }  // namespace
-
 
 nlohmann::json result_json(const OptimizeResult& r, const std::string& reproduce) {
   const Evaluation& e = r.best.eval;
@@ -319,20 +334,23 @@ nlohmann::json result_json(const OptimizeResult& r, const std::string& reproduce
 }
 
 std::string text_report(const OptimizeResult& r, const std::string& reproduce) {
-  if (!r.found) return fmt::format("{}: no feasible design was evaluated ({})\n", r.design.name, r.stop_reason);
+  if (!r.found)
+    return fmt::format("{}: no feasible design was evaluated ({})\n", r.design.name, r.stop_reason);
   const Evaluation& e = r.best.eval;
   const DesignPoint& p = e.point;
   const double s0 = r.sigma_x0_max;
   std::string s;
-  s += fmt::format("{}: optimum by {} after {} evaluations ({} simulations, {} cache hits) in {:.0f} s\n", r.design.name,
-                   algorithm_name(r.spec.algorithm), r.evaluations, r.simulations, r.cache_hits, r.wall_seconds);
-  s += fmt::format("  particles   N = {} x {} cavit{}, d = {} mm, density {:.5g} kg/m^3 (mu = {:.4f})\n", p.count,
-                   r.design.container.units, r.design.container.units > 1 ? "ies" : "y", fmt_mm(p.diameter), p.density,
-                   r.best.mass_ratio);
+  s += fmt::format("{}: optimum by {} after {} evaluations ({} simulations, {} cache hits) in {:.0f} s\n",
+                   r.design.name, algorithm_name(r.spec.algorithm), r.evaluations, r.simulations,
+                   r.cache_hits, r.wall_seconds);
+  s += fmt::format("  particles   N = {} x {} cavit{}, d = {} mm, density {:.5g} kg/m^3 (mu = {:.4f})\n",
+                   p.count, r.design.container.units, r.design.container.units > 1 ? "ies" : "y",
+                   fmt_mm(p.diameter), p.density, r.best.mass_ratio);
   s += fmt::format("  container   dx = {} mm (dy {} mm, dz {} mm), filling ratio {:.4f}\n", fmt_mm(p.length),
                    fmt_mm(r.design.container.width), fmt_mm(r.design.container.height), r.best.filling_ratio);
-  s += fmt::format("  R           {:.4f} +- {:.4f}  (peak at {:.3f} Hz, {} replicates; bare peak {:.3f} mm)\n", e.ratio,
-                   e.ratio_stderr, e.peak_frequency, e.replicates, 1e3 * s0);
+  s +=
+      fmt::format("  R           {:.4f} +- {:.4f}  (peak at {:.3f} Hz, {} replicates; bare peak {:.3f} mm)\n",
+                  e.ratio, e.ratio_stderr, e.peak_frequency, e.replicates, 1e3 * s0);
   s += fmt::format("  clearance   dx - d = {} mm = {:.2f} sigma_x0\n", fmt_mm(r.best.gap_clearance),
                    r.best.gap_clearance_normalized);
   if (const auto pk = peak_physics(e)) {
@@ -350,15 +368,20 @@ std::string text_report(const OptimizeResult& r, const std::string& reproduce) {
           percent(pk->structure / pk->dissipated()));
   }
   const Margin& c = r.clearance;
-  s += fmt::format("  robustness  R <= {:.4f} (R_opt (1 + {})) for clearance in [{}, {}] mm: margin {} mm = {:.2f} sigma_x0",
-                   c.threshold, c.tolerance, fmt_mm(c.low), fmt_mm(c.high), fmt_mm(margin_of(c)), margin_of(c) / s0);
-  s += c.steeper.empty() ? "\n" : fmt::format("; steeper on the {} side\n", c.steeper == "low" ? "small-clearance" : "large-clearance");
+  s += fmt::format(
+      "  robustness  R <= {:.4f} (R_opt (1 + {})) for clearance in [{}, {}] mm: margin {} mm = {:.2f} "
+      "sigma_x0",
+      c.threshold, c.tolerance, fmt_mm(c.low), fmt_mm(c.high), fmt_mm(margin_of(c)), margin_of(c) / s0);
+  s += c.steeper.empty() ? "\n"
+                         : fmt::format("; steeper on the {} side\n",
+                                       c.steeper == "low" ? "small-clearance" : "large-clearance");
   for (bool low : {true, false})
     if (!edge_note(c, low, true).empty()) s += fmt::format("              ({})\n", edge_note(c, low, true));
   if (r.have_amplitude) {
     const Margin& a = r.amplitude;
-    s += fmt::format("  amplitude   within the tolerance from {:.2f} a to {:.2f} a (a = {:.4g} m){}{}\n", a.low, a.high,
-                     p.amplitude, edge_note(a, true, false).empty() ? "" : "; " + edge_note(a, true, false),
+    s += fmt::format("  amplitude   within the tolerance from {:.2f} a to {:.2f} a (a = {:.4g} m){}{}\n",
+                     a.low, a.high, p.amplitude,
+                     edge_note(a, true, false).empty() ? "" : "; " + edge_note(a, true, false),
                      edge_note(a, false, false).empty() ? "" : "; " + edge_note(a, false, false));
   }
   s += fmt::format("  search      {}\n", search_summary(r));
@@ -389,7 +412,8 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
   std::vector<Pic> pics;
   if (r.found) {
     const std::string ext = format == "png" ? ".png" : ".svg";
-    pics.push_back({stem + "-response" + ext, "Response of the optimum against the bare structure", response_script(r)});
+    pics.push_back(
+        {stem + "-response" + ext, "Response of the optimum against the bare structure", response_script(r)});
     pics.push_back({stem + "-clearance" + ext, "R against the gap clearance", clearance_script(r)});
     pics.push_back({stem + "-convergence" + ext, "Convergence history", convergence_script(r)});
   }
@@ -416,17 +440,19 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
     m += "## Optimum\n\n| quantity | value |\n|---|---|\n";
     m += fmt::format("| particles | N = {} per cavity, {} cavit{} |\n", p.count, r.design.container.units,
                      r.design.container.units > 1 ? "ies" : "y");
-    m += fmt::format("| particle diameter d | {} mm |\n| density | {:.5g} kg/m^3 |\n", fmt_mm(p.diameter), p.density);
+    m += fmt::format("| particle diameter d | {} mm |\n| density | {:.5g} kg/m^3 |\n", fmt_mm(p.diameter),
+                     p.density);
     m += fmt::format("| mass ratio mu | {:.4f} |\n", r.best.mass_ratio);
     m += fmt::format("| container length dx | {} mm (dy {} mm, dz {} mm) |\n", fmt_mm(p.length),
                      fmt_mm(r.design.container.width), fmt_mm(r.design.container.height));
     m += fmt::format("| gap clearance dx - d | {} mm = {:.3f} sigma_x0 |\n", fmt_mm(r.best.gap_clearance),
                      r.best.gap_clearance_normalized);
     m += fmt::format("| filling ratio | {:.4f} |\n", r.best.filling_ratio);
-    m += fmt::format("| **R = max sigma_x / max sigma_x0** | **{:.4f} +- {:.4f}** ({} replicates at the peak) |\n",
-                     e.ratio, e.ratio_stderr, e.replicates);
-    m += fmt::format("| peak frequency | {:.3f} Hz (bare: {:.3f} mm r.m.s. at the band maximum) |\n", e.peak_frequency,
-                     1e3 * s0);
+    m += fmt::format(
+        "| **R = max sigma_x / max sigma_x0** | **{:.4f} +- {:.4f}** ({} replicates at the peak) |\n",
+        e.ratio, e.ratio_stderr, e.replicates);
+    m += fmt::format("| peak frequency | {:.3f} Hz (bare: {:.3f} mm r.m.s. at the band maximum) |\n",
+                     e.peak_frequency, 1e3 * s0);
     m += fmt::format("| constraints | {} |\n\n", r.best.feasible ? "all satisfied" : "VIOLATED");
     if (const auto pk = peak_physics(e)) {
       const ImpactTally& t = pk->impacts;
@@ -492,68 +518,80 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
     }
     const Margin& c = r.clearance;
     m += "## Robustness\n\n";
-    m += fmt::format("With N, d and the density held, R stays within R_opt (1 + {}) = {:.4f} for gap clearances from "
-                     "**{} mm to {} mm** ({:.2f} to {:.2f} sigma_x0): a margin of **{} mm = {:.2f} sigma_x0**.",
-                     c.tolerance, c.threshold, fmt_mm(c.low), fmt_mm(c.high), c.low / s0, c.high / s0,
-                     fmt_mm(margin_of(c)), margin_of(c) / s0);
+    m += fmt::format(
+        "With N, d and the density held, R stays within R_opt (1 + {}) = {:.4f} for gap clearances from "
+        "**{} mm to {} mm** ({:.2f} to {:.2f} sigma_x0): a margin of **{} mm = {:.2f} sigma_x0**.",
+        c.tolerance, c.threshold, fmt_mm(c.low), fmt_mm(c.high), c.low / s0, c.high / s0,
+        fmt_mm(margin_of(c)), margin_of(c) / s0);
     if (!c.steeper.empty())
       m += fmt::format(" R rises faster on the {} side: err towards {} clearance.",
-                       c.steeper == "low" ? "small-clearance" : "large-clearance", c.steeper == "low" ? "a larger" : "a smaller");
+                       c.steeper == "low" ? "small-clearance" : "large-clearance",
+                       c.steeper == "low" ? "a larger" : "a smaller");
     m += "\n\n";
     for (bool low : {true, false})
       if (!edge_note(c, low, true).empty()) m += fmt::format("Note: {}.\n\n", edge_note(c, low, true));
     if (r.have_amplitude) {
       const Margin& a = r.amplitude;
-      m += fmt::format("With the container held, the excitation amplitude may range from **{:.2f} a to {:.2f} a** "
-                       "(a = {:.4g} m) before R leaves the tolerance{}{}.\n\n",
-                       a.low, a.high, p.amplitude,
-                       edge_note(a, true, false).empty() ? "" : " (" + edge_note(a, true, false) + ")",
-                       edge_note(a, false, false).empty() ? "" : " (" + edge_note(a, false, false) + ")");
+      m += fmt::format(
+          "With the container held, the excitation amplitude may range from **{:.2f} a to {:.2f} a** "
+          "(a = {:.4g} m) before R leaves the tolerance{}{}.\n\n",
+          a.low, a.high, p.amplitude,
+          edge_note(a, true, false).empty() ? "" : " (" + edge_note(a, true, false) + ")",
+          edge_note(a, false, false).empty() ? "" : " (" + edge_note(a, false, false) + ")");
     }
     m += "## Pictures\n\n";
     for (const std::string& l : pic_lines) m += l + "\n";
-    m += "## R against the gap clearance\n\n| dx [mm] | gap [mm] | gap / sigma_x0 | R | +- | peak [Hz] |\n|---|---|---|---|---|---|\n";
+    m += "## R against the gap clearance\n\n| dx [mm] | gap [mm] | gap / sigma_x0 | R | +- | peak [Hz] "
+         "|\n|---|---|---|---|---|---|\n";
     for (const Evaluation& x : r.line)
-      m += fmt::format("| {} | {} | {:.3f} | {:.4f} | {:.4f} | {:.3f} |\n", fmt_mm(x.point.length), fmt_mm(x.point.clearance()),
-                       x.point.clearance() / s0, x.ratio, x.ratio_stderr, x.peak_frequency);
-    m += "\n## Response of the optimum\n\n| f [Hz] | sigma_x [mm] | +- | sigma_x0 [mm] | replicates |\n|---|---|---|---|---|\n";
+      m += fmt::format("| {} | {} | {:.3f} | {:.4f} | {:.4f} | {:.3f} |\n", fmt_mm(x.point.length),
+                       fmt_mm(x.point.clearance()), x.point.clearance() / s0, x.ratio, x.ratio_stderr,
+                       x.peak_frequency);
+    m += "\n## Response of the optimum\n\n| f [Hz] | sigma_x [mm] | +- | sigma_x0 [mm] | replicates "
+         "|\n|---|---|---|---|---|\n";
     for (const FrequencyResult& f : r.response)
-      m += fmt::format("| {:.4f} | {:.4f} | {:.4f} | {:.4f} | {} |\n", f.frequency, 1e3 * f.sigma_x, 1e3 * f.sigma_x_stderr,
-                       1e3 * f.sigma_x0, f.replicates.size());
+      m += fmt::format("| {:.4f} | {:.4f} | {:.4f} | {:.4f} | {} |\n", f.frequency, 1e3 * f.sigma_x,
+                       1e3 * f.sigma_x_stderr, 1e3 * f.sigma_x0, f.replicates.size());
   }
-  m += "\n## Convergence history\n\n| # | phase | N | dx [mm] | d [mm] | a / a0 | R | +- | best so far | peak [Hz] | runs |\n"
+  m += "\n## Convergence history\n\n| # | phase | N | dx [mm] | d [mm] | a / a0 | R | +- | best so far | "
+       "peak [Hz] | runs |\n"
        "|---|---|---|---|---|---|---|---|---|---|---|\n";
   const double a0 = r.design.excitation.amplitude;
   for (const HistoryEntry& h : r.history)
-    m += fmt::format("| {} | {} | {} | {} | {} | {:.3f} | {:.4f} | {:.4f} | {:.4f} | {:.3f} | {}{} |\n", h.index + 1, h.phase,
-                     h.point.count, fmt_mm(h.point.length), fmt_mm(h.point.diameter), h.point.amplitude / a0, h.ratio,
-                     h.ratio_stderr, h.best_so_far, h.peak_frequency, h.runs, h.grid_fallback ? " (grid)" : "");
+    m += fmt::format("| {} | {} | {} | {} | {} | {:.3f} | {:.4f} | {:.4f} | {:.4f} | {:.3f} | {}{} |\n",
+                     h.index + 1, h.phase, h.point.count, fmt_mm(h.point.length), fmt_mm(h.point.diameter),
+                     h.point.amplitude / a0, h.ratio, h.ratio_stderr, h.best_so_far, h.peak_frequency, h.runs,
+                     h.grid_fallback ? " (grid)" : "");
   m += "\n## Search\n\n";
   for (const CountSearch& cs : r.counts) {
-    if (!cs.feasible) m += fmt::format("- N = {}: skipped, {}\n", cs.count, cs.note);
+    if (!cs.feasible)
+      m += fmt::format("- N = {}: skipped, {}\n", cs.count, cs.note);
     else
       m += fmt::format("- N = {}: {} evaluations, best R {:.4f} at dx = {} mm; stopped: {}\n", cs.count,
                        cs.outcome.evaluations, cs.outcome.found ? cs.outcome.f.value : 0.0,
                        cs.outcome.found ? fmt_mm(cs.outcome.x[0]) : "-", cs.outcome.stop_reason);
   }
-  m += fmt::format("\n{} design evaluations, {} simulations, {} cache hits, wall time {:.0f} s.\n", r.evaluations,
-                   r.simulations, r.cache_hits, r.wall_seconds);
+  m += fmt::format("\n{} design evaluations, {} simulations, {} cache hits, wall time {:.0f} s.\n",
+                   r.evaluations, r.simulations, r.cache_hits, r.wall_seconds);
   if (r.best.found_in != "search")
-    m += fmt::format("\nThe optimum is an evaluation of the {} phase: it read lower than the search's choice and "
-                     "held on more seeds.\n",
-                     r.best.found_in);
+    m += fmt::format(
+        "\nThe optimum is an evaluation of the {} phase: it read lower than the search's choice and "
+        "held on more seeds.\n",
+        r.best.found_in);
   for (const std::string& b : r.best.on_bound)
-    m += fmt::format("\n**On a bound:** the optimum is on the {}; widen it, the optimum may lie beyond.\n", b);
+    m +=
+        fmt::format("\n**On a bound:** the optimum is on the {}; widen it, the optimum may lie beyond.\n", b);
   for (const std::string& n : r.notes) m += fmt::format("\n*Note:* {}\n", n);
   m += "\n## Reproduce\n\n```\n" + reproduce + "\n```\n\n";
-  m += fmt::format("Simulation settings of every evaluation: {} periods, the first {} discarded; frequencies screened "
-                   "with {} replicate(s), the samples that decide the maximum run with {}, the confirmed candidates "
-                   "with {} more. Replicate r uses seed replicate_seed({}, r), the same for every design and "
-                   "frequency (common random numbers):\n\n",
-                   r.design.simulation.periods, r.design.simulation.transient_periods,
-                   r.spec.peak.screen > 0 ? std::min(r.spec.peak.screen, r.design.simulation.replicates)
-                                          : r.design.simulation.replicates,
-                   r.design.simulation.replicates, r.spec.confirm_replicates, r.design.simulation.seed);
+  m += fmt::format(
+      "Simulation settings of every evaluation: {} periods, the first {} discarded; frequencies screened "
+      "with {} replicate(s), the samples that decide the maximum run with {}, the confirmed candidates "
+      "with {} more. Replicate r uses seed replicate_seed({}, r), the same for every design and "
+      "frequency (common random numbers):\n\n",
+      r.design.simulation.periods, r.design.simulation.transient_periods,
+      r.spec.peak.screen > 0 ? std::min(r.spec.peak.screen, r.design.simulation.replicates)
+                             : r.design.simulation.replicates,
+      r.design.simulation.replicates, r.spec.confirm_replicates, r.design.simulation.seed);
   std::string seeds;
   for (std::uint64_t x : r.seeds) seeds += fmt::format("{} ", x);
   m += fmt::format("    {}\n\n", seeds);
@@ -604,18 +642,19 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
 
 std::string trade_text(const TradeResult& t, const std::string& reproduce) {
   std::string s = "Mass-budget trade study: the optimum at each mass ratio\n";
-  s += fmt::format("  {:>8} {:>9} {:>8} {:>6} {:>9} {:>9} {:>10} {:>10} {:>7}\n", "mu", "R", "+-", "N", "d [mm]", "dx [mm]",
-                   "gap [mm]", "margin[mm]", "evals");
+  s += fmt::format("  {:>8} {:>9} {:>8} {:>6} {:>9} {:>9} {:>10} {:>10} {:>7}\n", "mu", "R", "+-", "N",
+                   "d [mm]", "dx [mm]", "gap [mm]", "margin[mm]", "evals");
   for (const TradeRow& r : t.rows) {
     if (!r.result.found) {
       s += fmt::format("  {:>8.4f}  no feasible design evaluated ({})\n", r.mass_ratio, r.result.stop_reason);
       continue;
     }
     const Evaluation& e = r.result.best.eval;
-    s += fmt::format("  {:>8.4f} {:>9.4f} {:>8.4f} {:>6} {:>9.3f} {:>9.3f} {:>10.3f} {:>10.3f} {:>7}{}\n", r.mass_ratio,
-                     e.ratio, e.ratio_stderr, e.point.count, 1e3 * e.point.diameter, 1e3 * e.point.length,
-                     1e3 * r.result.best.gap_clearance, 1e3 * (r.result.clearance.high - r.result.clearance.low),
-                     r.result.evaluations, r.diminishing ? "  <- little gain" : "");
+    s += fmt::format("  {:>8.4f} {:>9.4f} {:>8.4f} {:>6} {:>9.3f} {:>9.3f} {:>10.3f} {:>10.3f} {:>7}{}\n",
+                     r.mass_ratio, e.ratio, e.ratio_stderr, e.point.count, 1e3 * e.point.diameter,
+                     1e3 * e.point.length, 1e3 * r.result.best.gap_clearance,
+                     1e3 * (r.result.clearance.high - r.result.clearance.low), r.result.evaluations,
+                     r.diminishing ? "  <- little gain" : "");
   }
   for (const std::string& w : t.warnings) s += "  warning: " + w + "\n";
   s += fmt::format("  wall time {:.0f} s\n  reproduce: {}\n", t.wall_seconds, reproduce);
@@ -637,34 +676,41 @@ nlohmann::json trade_json(const TradeResult& t, const std::string& reproduce) {
 
 std::string trade_csv(const TradeResult& t) {
   std::string s =
-      "mass_ratio,found,ratio,ratio_stderr,count,diameter,density,length,gap_clearance,gap_clearance_normalized,"
-      "filling_ratio,peak_frequency_hz,margin_low,margin_high,margin,margin_normalized,low_end,high_end,evaluations,"
+      "mass_ratio,found,ratio,ratio_stderr,count,diameter,density,length,gap_clearance,gap_clearance_"
+      "normalized,"
+      "filling_ratio,peak_frequency_hz,margin_low,margin_high,margin,margin_normalized,low_end,high_end,"
+      "evaluations,"
       "simulations,gain_per_mass,diminishing\n";
   for (const TradeRow& r : t.rows) {
     const OptimizeResult& o = r.result;
     const Evaluation& e = o.best.eval;
     const double margin = o.clearance.high - o.clearance.low;
-    s += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", r.mass_ratio, o.found ? 1 : 0,
-                     e.ratio, e.ratio_stderr, e.point.count, e.point.diameter, e.point.density, e.point.length,
-                     o.best.gap_clearance, o.best.gap_clearance_normalized, o.best.filling_ratio, e.peak_frequency,
-                     o.clearance.low, o.clearance.high, margin, o.sigma_x0_max > 0 ? margin / o.sigma_x0_max : 0,
-                     o.clearance.low_end, o.clearance.high_end, o.evaluations, o.simulations, r.gain_per_mass,
+    s += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", r.mass_ratio,
+                     o.found ? 1 : 0, e.ratio, e.ratio_stderr, e.point.count, e.point.diameter,
+                     e.point.density, e.point.length, o.best.gap_clearance, o.best.gap_clearance_normalized,
+                     o.best.filling_ratio, e.peak_frequency, o.clearance.low, o.clearance.high, margin,
+                     o.sigma_x0_max > 0 ? margin / o.sigma_x0_max : 0, o.clearance.low_end,
+                     o.clearance.high_end, o.evaluations, o.simulations, r.gain_per_mass,
                      r.diminishing ? 1 : 0);
   }
   return s;
 }
 
-std::vector<std::string> write_trade_report(const TradeResult& t, const std::string& path, const std::string& reproduce,
-                                            const std::string& format) {
+std::vector<std::string> write_trade_report(const TradeResult& t, const std::string& path,
+                                            const std::string& reproduce, const std::string& format) {
   check_writable(path);
   std::vector<std::string> written;
   const std::string pic = stem_of(path) + (format == "png" ? "-mass-ratio.png" : "-mass-ratio.svg");
   std::string body = "$trade << EOD\n";
   for (const TradeRow& r : t.rows)
     if (r.result.found)
-      body += fmt::format("{:.6g} {:.6g} {:.6g}\n", r.mass_ratio, r.result.best.eval.ratio, r.result.best.eval.ratio_stderr);
-  body += "EOD\nset title 'Minimum R against the mass ratio'\nset xlabel 'mass ratio mu'\nset ylabel 'R at the optimum'\n"
-          "set grid\nset key top right\nplot $trade using 1:2:3 with yerrorlines lw 2 pt 7 lc rgb '#1f5fbf' title 'optimum R'\n";
+      body += fmt::format("{:.6g} {:.6g} {:.6g}\n", r.mass_ratio, r.result.best.eval.ratio,
+                          r.result.best.eval.ratio_stderr);
+  body +=
+      "EOD\nset title 'Minimum R against the mass ratio'\nset xlabel 'mass ratio mu'\nset ylabel 'R at the "
+      "optimum'\n"
+      "set grid\nset key top right\nplot $trade using 1:2:3 with yerrorlines lw 2 pt 7 lc rgb '#1f5fbf' "
+      "title 'optimum R'\n";
   const std::string why = run_gnuplot(body, pic);
   std::string m = "# Mass-budget trade study\n\n";
   if (why.empty()) {
@@ -678,9 +724,10 @@ std::vector<std::string> write_trade_report(const TradeResult& t, const std::str
   for (const TradeRow& r : t.rows) {
     if (!r.result.found) continue;
     const Evaluation& e = r.result.best.eval;
-    m += fmt::format("| {:.4f} | {:.4f} | {:.4f} | {} | {:.3f} | {:.3f} | {:.3f} | {:.3f} | {:.3f} | {} |\n", r.mass_ratio,
-                     e.ratio, e.ratio_stderr, e.point.count, 1e3 * e.point.diameter, 1e3 * e.point.length,
-                     1e3 * r.result.best.gap_clearance, r.result.best.gap_clearance_normalized,
+    m += fmt::format("| {:.4f} | {:.4f} | {:.4f} | {} | {:.3f} | {:.3f} | {:.3f} | {:.3f} | {:.3f} | {} |\n",
+                     r.mass_ratio, e.ratio, e.ratio_stderr, e.point.count, 1e3 * e.point.diameter,
+                     1e3 * e.point.length, 1e3 * r.result.best.gap_clearance,
+                     r.result.best.gap_clearance_normalized,
                      1e3 * (r.result.clearance.high - r.result.clearance.low), r.result.evaluations);
   }
   for (const std::string& w : t.warnings) m += "\n*Warning:* " + w + "\n";

@@ -20,15 +20,15 @@ nlohmann::json result_json(const OptimizeResult& r, const std::string& reproduce
 // `format` is "png"). A picture gnuplot cannot draw is left out with a line saying why. Returns
 // the files written.
 std::vector<std::string> write_markdown_report(const OptimizeResult& r, const std::string& path,
-                                               const std::string& reproduce, const std::string& format = "svg");
+                                               const std::string& reproduce,
+                                               const std::string& format = "svg");
 
 std::string trade_text(const TradeResult& t, const std::string& reproduce);
 nlohmann::json trade_json(const TradeResult& t, const std::string& reproduce);
 // The trade table as CSV, one row per mass ratio, numbers only (no times): the same design and
 // seeds give the same file byte for byte, however the run was interrupted and resumed.
 std::string trade_csv(const TradeResult& t);
-std::vector<std::string> write_trade_report(const TradeResult& t, const std::string& path, const std::string& reproduce,
-                                            const std::string& format = "svg");
-
+std::vector<std::string> write_trade_report(const TradeResult& t, const std::string& path,
+                                            const std::string& reproduce, const std::string& format = "svg");
 
 }  // namespace pdamp::opt

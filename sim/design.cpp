@@ -38,7 +38,9 @@ bool valid_utf8(const std::string& s) {
   }
 }
 
-std::string join(const std::string& path, const std::string& key) { return path.empty() ? key : path + "." + key; }
+std::string join(const std::string& path, const std::string& key) {
+  return path.empty() ? key : path + "." + key;
+}
 
 // Reads one JSON object; every key must be taken, or finish() reports it as unknown.
 // simulation.pair_search's names, for reading and writing a design.
@@ -49,7 +51,8 @@ constexpr std::pair<const char*, PairChoice> kPairChoices[] = {{"auto", PairChoi
 
 class Section {
  public:
-  Section(const json& j, std::string path, const std::string& source, std::set<std::string>* keys_read = nullptr)
+  Section(const json& j, std::string path, const std::string& source,
+          std::set<std::string>* keys_read = nullptr)
       : j_(j), path_(std::move(path)), source_(source), keys_read_(keys_read) {
     if (!j_.is_object()) fail(path_.empty() ? "<root>" : path_, "must be a JSON object", j_);
   }
@@ -60,7 +63,9 @@ class Section {
   std::string at(const std::string& key) const { return join(path_, key); }
   bool has(const std::string& key) const { return j_.contains(key); }
   // The value as written (for messages about a value checked against another); `fallback` when absent.
-  json written(const std::string& key, const json& fallback) const { return j_.contains(key) ? j_.at(key) : fallback; }
+  json written(const std::string& key, const json& fallback) const {
+    return j_.contains(key) ? j_.at(key) : fallback;
+  }
 
   const json* find(const std::string& key) {
     seen_.insert(key);
@@ -110,7 +115,8 @@ class Section {
     const std::string range = fmt::format("must be an integer in [{}, {}]", lo, hi);
     if (v->is_number_unsigned()) {
       const auto u = v->get<std::uint64_t>();
-      if (hi < 0 || u > static_cast<std::uint64_t>(hi) || static_cast<long long>(u) < lo) fail(at(key), range, *v);
+      if (hi < 0 || u > static_cast<std::uint64_t>(hi) || static_cast<long long>(u) < lo)
+        fail(at(key), range, *v);
       return static_cast<long long>(u);
     }
     if (v->is_number_integer()) {
@@ -183,10 +189,13 @@ Override parse_override(const std::string& assignment) {
   for (size_t i = 0; i <= o.path.size(); ++i) {
     size_t dot = o.path.find('.', i);
     if (dot == std::string::npos) dot = o.path.size();
-    if (dot == i) throw DesignError(fmt::format("--set: malformed path, an empty name between dots (got \"{}\")", assignment));
+    if (dot == i)
+      throw DesignError(
+          fmt::format("--set: malformed path, an empty name between dots (got \"{}\")", assignment));
     i = dot;
   }
-  if (value.empty()) throw DesignError(fmt::format("--set: {}: empty value (got \"{}\")", o.path, assignment), o.path);
+  if (value.empty())
+    throw DesignError(fmt::format("--set: {}: empty value (got \"{}\")", o.path, assignment), o.path);
   o.value = json::parse(value, nullptr, /*allow_exceptions=*/false);
   if (o.value.is_discarded()) o.value = value;  // a bare word: a string
   return o;
@@ -201,8 +210,8 @@ void apply_overrides(json& j, const std::vector<Override>& overrides, const std:
     while (std::getline(ss, part, '.')) parts.push_back(part);
     for (size_t i = 0; i < parts.size(); ++i) {
       if (!node->is_object())
-        throw DesignError(fmt::format("{}: {}: --set {} cannot descend into it, it is not an object (got {})", source,
-                                      walked.empty() ? "<root>" : walked, o.path, shown(*node)),
+        throw DesignError(fmt::format("{}: {}: --set {} cannot descend into it, it is not an object (got {})",
+                                      source, walked.empty() ? "<root>" : walked, o.path, shown(*node)),
                           walked);
       walked = join(walked, parts[i]);
       if (i + 1 == parts.size()) {
@@ -215,7 +224,9 @@ void apply_overrides(json& j, const std::vector<Override>& overrides, const std:
   }
 }
 
-Design design_from_json(const json& j, const std::string& source) { return design_from_json(j, source, nullptr); }
+Design design_from_json(const json& j, const std::string& source) {
+  return design_from_json(j, source, nullptr);
+}
 
 Design design_from_json(const json& j, const std::string& source, std::set<std::string>* keys_read) {
   Design d;
@@ -246,7 +257,8 @@ Design design_from_json(const json& j, const std::string& source, std::set<std::
         const json& f = (*b)[k];
         const std::string atk = fmt::format("{}[{}]", at, k);
         if (!f.is_number()) s.fail(atk, "must be a frequency in Hz", f);
-        if (!(f.get<double>() > 0) || !std::isfinite(f.get<double>())) s.fail(atk, "must be a positive frequency in Hz", f);
+        if (!(f.get<double>() > 0) || !std::isfinite(f.get<double>()))
+          s.fail(atk, "must be a positive frequency in Hz", f);
       }
       d.excitation.band_lo = (*b)[0].get<double>();
       d.excitation.band_hi = (*b)[1].get<double>();
@@ -256,12 +268,15 @@ Design design_from_json(const json& j, const std::string& source, std::set<std::
     s.finish();
   }
   // With no structural damping the bare response is infinite at fn, and R = 0 for any damper.
-  if (d.structure.damping_ratio == 0 && !d.structure.fixed && d.excitation.band_lo <= fn && fn <= d.excitation.band_hi)
-    root.fail("structure.damping_ratio",
-              fmt::format("must be positive when the band [{:.6g}, {:.6g}] Hz holds fn = {:.6g} Hz: the bare response "
-                          "sigma_x0 is infinite there",
-                          d.excitation.band_lo, d.excitation.band_hi, fn),
-              j.at("structure").at("damping_ratio"));
+  if (d.structure.damping_ratio == 0 && !d.structure.fixed && d.excitation.band_lo <= fn &&
+      fn <= d.excitation.band_hi)
+    root.fail(
+        "structure.damping_ratio",
+        fmt::format(
+            "must be positive when the band [{:.6g}, {:.6g}] Hz holds fn = {:.6g} Hz: the bare response "
+            "sigma_x0 is infinite there",
+            d.excitation.band_lo, d.excitation.band_hi, fn),
+        j.at("structure").at("damping_ratio"));
   {
     Section s = root.sub("container", true);
     const std::string shape = s.text("shape", "box");
@@ -312,8 +327,9 @@ Design design_from_json(const json& j, const std::string& source, std::set<std::
   {
     Section s = root.sub("simulation", false);
     d.simulation.periods = s.in_range("periods", false, 250, 0, 1e7, true, "must be in (0, 1e7]");
-    d.simulation.transient_periods = s.in_range("transient_periods", false, std::min(50.0, 0.2 * d.simulation.periods),
-                                                0, 1e7, false, "must be in [0, 1e7]");
+    d.simulation.transient_periods =
+        s.in_range("transient_periods", false, std::min(50.0, 0.2 * d.simulation.periods), 0, 1e7, false,
+                   "must be in [0, 1e7]");
     if (d.simulation.transient_periods >= d.simulation.periods)
       s.fail(s.at("transient_periods"),
              fmt::format("must be less than simulation.periods = {}", d.simulation.periods),
@@ -321,13 +337,19 @@ Design design_from_json(const json& j, const std::string& source, std::set<std::
     d.simulation.seed = static_cast<std::uint64_t>(s.integer("seed", false, 1, 0, (1LL << 53)));
     d.simulation.replicates = static_cast<int>(s.integer("replicates", false, 1, 1, 10000));
     const std::string integ = s.text("integrator", "verlet");
-    if (integ == "verlet") d.simulation.integrator = Integrator::verlet;
-    else if (integ == "rk4") d.simulation.integrator = Integrator::rk4;
-    else s.fail(s.at("integrator"), "must be \"verlet\" or \"rk4\"", json(integ));
+    if (integ == "verlet")
+      d.simulation.integrator = Integrator::verlet;
+    else if (integ == "rk4")
+      d.simulation.integrator = Integrator::rk4;
+    else
+      s.fail(s.at("integrator"), "must be \"verlet\" or \"rk4\"", json(integ));
     const std::string start = s.text("start", "rest");
-    if (start == "rest") d.simulation.start = Start::rest;
-    else if (start == "orbit") d.simulation.start = Start::orbit;
-    else s.fail(s.at("start"), "must be \"rest\" or \"orbit\"", json(start));
+    if (start == "rest")
+      d.simulation.start = Start::rest;
+    else if (start == "orbit")
+      d.simulation.start = Start::orbit;
+    else
+      s.fail(s.at("start"), "must be \"rest\" or \"orbit\"", json(start));
     d.simulation.orbit_damping_ratio =
         s.in_range("orbit_damping_ratio", false, 0, 0, 10, false, "must be in [0, 10]");
     // It picks the orbit a run starts on; from rest there is none, and it would be ignored.
@@ -346,7 +368,8 @@ Design design_from_json(const json& j, const std::string& source, std::set<std::
     d.simulation.settle_periods =
         s.in_range("settle_periods", false, -1, -1, 1e7, false, "must be -1 (automatic) or in [0, 1e7]");
     if (d.simulation.settle_periods < 0 && d.simulation.settle_periods != -1)
-      s.fail(s.at("settle_periods"), "must be -1 (automatic) or in [0, 1e7]", json(d.simulation.settle_periods));
+      s.fail(s.at("settle_periods"), "must be -1 (automatic) or in [0, 1e7]",
+             json(d.simulation.settle_periods));
     d.simulation.free_flight = s.boolean("free_flight", false);
     // compile_model lowers it where the contacts allow fewer (omega K dt <= 1).
     d.simulation.rest_steps = static_cast<int>(s.integer("rest_steps", false, 1, 1, 16));
@@ -380,15 +403,18 @@ Design design_from_json(const json& j, const std::string& source, std::set<std::
   const bool cyl = c.shape == ContainerShape::cylinder;
   if (dp >= c.length)
     root.fail("particles.diameter",
-              fmt::format("must be less than container.{} = {} m", cyl ? "diameter" : "length", c.length), json(dp));
+              fmt::format("must be less than container.{} = {} m", cyl ? "diameter" : "length", c.length),
+              json(dp));
   if (!cyl && dp >= c.width)
-    root.fail("particles.diameter", fmt::format("must be less than container.width = {} m", c.width), json(dp));
+    root.fail("particles.diameter", fmt::format("must be less than container.width = {} m", c.width),
+              json(dp));
   if (dp >= c.height)
-    root.fail("particles.diameter", fmt::format("must be less than container.height = {} m", c.height), json(dp));
+    root.fail("particles.diameter", fmt::format("must be less than container.height = {} m", c.height),
+              json(dp));
   if (static_cast<long long>(d.particles.count) * c.units > max_total_particles)
     root.fail("particles.count",
-              fmt::format("{} per cavity x {} cavities is more than {} particles in all", d.particles.count, c.units,
-                          max_total_particles),
+              fmt::format("{} per cavity x {} cavities is more than {} particles in all", d.particles.count,
+                          c.units, max_total_particles),
               json(d.particles.count));
   // Random packing of equal spheres cannot exceed about 0.64, and the placement of a random start
   // (sim/state.cpp: random sequential addition, then a cubic lattice of pitch 1.02 d, which
@@ -417,7 +443,8 @@ json parse_strict(std::istream& in, const std::string& path) {
     using E = json::parse_event_t;
     if (ev == E::object_start || ev == E::array_start) {
       std::string p;
-      if (!stack.empty()) p = stack.back().object ? join(stack.back().path, stack.back().last) : stack.back().path + "[]";
+      if (!stack.empty())
+        p = stack.back().object ? join(stack.back().path, stack.back().last) : stack.back().path + "[]";
       stack.push_back({{}, p, "", ev == E::object_start});
     } else if (ev == E::object_end || ev == E::array_end) {
       if (!stack.empty()) stack.pop_back();
@@ -431,8 +458,9 @@ json parse_strict(std::istream& in, const std::string& path) {
   try {
     json j = json::parse(in, cb, /*allow_exceptions=*/true, /*ignore_comments=*/false);
     if (!duplicate.empty())
-      throw DesignError(fmt::format("{}: {}: duplicate key (each key may appear once in an object)", path, duplicate),
-                        duplicate);
+      throw DesignError(
+          fmt::format("{}: {}: duplicate key (each key may appear once in an object)", path, duplicate),
+          duplicate);
     return j;
   } catch (const json::exception& e) {
     // nlohmann's what() starts with "[json.exception.parse_error.101] "; the rest is the story.
@@ -446,7 +474,8 @@ json parse_strict(std::istream& in, const std::string& path) {
 // True when `error_path` lies at, under or above an override's path.
 bool touches(const std::string& error_path, const std::string& set_path) {
   auto under = [](const std::string& a, const std::string& b) {
-    return a == b || (a.size() > b.size() && a.compare(0, b.size(), b) == 0 && (a[b.size()] == '.' || a[b.size()] == '['));
+    return a == b || (a.size() > b.size() && a.compare(0, b.size(), b) == 0 &&
+                      (a[b.size()] == '.' || a[b.size()] == '['));
   };
   return !error_path.empty() && (under(error_path, set_path) || under(set_path, error_path));
 }
@@ -468,9 +497,11 @@ json design_to_json(const Design& d) {
         {"natural_frequency", d.structure.natural_frequency},
         {"damping_ratio", d.structure.damping_ratio},
         {"fixed", d.structure.fixed}}},
-      {"excitation", {{"amplitude", d.excitation.amplitude}, {"band", {d.excitation.band_lo, d.excitation.band_hi}}}},
+      {"excitation",
+       {{"amplitude", d.excitation.amplitude}, {"band", {d.excitation.band_lo, d.excitation.band_hi}}}},
       {"container", c},
-      {"particles", {{"count", d.particles.count}, {"diameter", d.particles.diameter}, {"density", d.particles.density}}},
+      {"particles",
+       {{"count", d.particles.count}, {"diameter", d.particles.diameter}, {"density", d.particles.density}}},
       {"contact",
        {{"wall_restitution", d.contact.wall_restitution},
         {"particle_restitution", d.contact.particle_restitution},
@@ -511,7 +542,8 @@ Design load_design(const std::string& path, const std::vector<Override>& overrid
   namespace fs = std::filesystem;
   std::error_code ec;
   if (!fs::exists(path, ec)) throw DesignError(fmt::format("{}: no such design file", path));
-  if (fs::is_directory(path, ec)) throw DesignError(fmt::format("{}: is a directory, not a design file", path));
+  if (fs::is_directory(path, ec))
+    throw DesignError(fmt::format("{}: is a directory, not a design file", path));
   std::ifstream in(path, std::ios::binary);
   if (!in) throw DesignError(fmt::format("{}: cannot open design file (not readable)", path));
   json j = parse_strict(in, path);
@@ -534,7 +566,9 @@ double particle_mass(const Design& d) {
 double total_particle_mass(const Design& d) {
   return particle_mass(d) * d.particles.count * d.container.units;
 }
-double mass_ratio(const Design& d) { return total_particle_mass(d) / d.structure.mass; }
+double mass_ratio(const Design& d) {
+  return total_particle_mass(d) / d.structure.mass;
+}
 double cavity_volume(const Design& d) {
   const ContainerSpec& c = d.container;
   if (c.shape == ContainerShape::cylinder) return std::numbers::pi * 0.25 * c.length * c.length * c.height;

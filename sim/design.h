@@ -6,8 +6,8 @@
 
 #include <cstdint>
 #include <nlohmann/json.hpp>
-#include <stdexcept>
 #include <set>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -19,7 +19,8 @@ namespace pdamp {
 class DesignError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
-  DesignError(const std::string& message, std::string path) : std::runtime_error(message), path_(std::move(path)) {}
+  DesignError(const std::string& message, std::string path)
+      : std::runtime_error(message), path_(std::move(path)) {}
   const std::string& path() const { return path_; }
 
  private:
@@ -122,7 +123,7 @@ struct SimulationSpec {
   // contact began or ended within it (sim/integrate.h, coarse_step). 1: off. Velocity Verlet only;
   // at most what the stiffest contact allows (omega K dt <= 1, 15 at 50 steps per contact).
   int rest_steps = 1;
-  int points = 21;                // frequency points of a sweep
+  int points = 21;  // frequency points of a sweep
   // Skips of stages a scene does not need, on by default. Turning one off changes the cost, not
   // the answer (the same numbers to the last bit where the stage only adds zeros): the bench's
   // default-pairs-*, default-walls-all, default-walls-cull and default-rotation rows measure what
@@ -179,11 +180,11 @@ nlohmann::json design_to_json(const Design& d);
 Design load_design(const std::string& path, const std::vector<Override>& overrides = {});
 
 // Derived quantities used by several commands.
-double particle_mass(const Design& d);         // one particle [kg]
-double total_particle_mass(const Design& d);   // all cavities [kg]
-double mass_ratio(const Design& d);            // mu = sum m_i / M
-double filling_ratio(const Design& d);         // particle volume / cavity volume
-double cavity_volume(const Design& d);         // one cavity [m^3]
+double particle_mass(const Design& d);        // one particle [kg]
+double total_particle_mass(const Design& d);  // all cavities [kg]
+double mass_ratio(const Design& d);           // mu = sum m_i / M
+double filling_ratio(const Design& d);        // particle volume / cavity volume
+double cavity_volume(const Design& d);        // one cavity [m^3]
 
 // Largest particle count per cavity the validation accepts (filling ratio 0.5, see design.cpp).
 inline constexpr double max_filling_ratio = 0.5;

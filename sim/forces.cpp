@@ -63,13 +63,27 @@ inline double dashpot_tail(double delta, double gained) {
 struct P3 {
   double x, y, z;
 };
-inline P3 p3(const Vec3& v) { return {v.x(), v.y(), v.z()}; }
-inline P3 operator+(P3 a, P3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
-inline P3 operator-(P3 a, P3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
-inline P3 operator*(double k, P3 a) { return {k * a.x, k * a.y, k * a.z}; }
-inline P3 operator/(P3 a, double k) { return {a.x / k, a.y / k, a.z / k}; }
-inline double dot(P3 a, P3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-inline P3 cross(P3 a, P3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+inline P3 p3(const Vec3& v) {
+  return {v.x(), v.y(), v.z()};
+}
+inline P3 operator+(P3 a, P3 b) {
+  return {a.x + b.x, a.y + b.y, a.z + b.z};
+}
+inline P3 operator-(P3 a, P3 b) {
+  return {a.x - b.x, a.y - b.y, a.z - b.z};
+}
+inline P3 operator*(double k, P3 a) {
+  return {k * a.x, k * a.y, k * a.z};
+}
+inline P3 operator/(P3 a, double k) {
+  return {a.x / k, a.y / k, a.z / k};
+}
+inline double dot(P3 a, P3 b) {
+  return a.x * b.x + a.y * b.y + a.z * b.z;
+}
+inline P3 cross(P3 a, P3 b) {
+  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
 inline void add_to(Vec3& v, P3 a) {
   v.x() += a.x;
   v.y() += a.y;
@@ -81,7 +95,9 @@ inline void subtract_from(Vec3& v, P3 a) {
   v.z() -= a.z;
 }
 // a - (vx, 0, 0): a velocity relative to the container.
-inline P3 minus_x(const Vec3& a, double vx) { return {a.x() - vx, a.y(), a.z()}; }
+inline P3 minus_x(const Vec3& a, double vx) {
+  return {a.x() - vx, a.y(), a.z()};
+}
 
 inline P3 friction_force(P3 vt, double fn_abs, double mu, double gamma) {
   const double s = std::sqrt(dot(vt, vt));
@@ -91,7 +107,8 @@ inline P3 friction_force(P3 vt, double fn_abs, double mu, double gamma) {
 }
 
 // The planes' normals, as constants in memory.
-const Vec3 kUp(0, 0, 1), kDown(0, 0, -1), kPlusX(1, 0, 0), kMinusX(-1, 0, 0), kPlusY(0, 1, 0), kMinusY(0, -1, 0);
+const Vec3 kUp(0, 0, 1), kDown(0, 0, -1), kPlusX(1, 0, 0), kMinusX(-1, 0, 0), kPlusY(0, 1, 0),
+    kMinusY(0, -1, 0);
 
 // The contact loops. Every constant the loops read is copied in by value, so that writes to
 // the force arrays cannot alias it and the compiler keeps it in a register.
@@ -225,8 +242,10 @@ struct Kernel {
     const double travel = 1.000001 * (std::fabs(w.x) + std::fabs(w.y) + std::fabs(w.z)) * dt_weight;
     const std::uint8_t open = track ? track->state->wall_active[i] : 0;
     auto plane = [&](double delta, const Vec3& n_w, int slot, bool x_wall) {
-      if (delta > 0) wall(i, n_w, delta, slot, x_wall);
-      else if (delta >= -travel || (open & (1u << slot))) no_wall(i, n_w, delta, slot);
+      if (delta > 0)
+        wall(i, n_w, delta, slot, x_wall);
+      else if (delta >= -travel || (open & (1u << slot)))
+        no_wall(i, n_w, delta, slot);
     };
     auto on = [planes](int wall) { return (planes >> wall) & 1u; };
     if (on(wall_floor)) plane(r - q.z(), kUp, wall_floor, false);
@@ -241,9 +260,12 @@ struct Kernel {
       const double ex = lx - R, ey = q.y() - R;
       const double rho = std::sqrt(ex * ex + ey * ey);
       const double delta = rho + r - R;
-      if (delta > 0 && rho > 0) wall(i, Vec3(-ex / rho, -ey / rho, 0), delta, wall_side, true);
-      else if (rho > 0) no_wall(i, Vec3(-ex / rho, -ey / rho, 0), delta, wall_side);
-      else no_wall(i, kPlusX, -1, wall_side);  // at the axis: far from the side
+      if (delta > 0 && rho > 0)
+        wall(i, Vec3(-ex / rho, -ey / rho, 0), delta, wall_side, true);
+      else if (rho > 0)
+        no_wall(i, Vec3(-ex / rho, -ey / rho, 0), delta, wall_side);
+      else
+        no_wall(i, kPlusX, -1, wall_side);  // at the axis: far from the side
     }
   }
 
@@ -413,9 +435,9 @@ void build_list(const Model& m, const Config& c, GridScratch& g) {
   for (int i = 0; i < m.n; ++i) g.items[g.cursor[g.cell_of[i]]++] = i;
 
   // Half stencil: the cell itself (pairs a < b) and the 13 neighbours with a larger offset.
-  static constexpr int off[13][3] = {{1, 0, 0},   {-1, 1, 0}, {0, 1, 0},  {1, 1, 0},  {-1, -1, 1},
-                                     {0, -1, 1},  {1, -1, 1}, {-1, 0, 1}, {0, 0, 1},  {1, 0, 1},
-                                     {-1, 1, 1},  {0, 1, 1},  {1, 1, 1}};
+  static constexpr int off[13][3] = {{1, 0, 0},  {-1, 1, 0}, {0, 1, 0},  {1, 1, 0}, {-1, -1, 1},
+                                     {0, -1, 1}, {1, -1, 1}, {-1, 0, 1}, {0, 0, 1}, {1, 0, 1},
+                                     {-1, 1, 1}, {0, 1, 1},  {1, 1, 1}};
   const int* items = g.items.data();
   for (int u = 0; u < m.units; ++u)
     for (int iz = 0; iz < nz; ++iz)
@@ -533,7 +555,8 @@ void compute_forces(const Model& m, const Config& c, ForceOut& out, GridScratch&
     const Vec3* __restrict v = c.vel;
     const std::uint8_t* active = track ? track->state->wall_active.data() : nullptr;
     for (int i = 0; i < m.n; ++i) {
-      const double reach = rad[i] + (std::fabs(v[i].x() - V) + std::fabs(v[i].y()) + std::fabs(v[i].z())) * dt;
+      const double reach =
+          rad[i] + (std::fabs(v[i].x() - V) + std::fabs(v[i].y()) + std::fabs(v[i].z())) * dt;
       const double lx = p[i].x() - X, y = p[i].y(), z = p[i].z();
       const double lo = std::min(std::min(z, lx), y);
       const double hi = std::max(std::max(z - (dz - reach), lx - (dx - reach)), y - (dy - reach));
@@ -551,9 +574,14 @@ void compute_forces(const Model& m, const Config& c, ForceOut& out, GridScratch&
     for (int i = 0; i < m.n; ++i) k.walls(i, ~0u);
   }
   switch (m.pairs) {
-    case PairSearch::none: break;
-    case PairSearch::brute: pairs_brute(k, m); break;
-    case PairSearch::list: pairs_list(k, m, c, grid); break;
+    case PairSearch::none:
+      break;
+    case PairSearch::brute:
+      pairs_brute(k, m);
+      break;
+    case PairSearch::list:
+      pairs_list(k, m, c, grid);
+      break;
   }
   out.fx = k.fx;
   out.power = k.power;

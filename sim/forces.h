@@ -37,8 +37,8 @@ struct ImpactTally {
 
 // Episode tracking, done once per step (not at RK4's inner stages).
 struct Tracker {
-  WallEpisode* wall = nullptr;              // n * wall_slots
-  State* state = nullptr;                   // partner lists for particle-particle episodes
+  WallEpisode* wall = nullptr;  // n * wall_slots
+  State* state = nullptr;       // partner lists for particle-particle episodes
   ImpactTally* tally = nullptr;
   bool in_window = false;
   double dt = 0;

@@ -261,8 +261,10 @@ void structure_step(const Model& m, State& s, Powers& power) {
 }
 
 void step(const Model& m, State& s, Scratch& scratch, Tracker* track, Powers& last) {
-  if (m.integrator == Integrator::rk4) step_rk4(m, s, scratch, track, last);
-  else step_verlet(m, s, scratch, track, last);
+  if (m.integrator == Integrator::rk4)
+    step_rk4(m, s, scratch, track, last);
+  else
+    step_verlet(m, s, scratch, track, last);
 }
 
 void coarse_step(const Model& m, const Model& coarse, State& s, Scratch& scratch, Tracker* track,

@@ -20,7 +20,8 @@ double damping_ratio_from_restitution(double e) {
 
 Model compile_model(const Design& d, double frequency_hz) {
   if (!(frequency_hz > 0) || !std::isfinite(frequency_hz))
-    throw DesignError(fmt::format("{}: frequency: must be positive and finite (got {})", d.source, frequency_hz));
+    throw DesignError(
+        fmt::format("{}: frequency: must be positive and finite (got {})", d.source, frequency_hz));
   Model m;
   m.M = d.structure.mass;
   m.omega_n = 2 * std::numbers::pi * d.structure.natural_frequency;
@@ -109,17 +110,19 @@ Model compile_model(const Design& d, double frequency_hz) {
   // contact by v / omega, and beyond two radii a particle passes through the wall whatever the
   // step. A wrong answer or a failed run would follow; refuse it here, with the numbers.
   if (m.n > 0 && !m.fixed) {
-    const double v = m.omega * std::sqrt(2.0) * sigma_x0(frequency_hz, d.structure.natural_frequency, m.zeta, m.a);
+    const double v =
+        m.omega * std::sqrt(2.0) * sigma_x0(frequency_hz, d.structure.natural_frequency, m.zeta, m.a);
     double w_soft = std::sqrt(m.k_wall / mp);
     if (per_unit > 1) w_soft = std::min(w_soft, std::sqrt(m.k_part / (0.5 * mp)));
     if (std::isfinite(v) && v / w_soft > 2 * r)
       throw DesignError(
-          fmt::format("{}: excitation.amplitude: the contacts cannot hold the particles: at {:.6g} Hz the bare "
-                      "structure moves at up to {:.3g} m/s, and an impact at that speed compresses a contact of "
-                      "{:.3g} N/m by {:.3g} mm, more than a particle's diameter ({:.3g} mm); lower the amplitude or "
-                      "stiffen the contacts (got {})",
-                      d.source, frequency_hz, v, std::min(m.k_wall, per_unit > 1 ? m.k_part : m.k_wall),
-                      1e3 * v / w_soft, 1e3 * 2 * r, m.a),
+          fmt::format(
+              "{}: excitation.amplitude: the contacts cannot hold the particles: at {:.6g} Hz the bare "
+              "structure moves at up to {:.3g} m/s, and an impact at that speed compresses a contact of "
+              "{:.3g} N/m by {:.3g} mm, more than a particle's diameter ({:.3g} mm); lower the amplitude or "
+              "stiffen the contacts (got {})",
+              d.source, frequency_hz, v, std::min(m.k_wall, per_unit > 1 ? m.k_part : m.k_wall),
+              1e3 * v / w_soft, 1e3 * 2 * r, m.a),
           "excitation.amplitude");
   }
 
@@ -144,10 +147,11 @@ Model compile_model(const Design& d, double frequency_hz) {
   // dashpot lowers both. Refuse anything beyond w dt = 1 (a contact resolved by fewer than
   // pi steps), where the answer would be noise even if it did not blow up.
   if (w_max * dt > 1.0)
-    throw DesignError(fmt::format(
-        "{}: simulation.time_step: {:.3g} s cannot be kept stable: the stiffest contact lasts {:.3g} s and needs "
-        "a step below {:.3g} s (omega dt <= 1)",
-        d.source, dt, m.contact_duration, 1.0 / w_max, dt));
+    throw DesignError(
+        fmt::format("{}: simulation.time_step: {:.3g} s cannot be kept stable: the stiffest contact lasts "
+                    "{:.3g} s and needs "
+                    "a step below {:.3g} s (omega dt <= 1)",
+                    d.source, dt, m.contact_duration, 1.0 / w_max, dt));
   // Resting contacts at reduced resolution: the coarse step must itself resolve the stiffest
   // contact (the base step's bound, omega K dt <= 1), so rest_steps is an upper limit: a design's
   // own step, or a search's coarser screening step, may allow fewer.
@@ -174,13 +178,14 @@ Model compile_model(const Design& d, double frequency_hz) {
   m.sin_wdt = std::sin(m.omega * m.dt);
   m.cos_wdt = std::cos(m.omega * m.dt);
   m.total_steps = static_cast<std::int64_t>(std::llround(d.simulation.periods * m.steps_per_period));
-  m.transient_steps = static_cast<std::int64_t>(std::llround(d.simulation.transient_periods * m.steps_per_period));
+  m.transient_steps =
+      static_cast<std::int64_t>(std::llround(d.simulation.transient_periods * m.steps_per_period));
   m.batches = d.simulation.batches;
   {
     const double zeta = d.structure.damping_ratio;
     const double settle = d.simulation.settle_periods >= 0 ? d.simulation.settle_periods
-                          : zeta > 0                        ? std::log(1000.0) / (2 * std::numbers::pi * zeta)
-                                                            : d.simulation.periods;
+                          : zeta > 0                       ? std::log(1000.0) / (2 * std::numbers::pi * zeta)
+                                                           : d.simulation.periods;
     m.settle_steps = static_cast<std::int64_t>(std::llround(std::ceil(settle) * m.steps_per_period));
   }
   m.target_stderr = d.simulation.target_stderr;

@@ -6,7 +6,9 @@
 
 namespace pdamp {
 
-int default_threads() { return std::max(1u, std::thread::hardware_concurrency()); }
+int default_threads() {
+  return std::max(1u, std::thread::hardware_concurrency());
+}
 
 std::exception_ptr parallel_for(std::size_t n, int threads, const std::function<void(std::size_t)>& task,
                                 const std::atomic<bool>* stop) {

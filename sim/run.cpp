@@ -16,7 +16,8 @@ namespace pdamp {
 
 double EnergyLedger::closing_error() const {
   const double residual = base_work - structure_damping - contact_damping - friction - stored_change;
-  const double scale = std::max({std::fabs(base_work), structure_damping + contact_damping + friction, 1e-300});
+  const double scale =
+      std::max({std::fabs(base_work), structure_damping + contact_damping + friction, 1e-300});
   return std::fabs(residual) / scale;
 }
 
@@ -108,7 +109,7 @@ struct Window {
   std::vector<std::int64_t> batch_end;  // steps from the window's start to each batch's end
   std::vector<double> momentum;         // integral |fbase| dt per batch
   std::vector<ImpactTally> tally_at;    // the run's tally where each batch began
-  bool settle = false;  // the settling check is on (a budget above 0)
+  bool settle = false;                  // the settling check is on (a budget above 0)
   bool settled = true;
   std::int64_t moved = 0;  // steps the window moved to settle
 
@@ -184,7 +185,9 @@ struct Window {
   }
 
   // Base steps from k to the end of the transient or of the current batch, whichever is next.
-  std::int64_t to_boundary(std::int64_t k) const { return k < start ? start - k : batch_end[b] - (k - start); }
+  std::int64_t to_boundary(std::int64_t k) const {
+    return k < start ? start - k : batch_end[b] - (k - start);
+  }
 };
 
 // The stepping policy: free flight where no particle can touch anything (sim/free_flight.h),
@@ -211,8 +214,8 @@ struct Stepper {
   StepSnapshot undo;
   ImpactTally saved_tally;
   std::int64_t changed_at = 0, fine_until = 0;
-  int pairs_before = 0;        // pair contacts at the last step
-  double x0 = 0, fbase0 = 0;   // where the last coarse step began, for the samples within it
+  int pairs_before = 0;       // pair contacts at the last step
+  double x0 = 0, fbase0 = 0;  // where the last coarse step began, for the samples within it
 
   // (Model, State) => buffers sized, forces of the start evaluated, the tracker on r's tally.
   // begin() then opens the integrator's step (after the ledger's start is read).
@@ -355,7 +358,8 @@ void reduce(const Model& m, const State& s, Window& w, double e0, const EnergyFl
   const double msq = n_total ? total / n_total : 0;
   r.sigma_x = std::sqrt(msq);
   // Standard error of the mean square from batch means, carried to the r.m.s.
-  if (nb >= 2 && r.sigma_x > 0) r.sigma_x_stderr = relative_stderr(w.sum_x2.data(), w.count.data(), nb) * r.sigma_x;
+  if (nb >= 2 && r.sigma_x > 0)
+    r.sigma_x_stderr = relative_stderr(w.sum_x2.data(), w.count.data(), nb) * r.sigma_x;
   r.eme = r.excitation_momentum > 0 ? (r.impacts.j_useful - r.impacts.j_harmful) / r.excitation_momentum : 0;
   r.energy.base_work = s.flows.base_work - f0.base_work;
   r.energy.structure_damping = s.flows.structure_damping - f0.structure_damping;
@@ -399,8 +403,8 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
     const std::int64_t room = steps_to_watched(control, s, std::min(window.end - k, window.to_boundary(k)));
     const int taken = stepper.advance(m, s, control, k, window.end, room, r);  // (Model, State) => State
     if (!std::isfinite(s.x) || !std::isfinite(s.v))
-      throw SimulationError(fmt::format("the structure's motion became non-finite at t = {:.6g} s (f = {} Hz)", s.t,
-                                        m.frequency));
+      throw SimulationError(fmt::format(
+          "the structure's motion became non-finite at t = {:.6g} s (f = {} Hz)", s.t, m.frequency));
     for (int j = 0; j < taken && !stopped; ++j, ++k) {
       if (k >= window.start) {
         const double w = static_cast<double>(j + 1) / taken;  // within a coarse step: linear
@@ -411,7 +415,8 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
           continue;
         }
       }
-      if (j + 1 == taken && stepper.flown == 0)  // the particles are up to date: a flight ends at every watched step
+      if (j + 1 == taken &&
+          stepper.flown == 0)  // the particles are up to date: a flight ends at every watched step
         for (const Watcher& w : control.watchers)
           if (w.every > 0 && s.step % w.every == 0) w.on_step(m, s);
       monitor.tick(m, s, control, k);
@@ -422,9 +427,10 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
   if (!std::isfinite(r.sigma_x) || !std::isfinite(r.eme) || !std::isfinite(r.energy.base_work))
     throw SimulationError(fmt::format("non-finite result at f = {} Hz", m.frequency));
   if (r.max_overlap > 0.5)
-    throw SimulationError(fmt::format("a particle left the container or sank into another (overlap {:.2f} of its "
-                                      "radius) at f = {} Hz: the time step is too large for these contacts",
-                                      r.max_overlap, m.frequency));
+    throw SimulationError(
+        fmt::format("a particle left the container or sank into another (overlap {:.2f} of its "
+                    "radius) at f = {} Hz: the time step is too large for these contacts",
+                    r.max_overlap, m.frequency));
   r.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return r;
 }
@@ -440,7 +446,8 @@ FrequencyResult frequency_result(const Design& d, double frequency, std::vector<
   const int reps = static_cast<int>(replicates.size());
   FrequencyResult fr;
   fr.frequency = frequency;
-  fr.sigma_x0 = sigma_x0(fr.frequency, d.structure.natural_frequency, d.structure.damping_ratio, d.excitation.amplitude);
+  fr.sigma_x0 = sigma_x0(fr.frequency, d.structure.natural_frequency, d.structure.damping_ratio,
+                         d.excitation.amplitude);
   for (RunResult& r : replicates) {
     fr.eme += r.eme / reps;
     fr.impacts += r.impacts;
@@ -494,16 +501,18 @@ std::vector<FrequencyResult> run_frequencies(const Design& d, const std::vector<
   std::vector<FrequencyResult> out;
   out.reserve(frequencies.size());
   for (size_t fi = 0; fi < frequencies.size(); ++fi)
-    out.push_back(frequency_result(d, frequencies[fi],
-                                   std::vector<RunResult>(results.begin() + static_cast<std::ptrdiff_t>(fi * reps),
-                                                          results.begin() + static_cast<std::ptrdiff_t>((fi + 1) * reps))));
+    out.push_back(frequency_result(
+        d, frequencies[fi],
+        std::vector<RunResult>(results.begin() + static_cast<std::ptrdiff_t>(fi * reps),
+                               results.begin() + static_cast<std::ptrdiff_t>((fi + 1) * reps))));
   return out;
 }
 
 SweepResult summarize(const Design& d, std::vector<FrequencyResult> points) {
   SweepResult s;
-  const BandPeak peak = sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
-                                          d.structure.damping_ratio, d.excitation.amplitude);
+  const BandPeak peak =
+      sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
+                        d.structure.damping_ratio, d.excitation.amplitude);
   s.sigma_x0_max = peak.sigma;
   s.sigma_x0_peak_frequency = peak.frequency;
   s.points = std::move(points);

@@ -8,10 +8,10 @@
 #include <string>
 #include <vector>
 
-#include "sim/parallel.h"
 #include "sim/design.h"
 #include "sim/forces.h"
 #include "sim/model.h"
+#include "sim/parallel.h"
 #include "sim/state.h"
 
 namespace pdamp {
@@ -45,11 +45,11 @@ struct RunResult {
   double sigma_x = 0;         // r.m.s. of x over the window [m]
   double sigma_x_stderr = 0;  // batch means
   std::vector<double> batch_sigma;
-  double eme = 0;             // effective momentum exchange (model.md section 4)
+  double eme = 0;  // effective momentum exchange (model.md section 4)
   ImpactTally impacts;
   double excitation_momentum = 0;  // integral |k (u - x) + c (u' - x')| dt over the window
   EnergyLedger energy;
-  double max_overlap = 0;     // largest overlap / radius at the end of the run
+  double max_overlap = 0;  // largest overlap / radius at the end of the run
   double dt = 0;
   std::int64_t steps = 0;
   std::int64_t flown_steps = 0;  // of `steps`, those in free flight (structure alone)
@@ -72,7 +72,7 @@ struct Watcher {
 
 struct RunControl {
   std::vector<Watcher> watchers;
-  const std::atomic<bool>* stop = nullptr;  // set from outside to abandon the run
+  const std::atomic<bool>* stop = nullptr;        // set from outside to abandon the run
   std::function<void(double fraction)> progress;  // called about every 1 % of steps
 };
 
@@ -91,8 +91,8 @@ struct FrequencyResult {
   double sigma_x = 0, sigma_x_stderr = 0;  // mean over replicates; stderr over seeds (or batches for one)
   double sigma_x0 = 0;                     // closed form at this frequency
   double eme = 0;
-  ImpactTally impacts;                     // summed over replicates
-  double energy_balance_error = 0;         // worst over replicates
+  ImpactTally impacts;              // summed over replicates
+  double energy_balance_error = 0;  // worst over replicates
   double max_overlap = 0;
   int unsettled = 0;  // replicates whose window still trended at the end of the settling budget
   std::vector<RunResult> replicates;

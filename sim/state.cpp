@@ -12,7 +12,9 @@ namespace pdamp {
 namespace {
 
 // Uniform double in [0, 1) from 53 random bits: the same on every standard library.
-double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
+double uniform01(std::mt19937_64& rng) {
+  return static_cast<double>(rng() >> 11) * 0x1.0p-53;
+}
 
 bool inside_cavity(ContainerShape shape, double dx, double dy, double dz, const Vec3& q, double r) {
   if (q.z() < r || q.z() > dz - r) return false;
@@ -24,7 +26,9 @@ bool inside_cavity(ContainerShape shape, double dx, double dy, double dz, const 
   return q.x() >= r && q.x() <= dx - r && q.y() >= r && q.y() <= dy - r;
 }
 
-bool inside_cavity(const Model& m, const Vec3& q, double r) { return inside_cavity(m.shape, m.dx, m.dy, m.dz, q, r); }
+bool inside_cavity(const Model& m, const Vec3& q, double r) {
+  return inside_cavity(m.shape, m.dx, m.dy, m.dz, q, r);
+}
 
 constexpr double kPlacementGap = 1.02;  // centres at least 2.04 r apart: no initial overlap
 
@@ -67,9 +71,10 @@ std::vector<Vec3> place_cavity(const Model& m, int count, double r, std::mt19937
 
   std::vector<Vec3> sites = lattice_sites(m.shape, m.dx, m.dy, m.dz, r);
   if (static_cast<int>(sites.size()) < count)
-    throw DesignError(fmt::format("particles.count: {} particles of diameter {} m do not fit in the cavity "
-                                  "(at most {} on a lattice)",
-                                  count, 2 * r, sites.size()));
+    throw DesignError(
+        fmt::format("particles.count: {} particles of diameter {} m do not fit in the cavity "
+                    "(at most {} on a lattice)",
+                    count, 2 * r, sites.size()));
   // Fisher-Yates with our own uniform draw, so the order is library-independent.
   for (size_t i = sites.size() - 1; i > 0; --i) {
     size_t j = static_cast<size_t>(uniform01(rng) * static_cast<double>(i + 1));
@@ -86,7 +91,9 @@ std::vector<Vec3> place_cavity(const Model& m, int count, double r, std::mt19937
 // Six for either shape: the slot is the Wall index, and a cylinder's floor and roof are 4 and 5
 // (with three slots they would run into the next particle's episodes, and past the array for
 // the last particle).
-int wall_slots(const Model&) { return 6; }
+int wall_slots(const Model&) {
+  return 6;
+}
 
 long lattice_capacity(ContainerShape shape, double dx, double dy, double dz, double r) {
   if (!(r > 0) || !(dx > 2 * r) || !(dy > 2 * r) || !(dz > 2 * r)) return 0;

@@ -18,7 +18,7 @@ struct WallEpisode {
 
 // Running sums of energy flows [J], for the ledger.
 struct EnergyFlows {
-  double base_work = 0;        // work of the base on the structure's spring and damper
+  double base_work = 0;  // work of the base on the structure's spring and damper
   double structure_damping = 0;
   double contact_damping = 0;
   double friction = 0;

@@ -53,7 +53,8 @@ inline CliResult run_cli(const std::string& args) {
   const int k = calls++;
   const auto o = dir / fmt::format("pdamp-cli-out-{}-{}", getpid(), k);
   const auto e = dir / fmt::format("pdamp-cli-err-{}-{}", getpid(), k);
-  const int status = std::system(fmt::format("{} {} > {} 2> {}", PDAMP_BINARY, args, o.string(), e.string()).c_str());
+  const int status =
+      std::system(fmt::format("{} {} > {} 2> {}", PDAMP_BINARY, args, o.string(), e.string()).c_str());
   CliResult r;
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   r.out = slurp_file(o);

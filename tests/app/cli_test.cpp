@@ -52,7 +52,11 @@ Result pdamp(const std::vector<std::string>& args) {
   const fs::path err = scratch() / ("err" + std::to_string(n++) + ".txt");
   std::string cmd = quoted(PDAMP_BINARY);
   for (const std::string& a : args) cmd.append(" ").append(quoted(a));
-  cmd.append(" >").append(quoted(out.string())).append(" 2>").append(quoted(err.string())).append(" </dev/null");
+  cmd.append(" >")
+      .append(quoted(out.string()))
+      .append(" 2>")
+      .append(quoted(err.string()))
+      .append(" </dev/null");
   const int status = std::system(cmd.c_str());
   Result r;
   r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -63,25 +67,24 @@ Result pdamp(const std::vector<std::string>& args) {
   return r;
 }
 
-std::string design(const std::string& name) { return (fs::path(PDAMP_SOURCE_DIR) / "designs" / name).string(); }
+std::string design(const std::string& name) {
+  return (fs::path(PDAMP_SOURCE_DIR) / "designs" / name).string();
+}
 
 // quickstart, cut to a run well under a second.
 std::vector<std::string> quick(const std::string& command, std::vector<std::string> more = {}) {
-  std::vector<std::string> a = {command,
-                                design("quickstart.json"),
-                                "--set",
-                                "simulation.periods=6",
-                                "--set",
-                                "simulation.transient_periods=2",
-                                "--set",
-                                "simulation.replicates=1",
-                                "--threads",
-                                "1"};
+  std::vector<std::string> a = {command,     design("quickstart.json"),
+                                "--set",     "simulation.periods=6",
+                                "--set",     "simulation.transient_periods=2",
+                                "--set",     "simulation.replicates=1",
+                                "--threads", "1"};
   a.insert(a.end(), more.begin(), more.end());
   return a;
 }
 
-bool finite_number(const json& v) { return v.is_number() && std::isfinite(v.get<double>()); }
+bool finite_number(const json& v) {
+  return v.is_number() && std::isfinite(v.get<double>());
+}
 
 std::vector<std::string> lines(const std::string& text) {
   std::vector<std::string> out;
@@ -150,7 +153,8 @@ TEST(Cli, SweepJsonAndCsv) {
   ASSERT_EQ(j.at("points").size(), 3u);
   double last = 0;
   for (const json& p : j["points"]) {
-    for (const char* k : {"frequency_hz", "sigma_x", "sigma_x0", "ratio"}) EXPECT_TRUE(finite_number(p.at(k))) << k;
+    for (const char* k : {"frequency_hz", "sigma_x", "sigma_x0", "ratio"})
+      EXPECT_TRUE(finite_number(p.at(k))) << k;
     const double f = p["frequency_hz"].get<double>();
     EXPECT_GT(f, last);
     EXPECT_GE(f, 0.8 * 11.4 - 1e-9);
@@ -179,7 +183,8 @@ TEST(Cli, NoExcitationMeansNoRatio) {
 
 TEST(Cli, TraceAndDumpFiles) {
   const fs::path trace = scratch() / "trace.csv", dump = scratch() / "run.dump";
-  const Result r = pdamp(quick("simulate", {"--trace", trace.string(), "--dump", dump.string(), "--dump-every", "5000"}));
+  const Result r =
+      pdamp(quick("simulate", {"--trace", trace.string(), "--dump", dump.string(), "--dump-every", "5000"}));
   ASSERT_EQ(r.rc, 0) << r.err;
 
   const auto t = lines(slurp(trace));
@@ -260,13 +265,17 @@ TEST(Cli, BadSetOverrides) {
                  "quickstart.json: particles.cout: unknown key (got 8) [set by --set particles.cout]");
   expect_refused(quick("simulate", {"--set", "particles.count"}), "--set: expected PATH=VALUE");
   expect_refused(quick("simulate", {"--set", "particles..count=3"}), "--set: malformed path");
-  expect_refused(quick("simulate", {"--set", "contact.restitution=2"}), "contact.restitution: must be in (0, 1]");
-  expect_refused(quick("sweep", {"--set", "excitation.band=[12,10]"}), "excitation.band: must satisfy f_lo < f_hi");
+  expect_refused(quick("simulate", {"--set", "contact.restitution=2"}),
+                 "contact.restitution: must be in (0, 1]");
+  expect_refused(quick("sweep", {"--set", "excitation.band=[12,10]"}),
+                 "excitation.band: must satisfy f_lo < f_hi");
 }
 
 TEST(Cli, BadFrequency) {
-  expect_refused(quick("simulate", {"--frequency", "0"}), "--frequency: must be a positive frequency in Hz (got 0)");
-  expect_refused(quick("simulate", {"--frequency", "-1"}), "--frequency: must be a positive frequency in Hz (got -1)");
+  expect_refused(quick("simulate", {"--frequency", "0"}),
+                 "--frequency: must be a positive frequency in Hz (got 0)");
+  expect_refused(quick("simulate", {"--frequency", "-1"}),
+                 "--frequency: must be a positive frequency in Hz (got -1)");
   expect_refused(quick("simulate", {"--frequency", "nan"}), "--frequency:");
   expect_refused(quick("simulate", {"--frequency", "inf"}), "--frequency:");
   expect_refused(quick("simulate", {"--frequency", "100"}), "--frequency: must lie in the design's band");
@@ -327,7 +336,9 @@ std::vector<std::string> shipped_designs() {
   return files;
 }
 
-TEST(Cli, ShipsTheDesignsItTests) { EXPECT_GE(shipped_designs().size(), 5u); }
+TEST(Cli, ShipsTheDesignsItTests) {
+  EXPECT_GE(shipped_designs().size(), 5u);
+}
 
 class ShippedDesign : public ::testing::TestWithParam<std::string> {};
 
@@ -342,7 +353,8 @@ TEST_P(ShippedDesign, SimulatesBrieflyWithFiniteNumbers) {
                           "simulation.replicates=1"});
   ASSERT_EQ(r.rc, 0) << r.err;
   const json j = json::parse(r.out);
-  for (const char* k : {"sigma_x", "sigma_x0", "ratio", "eme", "energy_balance_error", "mass_ratio", "filling_ratio"})
+  for (const char* k :
+       {"sigma_x", "sigma_x0", "ratio", "eme", "energy_balance_error", "mass_ratio", "filling_ratio"})
     EXPECT_TRUE(finite_number(j.at(k))) << k;
   EXPECT_GT(j["sigma_x"].get<double>(), 0);
   EXPECT_EQ(j["particles"], particles);
@@ -352,7 +364,9 @@ TEST_P(ShippedDesign, SimulatesBrieflyWithFiniteNumbers) {
 INSTANTIATE_TEST_SUITE_P(Designs, ShippedDesign, ::testing::ValuesIn(shipped_designs()),
                          [](const ::testing::TestParamInfo<std::string>& i) {
                            std::string n = fs::path(i.param).stem().string();
-                           std::replace_if(n.begin(), n.end(), [](char c) { return !std::isalnum(static_cast<unsigned char>(c)); }, '_');
+                           std::replace_if(
+                               n.begin(), n.end(),
+                               [](char c) { return !std::isalnum(static_cast<unsigned char>(c)); }, '_');
                            return n;
                          });
 

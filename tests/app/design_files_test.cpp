@@ -64,13 +64,15 @@ std::set<std::string> keys_read() {
 TEST(DesignFiles, ThePageDocumentsEveryKeyTheReadersTake) {
   const std::set<std::string> page = documented_keys(), read = keys_read();
   ASSERT_GT(read.size(), 50u) << "the readers' key log looks empty";
-  for (const std::string& k : read) EXPECT_TRUE(page.count(k)) << k << ": read but not in docs/design-files.md";
+  for (const std::string& k : read)
+    EXPECT_TRUE(page.count(k)) << k << ": read but not in docs/design-files.md";
 }
 
 TEST(DesignFiles, ThePageDocumentsNoKeyTheReadersReject) {
   const std::set<std::string> page = documented_keys(), read = keys_read();
   ASSERT_GT(page.size(), 50u) << "no key table found in docs/design-files.md";
-  for (const std::string& k : page) EXPECT_TRUE(read.count(k)) << k << ": in docs/design-files.md but no reader takes it";
+  for (const std::string& k : page)
+    EXPECT_TRUE(read.count(k)) << k << ": in docs/design-files.md but no reader takes it";
 }
 
 }  // namespace

@@ -326,7 +326,7 @@ TEST(BenchPool, TwoRunsOnDisjointSeedsPoolToTheRunOnAllOfThem) {
   json one_thread = json::parse(testing::slurp_file(b));
   one_thread["threads"] = 1;
   for (json& e : one_thread["scenes"][0]["rows"][0]["evaluations"]) {
-    e.erase("threads");  // as in files whose evaluations name no count: the file's count is theirs
+    e.erase("threads");        // as in files whose evaluations name no count: the file's count is theirs
     e["wall_seconds"] = 1e-6;  // would win the best rate and drag the mean, were it counted
   }
   const std::filesystem::path one_thread_path = dir.path() / "one-thread.json";
@@ -683,7 +683,7 @@ TEST(BenchStop, AStopInTheScaledStageLeavesNoScaledRowWithoutARate) {
   std::atomic<bool> stop{false};
   bench::Options o = stop_options(stop, 2);
   o.max_seconds = 1;  // the paper's way (fixed work, minutes) is scaled
-  stop = true;  // as a SIGINT during the set-up
+  stop = true;        // as a SIGINT during the set-up
   const std::vector<bench::SceneResult> r = bench::run_bench(scenes, list, o);
   ASSERT_EQ(r.size(), 1u);
   EXPECT_TRUE(r[0].stopped);

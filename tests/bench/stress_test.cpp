@@ -11,6 +11,8 @@
 //
 // The tolerances are stated per case with the reason (bench/stress.cpp). Cheap: the whole
 // file runs in well under two minutes in Release on one core; no timing is asserted.
+#include "bench/stress.h"
+
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
@@ -21,10 +23,9 @@
 #include <string>
 #include <vector>
 
-#include "bench/stress.h"
-#include "tests/cli_run.h"
 #include "sim/design.h"
 #include "sim/model.h"
+#include "tests/cli_run.h"
 
 namespace pdamp {
 namespace {
@@ -39,11 +40,12 @@ void expect_sound(const Case& c) {
   EXPECT_TRUE(o.first_bad.empty()) << o.first_bad;
   EXPECT_GT(o.checks, 0);
   EXPECT_TRUE(std::isfinite(o.r.sigma_x) && std::isfinite(o.r.eme) && std::isfinite(o.r.energy.base_work));
-  EXPECT_LT(o.worst_overlap, c.overlap) << "a particle overlapped a wall or another by " << o.worst_overlap
-                                        << " of its radius";
+  EXPECT_LT(o.worst_overlap, c.overlap)
+      << "a particle overlapped a wall or another by " << o.worst_overlap << " of its radius";
   EXPECT_LT(o.r.energy.closing_error(), c.ledger)
-      << "ledger: W = " << o.r.energy.base_work << ", structure " << o.r.energy.structure_damping << ", contacts "
-      << o.r.energy.contact_damping << ", friction " << o.r.energy.friction << ", stored " << o.r.energy.stored_change;
+      << "ledger: W = " << o.r.energy.base_work << ", structure " << o.r.energy.structure_damping
+      << ", contacts " << o.r.energy.contact_damping << ", friction " << o.r.energy.friction << ", stored "
+      << o.r.energy.stored_change;
   EXPECT_EQ(o.sound(c), o.fault(c).empty());
   // A coarse-step case that never took one would test nothing of them.
   if (c.family == "rest") {
@@ -60,7 +62,9 @@ void expect_sound(const Case& c) {
 }
 
 class Stress : public ::testing::TestWithParam<Case> {};
-TEST_P(Stress, StaysFiniteContainedAndClosesTheLedger) { expect_sound(GetParam()); }
+TEST_P(Stress, StaysFiniteContainedAndClosesTheLedger) {
+  expect_sound(GetParam());
+}
 
 std::string case_name(const ::testing::TestParamInfo<Case>& i) {
   std::string s = i.param.name;
@@ -96,7 +100,8 @@ TEST(StressSuite, SpansTheIssuesCorners) {
 TEST(StressCli, QuickSweepReportsEveryCaseSound) {
   testing::ScratchDir dir("stress_cli");
   const auto csv = dir.path() / "stress.csv";
-  const auto r = testing::run_cli(fmt::format("bench --stress --quick --threads 2 --json --csv {}", csv.string()));
+  const auto r =
+      testing::run_cli(fmt::format("bench --stress --quick --threads 2 --json --csv {}", csv.string()));
   ASSERT_EQ(r.code, 0) << r.err;
   const json j = json::parse(r.out);
   const size_t n = stress::suite().size();
@@ -111,7 +116,9 @@ TEST(StressCli, QuickSweepReportsEveryCaseSound) {
   EXPECT_NE(bad.err.find("--stress"), std::string::npos) << bad.err;
 }
 
-json base_scene() { return stress::base_scene(); }
+json base_scene() {
+  return stress::base_scene();
+}
 
 // ---------------------------------------------------------------------------------------------
 // Steps that cannot be kept stable are refused up front, with a message naming the field.
@@ -142,7 +149,8 @@ TEST(StressStep, TooLargeAStepIsRefusedUpFront) {
   // A stiff contact (omega2 / omega_n = 1e4) with a step that suits the baseline.
   const double m = 7800 * std::numbers::pi / 6 * std::pow(0.0061863582, 3);
   const double k = m * std::pow(1e4 * 2 * std::numbers::pi * 11.4, 2);
-  expect_refused({{"contact", {{"wall_stiffness", k}, {"particle_stiffness", k}}}, {"simulation", {{"time_step", 4.4e-6}}}},
+  expect_refused({{"contact", {{"wall_stiffness", k}, {"particle_stiffness", k}}},
+                  {"simulation", {{"time_step", 4.4e-6}}}},
                  "the baseline's step with contacts 1e4 times the structure's frequency");
 }
 
@@ -191,7 +199,8 @@ TEST_P(StressEdge, TheLargestAcceptedStepStaysStable) {
   expect_sound(c);
 }
 INSTANTIATE_TEST_SUITE_P(Edge, StressEdge,
-                         ::testing::Combine(::testing::Values("verlet", "rk4"), ::testing::Values(0.05, 0.75)),
+                         ::testing::Combine(::testing::Values("verlet", "rk4"),
+                                            ::testing::Values(0.05, 0.75)),
                          [](const auto& i) {
                            return fmt::format("{}_e{}", std::get<0>(i.param),
                                               static_cast<int>(std::lround(100 * std::get<1>(i.param))));

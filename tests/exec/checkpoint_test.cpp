@@ -12,10 +12,10 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "optimize/optimizer.h"
-#include "report/report.h"
 #include "exec/runner.h"
+#include "optimize/optimizer.h"
 #include "optimize/search_spec.h"
+#include "report/report.h"
 #include "sim/design.h"
 #include "tests/cli_run.h"
 
@@ -213,8 +213,8 @@ std::string ball_file() {
 // on a slow machine: the resume must then change nothing.
 struct Interrupted {
   std::string whole, resumed;
-  bool stopped = false;          // the signal came before the end (exit 130)
-  bool csv_after_stop = false;   // a CSV under the final name right after the stop
+  bool stopped = false;         // the signal came before the end (exit 130)
+  bool csv_after_stop = false;  // a CSV under the final name right after the stop
   bool checkpoint_after_stop = false;
 };
 Interrupted interrupted(const std::string& args, const std::string& name) {
@@ -249,8 +249,8 @@ Interrupted interrupted(const std::string& args, const std::string& name) {
 }
 
 TEST(StudyCli, SigintThenResumeWritesTheSameCsv) {
-  const Interrupted r =
-      interrupted(fmt::format("study {} --threads 2 --vary container.length=0.030:0.050:6", ball_file()), "study");
+  const Interrupted r = interrupted(
+      fmt::format("study {} --threads 2 --vary container.length=0.030:0.050:6", ball_file()), "study");
   EXPECT_EQ(std::count(r.whole.begin(), r.whole.end(), '\n'), 7) << r.whole;
   EXPECT_EQ(r.resumed, r.whole);
 }
@@ -274,11 +274,13 @@ TEST(StudyCliSlow, TimeLimitStopsCleanlyAndResumeFinishes) {
 TEST(TradeCliSlow, SigintThenResumeWritesTheSameCsv) {
   using pdamp::testing::run_cli;
   const std::string design = ball_file();
-  const std::string args = fmt::format("trade {} --threads 2 --mass-ratios 0.05,0.02,0.035 --max-evals 3", design);
+  const std::string args =
+      fmt::format("trade {} --threads 2 --mass-ratios 0.05,0.02,0.035 --max-evals 3", design);
   const Interrupted r = interrupted(args, "trade");
   ASSERT_EQ(std::count(r.whole.begin(), r.whole.end(), '\n'), 4) << r.whole;
   EXPECT_FALSE(fs::exists(scratch() / "trade-whole.csv.checkpoint")) << "removed once the answer is written";
-  EXPECT_FALSE(fs::exists(scratch() / "trade-part.csv.checkpoint")) << "removed once the resumed answer is written";
+  EXPECT_FALSE(fs::exists(scratch() / "trade-part.csv.checkpoint"))
+      << "removed once the resumed answer is written";
   if (r.stopped) {
     EXPECT_FALSE(r.csv_after_stop) << "a stopped trade leaves no CSV that looks like an answer";
     EXPECT_TRUE(r.checkpoint_after_stop);

@@ -2,13 +2,13 @@
 // bit for bit and in task order, tasks spread over every rank, the first failure in task order
 // rethrown with its type and message, calls from several threads at once, a stopped call that
 // frees its slots, and designs resent after they fell out of the workers' cache.
-#include "exec/mpi.h"
-
 #include <gtest/gtest.h>
 
 #include <atomic>
 #include <chrono>
 #include <thread>
+
+#include "exec/mpi.h"
 
 namespace {
 
@@ -51,7 +51,8 @@ void expect_same(const std::vector<RunResult>& a, const std::vector<RunResult>& 
 }
 
 // Every (design, frequency, replicate); the tasks point into `designs`, which must outlive them.
-std::vector<RunTask> tasks_of(const std::vector<Design>& designs, const std::vector<double>& f, int replicates) {
+std::vector<RunTask> tasks_of(const std::vector<Design>& designs, const std::vector<double>& f,
+                              int replicates) {
   std::vector<RunTask> t;
   for (const Design& d : designs)
     for (double x : f)
@@ -161,7 +162,8 @@ TEST(MpiRunner, DesignsFallenOutOfTheWorkersCacheAreSentAgain) {
   const std::vector<int> after = mpi.tasks_per_rank();
   expect_same(got, local_runner(1)->run(tasks, nullptr));
   for (int r = 1; r < mpi.size(); ++r)
-    EXPECT_GT(after[r] - before[r], 64) << "rank " << r << " got too few tasks to evict a design: " << after[r] - before[r];
+    EXPECT_GT(after[r] - before[r], 64)
+        << "rank " << r << " got too few tasks to evict a design: " << after[r] - before[r];
 }
 
 TEST(MpiRunner, OtherThreadCountIsRefused) {

@@ -19,10 +19,10 @@
 
 #include "optimize/objective.h"
 #include "optimize/optimizer.h"
-#include "report/report.h"
 #include "optimize/search.h"
 #include "optimize/search_spec.h"
 #include "optimize/trade.h"
+#include "report/report.h"
 #include "sim/design.h"
 #include "sim/response.h"
 #include "sim/run.h"
@@ -87,7 +87,7 @@ TEST(SearchSpec, ReadsTheBaselineSection) {
   const Design d = load_design(std::string(PDAMP_SOURCE_DIR) + "/designs/parametric-baseline.json");
   const SearchSpec s = read_search_spec(d);
   EXPECT_NEAR(s.mass_ratio, 0.027, 1e-12);
-  EXPECT_EQ(s.counts, (std::vector<int>{1, 2, 4, 8, 16, 32, 64, 128}));  // the paper's Figure 11's counts
+  EXPECT_EQ(s.counts, (std::vector<int>{1, 2, 4, 8, 16, 32, 64, 128}));      // the paper's Figure 11's counts
   EXPECT_NEAR(diameter_for(d, s.mass_ratio, 16, 7800), 0.0061863582, 1e-8);  // the design's own d
 }
 
@@ -159,8 +159,9 @@ TEST(SearchSpec, UnknownAlgorithmAndOtherBadValues) {
 }
 
 TEST(SearchSpec, ErrorsAreOneLine) {
-  for (const std::string& e : {error_of(single({{"search.algorithm", "x"}})), error_of(single({{"search.mass_ratio", 9.0}})),
-                               error_of(single({{"search.length", json::array({0.05, 0.03})}}))}) {
+  for (const std::string& e :
+       {error_of(single({{"search.algorithm", "x"}})), error_of(single({{"search.mass_ratio", 9.0}})),
+        error_of(single({{"search.length", json::array({0.05, 0.03})}}))}) {
     EXPECT_FALSE(e.empty());
     EXPECT_EQ(e.find('\n'), std::string::npos) << e;
   }
@@ -251,7 +252,8 @@ TEST_P(Algorithms, StopsAtMaxEvalsAndCachedSamplesAreFree) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(All, Algorithms, ::testing::Values(Algorithm::cobyla, Algorithm::sbplx, Algorithm::grid),
+INSTANTIATE_TEST_SUITE_P(All, Algorithms,
+                         ::testing::Values(Algorithm::cobyla, Algorithm::sbplx, Algorithm::grid),
                          [](const auto& info) { return std::string(algorithm_name(info.param)); });
 
 TEST(Minimize, OwnWallClockLimit) {
@@ -401,7 +403,8 @@ TEST(Objective, PeakSearchAgreesWithADenseSweep) {
   double dense = 0;
   for (const FrequencyResult& f : s.points) dense = std::max(dense, f.sigma_x);
   dense /= e.sigma_x0_max;
-  EXPECT_NEAR(e.ratio, dense, 0.02 * dense) << "peak search " << e.ratio << " at " << e.peak_frequency << " Hz";
+  EXPECT_NEAR(e.ratio, dense, 0.02 * dense)
+      << "peak search " << e.ratio << " at " << e.peak_frequency << " Hz";
   // A dozen frequencies at most, though the peak is 0.6 Hz below the bare one the search starts at.
   EXPECT_LE(e.samples.size(), 10u);
 }
@@ -909,8 +912,10 @@ TEST(Optimize, ConstraintsAreNeverViolated) {
     EXPECT_TRUE(r.best.feasible) << (r.best.violations.empty() ? "" : r.best.violations[0]);
     for (const HistoryEntry& h : r.history)
       if (h.phase == "search") {
-        EXPECT_TRUE(violations(r.design, s, h.point).empty()) << algorithm_name(a) << " evaluated an infeasible point";
-        EXPECT_NEAR(h.point.count * h.point.density * std::numbers::pi / 6 * std::pow(h.point.diameter, 3) / d.structure.mass,
+        EXPECT_TRUE(violations(r.design, s, h.point).empty())
+            << algorithm_name(a) << " evaluated an infeasible point";
+        EXPECT_NEAR(h.point.count * h.point.density * std::numbers::pi / 6 * std::pow(h.point.diameter, 3) /
+                        d.structure.mass,
                     s.mass_ratio, 1e-9);
       }
   }
@@ -993,7 +998,8 @@ TEST(OptimizeSlow, SameSeedsGiveTheSameReport) {
   };
   EXPECT_EQ(no_time(text_report(a, "x")), no_time(text_report(b, "x")));
   // Another seed gives another history.
-  const OptimizeResult c = optimize_design(single({{"simulation.replicates", 2}, {"simulation.seed", 99}}), s, ro);
+  const OptimizeResult c =
+      optimize_design(single({{"simulation.replicates", 2}, {"simulation.seed", 99}}), s, ro);
   EXPECT_NE(strip(result_json(a, "x")), strip(result_json(c, "x")));
 }
 
@@ -1098,8 +1104,8 @@ TEST(Report, MarkdownWithPictures) {
   std::stringstream ss;
   ss << in.rdbuf();
   const std::string text = ss.str();
-  for (const char* want : {"## Optimum", "## Robustness", "## Convergence history", "## Reproduce", "pdamp optimize single.json",
-                           "gap clearance", "\"algorithm\": \"cobyla\""})
+  for (const char* want : {"## Optimum", "## Robustness", "## Convergence history", "## Reproduce",
+                           "pdamp optimize single.json", "gap clearance", "\"algorithm\": \"cobyla\""})
     EXPECT_NE(text.find(want), std::string::npos) << want;
   const bool have_gnuplot = std::system("command -v gnuplot > /dev/null 2>&1") == 0;
   if (have_gnuplot) {
@@ -1136,7 +1142,8 @@ TEST(Report, MarkdownWithPictures) {
               1.0, 1e-12);
   EXPECT_EQ(at["eme"].get<double>(), top->eme);
   // Nothing half-written is left behind.
-  for (const auto& f : fs::directory_iterator(dir)) EXPECT_EQ(f.path().string().find(".tmp"), std::string::npos);
+  for (const auto& f : fs::directory_iterator(dir))
+    EXPECT_EQ(f.path().string().find(".tmp"), std::string::npos);
   fs::remove_all(dir);
 }
 
@@ -1144,7 +1151,9 @@ TEST(Report, MarkdownWithPictures) {
 // The command line
 
 using Ran = pdamp::testing::CliResult;
-Ran pdamp(const std::string& args) { return pdamp::testing::run_cli(args); }
+Ran pdamp(const std::string& args) {
+  return pdamp::testing::run_cli(args);
+}
 
 std::string design_file(const json& j, const std::string& name) {
   const std::string path = (fs::temp_directory_path() / fmt::format("{}-{}.json", name, getpid())).string();
@@ -1154,11 +1163,12 @@ std::string design_file(const json& j, const std::string& name) {
 
 TEST(OptimizeCli, OptimizeJsonHasTheRequiredKeys) {
   const std::string f = design_file(json::parse(kSingle), "single");
-  const Ran r = pdamp(fmt::format("optimize {} --json --threads 1 --max-evals 4 --set search.robustness.max_evals=2", f));
+  const Ran r = pdamp(
+      fmt::format("optimize {} --json --threads 1 --max-evals 4 --set search.robustness.max_evals=2", f));
   ASSERT_EQ(r.code, 0) << r.err;
   const json j = json::parse(r.out);
-  for (const char* k : {"length_x", "count", "diameter", "density", "gap_clearance", "gap_clearance_normalized", "ratio",
-                        "ratio_stderr"})
+  for (const char* k : {"length_x", "count", "diameter", "density", "gap_clearance",
+                        "gap_clearance_normalized", "ratio", "ratio_stderr"})
     EXPECT_TRUE(j["best"].contains(k)) << k;
   for (const char* k : {"tolerance", "clearance_low", "clearance_high", "margin", "margin_normalized"})
     EXPECT_TRUE(j["robustness"].contains(k)) << k;
@@ -1195,12 +1205,12 @@ TEST(OptimizeCli, BadSearchSettingsExitWithCode2AndOneLine) {
   struct Case {
     std::string args, want;
   };
-  for (const Case& c : {Case{"--algorithm simplex", "--algorithm: unknown algorithm"},
-                        Case{"--set search.algorithm=simplex", "search.algorithm: unknown algorithm"},
-                        Case{"--set 'search.length=[0.05,0.03]'", "search.length: empty bounds"},
-                        Case{"--set search.mass_ratio=4", "search.mass_ratio: the particle mass cannot fit"},
-                        Case{"--set search.colour=1", "search.colour: unknown key"},
-                        Case{"--max-evals 0", "--max-evals"}}) {
+  for (const Case& c :
+       {Case{"--algorithm simplex", "--algorithm: unknown algorithm"},
+        Case{"--set search.algorithm=simplex", "search.algorithm: unknown algorithm"},
+        Case{"--set 'search.length=[0.05,0.03]'", "search.length: empty bounds"},
+        Case{"--set search.mass_ratio=4", "search.mass_ratio: the particle mass cannot fit"},
+        Case{"--set search.colour=1", "search.colour: unknown key"}, Case{"--max-evals 0", "--max-evals"}}) {
     const Ran r = pdamp(fmt::format("optimize {} {}", f, c.args));
     EXPECT_EQ(r.code, 2) << c.args << ": " << r.err;
     EXPECT_NE(r.err.find(c.want), std::string::npos) << c.args << ": " << r.err;

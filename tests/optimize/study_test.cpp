@@ -1,7 +1,6 @@
 // pdamp study (optimize/study.h): the --vary parser, the derived fields, CSV resume, the command
 // line, and the cheapest claims of the paper's section 4 scaled far down, each asserting the
 // direction of the effect with a margin larger than the standard errors involved.
-#include "tests/cli_run.h"
 #include "optimize/study.h"
 
 #include <gtest/gtest.h>
@@ -18,6 +17,7 @@
 #include <sstream>
 
 #include "sim/response.h"
+#include "tests/cli_run.h"
 
 namespace {
 
@@ -98,8 +98,8 @@ TEST(Vary, IntegerFieldsAreRoundedAndRepeatsDropped) {
 }
 
 TEST(Vary, BadSpecificationsAreRefused) {
-  for (const char* bad : {"clearance_normalized", "=1:2:3", "x=", "x=1:2", "x=1:2:0", "x=1:2:2.5", "x=a,b", "x=1:2:3:lin",
-                          "x=0:1:3:log", "x=1,1", "x=1:2:1", "x=nan", "x=1:inf:2"})
+  for (const char* bad : {"clearance_normalized", "=1:2:3", "x=", "x=1:2", "x=1:2:0", "x=1:2:2.5", "x=a,b",
+                          "x=1:2:3:lin", "x=0:1:3:log", "x=1,1", "x=1:2:1", "x=nan", "x=1:inf:2"})
     EXPECT_THROW(parse_vary(bad, false), StudyError) << bad;
 }
 
@@ -154,8 +154,9 @@ TEST(Derived, SigmaX0ScalesTheAmplitude) {
   s.fixed.push_back(fixed("sigma_x0", 0.004));
   for (double z : {0.004, 0.02}) {
     const Design p = point_design(s, {z});
-    EXPECT_NEAR(sigma_x0_band_max(p.excitation.band_lo, p.excitation.band_hi, 11.4, z, p.excitation.amplitude).sigma, 0.004,
-                1e-12);
+    EXPECT_NEAR(
+        sigma_x0_band_max(p.excitation.band_lo, p.excitation.band_hi, 11.4, z, p.excitation.amplitude).sigma,
+        0.004, 1e-12);
   }
 }
 
@@ -165,8 +166,12 @@ TEST(Derived, ConflictsAreRefused) {
   EXPECT_THROW(make_study(d, {}, {v("mass_ratio=0.01,0.02")}, MassBy::none), StudyError);
   EXPECT_THROW(make_study(d, {}, {v("particles.count=1,2", true)}, MassBy::count), StudyError);
   EXPECT_THROW(make_study(d, {}, {v("diameter_normalized=1,2")}, MassBy::diameter), StudyError);
-  EXPECT_THROW(make_study(d, {}, {v("clearance_normalized=1,2"), v("container.length=0.03,0.04")}, MassBy::none), StudyError);
-  EXPECT_THROW(make_study(d, {fixed("clearance_normalized", 1)}, {v("clearance_normalized=1,2")}, MassBy::none), StudyError);
+  EXPECT_THROW(
+      make_study(d, {}, {v("clearance_normalized=1,2"), v("container.length=0.03,0.04")}, MassBy::none),
+      StudyError);
+  EXPECT_THROW(
+      make_study(d, {fixed("clearance_normalized", 1)}, {v("clearance_normalized=1,2")}, MassBy::none),
+      StudyError);
   EXPECT_THROW(make_study(d, {}, {v("a=1"), v("b=1"), v("c=1")}, MassBy::none), StudyError);
   EXPECT_THROW(make_study(d, {}, {}, MassBy::none), StudyError);
   // A path the design does not know fails up front, naming it.
@@ -209,8 +214,10 @@ TEST(Derived, HashFollowsTheDesignAndSettingsNotTheGrid) {
 // CSV: appended as points finish, resumed after a stop or a kill, foreign files refused.
 
 Study resume_study(const Design& d) {
-  return make_study(d, {}, {parse_vary("clearance_normalized=0.5,2,4", false), parse_vary("contact.restitution=0.5,0.9", false)},
-                    MassBy::none);
+  return make_study(
+      d, {},
+      {parse_vary("clearance_normalized=0.5,2,4", false), parse_vary("contact.restitution=0.5,0.9", false)},
+      MassBy::none);
 }
 
 TEST(Resume, StoppedThenKilledMidRowThenResumedGivesTheSameFile) {
@@ -250,7 +257,8 @@ TEST(Resume, StoppedThenKilledMidRowThenResumedGivesTheSameFile) {
   EXPECT_EQ(second.computed, 4);
   EXPECT_EQ(slurp(part), expected);
   for (size_t i = 0; i < straight.points.size(); ++i)
-    EXPECT_DOUBLE_EQ(second.points[i].ratio, straight.points[i].ratio) << i;  // reused rows parse back exactly
+    EXPECT_DOUBLE_EQ(second.points[i].ratio, straight.points[i].ratio)
+        << i;  // reused rows parse back exactly
 
   // Resuming a finished file computes nothing and leaves it as it was.
   const StudyResult third = run_study(s, o);
@@ -268,7 +276,8 @@ TEST(Resume, ACsvOfAnotherDesignOrStudyIsRefused) {
   run_study(one, o);
   const std::string before = slurp(csv);
   o.resume = true;
-  Study other_seed = make_study(tiny({{"simulation.seed", 9}}), {}, {parse_vary("clearance_normalized=2", false)}, MassBy::none);
+  Study other_seed = make_study(tiny({{"simulation.seed", 9}}), {},
+                                {parse_vary("clearance_normalized=2", false)}, MassBy::none);
   try {
     run_study(other_seed, o);
     FAIL() << "no error";
@@ -284,18 +293,22 @@ TEST(Resume, ACsvOfAnotherDesignOrStudyIsRefused) {
 // The command line.
 
 using Result = pdamp::testing::CliResult;
-Result pdamp(const std::string& args) { return pdamp::testing::run_cli(args); }
+Result pdamp(const std::string& args) {
+  return pdamp::testing::run_cli(args);
+}
 
 TEST(StudyCli, JsonCsvPictureAndStudyFile) {
   const fs::path design = scratch() / "tiny.json", csv = scratch() / "cli.csv", svg = scratch() / "cli.svg";
   std::ofstream(design) << kTiny;
-  const Result r = pdamp("study " + design.string() + " --vary clearance_normalized=1,3 --vary contact.restitution=0.5,0.9 --json --csv " +
+  const Result r = pdamp("study " + design.string() +
+                         " --vary clearance_normalized=1,3 --vary contact.restitution=0.5,0.9 --json --csv " +
                          csv.string() + " --plot " + svg.string() + " --threads 2");
   ASSERT_EQ(r.code, 0) << r.err;
   const json j = json::parse(r.out);
   ASSERT_EQ(j["points"].size(), 4u);
-  for (const char* k : {"ratio", "ratio_stderr", "eme", "useful_ratio", "harmful_ratio", "filling_ratio", "mass_ratio",
-                        "clearance_normalized_actual", "clearance_normalized", "contact.restitution"})
+  for (const char* k :
+       {"ratio", "ratio_stderr", "eme", "useful_ratio", "harmful_ratio", "filling_ratio", "mass_ratio",
+        "clearance_normalized_actual", "clearance_normalized", "contact.restitution"})
     EXPECT_TRUE(j["points"][0].contains(k)) << k;
   EXPECT_EQ(j["design_hash"].get<std::string>().size(), 16u);
   const std::string rows = slurp(csv);
@@ -318,11 +331,11 @@ TEST(StudyCli, JsonCsvPictureAndStudyFile) {
 TEST(StudyCli, BadInputExitsWithCode2AndOneLine) {
   const fs::path design = scratch() / "tiny2.json";
   std::ofstream(design) << kTiny;
-  for (const std::string& args : {std::string("--vary clearance_normalized=1:2"), std::string(""),
-                                  std::string("--vary mass_ratio=0.01,0.02"),
-                                  std::string("--vary clearance_normalized=1 --resume"),
-                                  std::string("--vary contact.restitutoin=0.5"),
-                                  std::string("--vary clearance_normalized=1 --mass-by weight")}) {
+  for (const std::string& args :
+       {std::string("--vary clearance_normalized=1:2"), std::string(""),
+        std::string("--vary mass_ratio=0.01,0.02"), std::string("--vary clearance_normalized=1 --resume"),
+        std::string("--vary contact.restitutoin=0.5"),
+        std::string("--vary clearance_normalized=1 --mass-by weight")}) {
     const Result r = pdamp("study " + design.string() + " " + args);
     EXPECT_EQ(r.code, 2) << args << ": " << r.err;
     EXPECT_TRUE(r.out.empty()) << args;
@@ -359,7 +372,8 @@ StudyResult claim_study(const std::vector<Override>& ov, std::vector<FieldValues
   apply_overrides(j, ov, "<claims>");
   const Design d = design_from_json(j, "<claims>");
   std::vector<FieldValues> axes;
-  for (const std::string& v : vary) axes.push_back(parse_vary(v, integer_path(d.raw, v.substr(0, v.find('=')))));
+  for (const std::string& v : vary)
+    axes.push_back(parse_vary(v, integer_path(d.raw, v.substr(0, v.find('=')))));
   return run_study(make_study(d, std::move(fixed_fields), std::move(axes), mass_by), StudyOptions{});
 }
 
@@ -367,8 +381,9 @@ StudyResult claim_study(const std::vector<Override>& ov, std::vector<FieldValues
 void expect_higher(const PointResult& worse, const PointResult& better, const std::string& what) {
   const double gap = worse.ratio - better.ratio;
   const double se = std::hypot(worse.ratio_stderr, better.ratio_stderr);
-  EXPECT_GT(gap, std::max(2 * se, kNoise)) << what << ": R " << worse.ratio << " +- " << worse.ratio_stderr
-                                           << " should be above " << better.ratio << " +- " << better.ratio_stderr;
+  EXPECT_GT(gap, std::max(2 * se, kNoise))
+      << what << ": R " << worse.ratio << " +- " << worse.ratio_stderr << " should be above " << better.ratio
+      << " +- " << better.ratio_stderr;
 }
 
 // Paper Fig. 14 (section 4.2), and Fig. 11(e-h): R has a minimum in the gap clearance, and the
@@ -384,7 +399,8 @@ TEST(PaperClaimsSlow, RHasAMinimumInTheClearanceWhereEmeIsHighest) {
 
 // Fig. 15 (section 4.3): a higher mass ratio (more of the same balls) lowers R.
 TEST(PaperClaimsSlow, HigherMassRatioLowersR) {
-  const StudyResult r = claim_study({}, {fixed("clearance_normalized", 3)}, {"mass_ratio=0.0135,0.054"}, MassBy::count);
+  const StudyResult r =
+      claim_study({}, {fixed("clearance_normalized", 3)}, {"mass_ratio=0.0135,0.054"}, MassBy::count);
   ASSERT_EQ(r.points.size(), 2u);
   EXPECT_EQ(r.points[0].count, 2);
   EXPECT_EQ(r.points[1].count, 8);

@@ -28,8 +28,9 @@ using nlohmann::json;
 // search window from rest).
 double bare_ratio(Design d) {
   d.particles.count = 0;
-  const BandPeak peak = sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
-                                          d.structure.damping_ratio, d.excitation.amplitude);
+  const BandPeak peak =
+      sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
+                        d.structure.damping_ratio, d.excitation.amplitude);
   const std::vector<FrequencyResult> r = run_frequencies(d, {peak.frequency});
   EXPECT_EQ(r[0].unsettled, 0) << d.name;
   return r[0].sigma_x / peak.sigma;
@@ -70,8 +71,9 @@ TEST(Settled, FromRestTheWindowMovesUntilTheResponseHasSettled) {
   d.simulation.replicates = 1;
   d.simulation.settle_periods = 0;  // the paper's fixed window
   d.particles.count = 0;
-  const BandPeak peak = sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
-                                          d.structure.damping_ratio, d.excitation.amplitude);
+  const BandPeak peak =
+      sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
+                        d.structure.damping_ratio, d.excitation.amplitude);
   const FrequencyResult fixed = run_frequencies(d, {peak.frequency})[0];
   EXPECT_LT(fixed.sigma_x / peak.sigma, 0.9);
   EXPECT_EQ(fixed.replicates[0].settle_periods, 0.0);
@@ -113,18 +115,18 @@ TEST(BestKept, AnEvaluationLowerByMoreThanTheNoiseChallengesTheOptimum) {
 
 // A short optimisation of the quick start, with `extra` --set arguments.
 testing::CliResult optimize_quickstart(const std::string& extra) {
-  return testing::run_cli(fmt::format(
-      "optimize {}/designs/quickstart.json --json --threads 2 --set search.simulation.periods=30 "
-      "--set search.simulation.transient_periods=20 --set search.simulation.replicates=1 "
-      "--set search.confirm_replicates=1 --set search.robustness.max_evals=2 "
-      "--set search.robustness.amplitude_evals=0 --set search.report.curve_points=0 {}",
-      PDAMP_SOURCE_DIR, extra));
+  return testing::run_cli(
+      fmt::format("optimize {}/designs/quickstart.json --json --threads 2 --set search.simulation.periods=30 "
+                  "--set search.simulation.transient_periods=20 --set search.simulation.replicates=1 "
+                  "--set search.confirm_replicates=1 --set search.robustness.max_evals=2 "
+                  "--set search.robustness.amplitude_evals=0 --set search.report.curve_points=0 {}",
+                  PDAMP_SOURCE_DIR, extra));
 }
 
 // An optimum on search.length's upper bound is flagged with the bound to widen.
 TEST(BoundFlag, AnOptimumOnTheLengthBoundSaysWhichBound) {
-  const testing::CliResult r =
-      optimize_quickstart("--set 'search.length=[0.010,0.0105]' --set 'search.counts=[4]' --set search.max_evals=3");
+  const testing::CliResult r = optimize_quickstart(
+      "--set 'search.length=[0.010,0.0105]' --set 'search.counts=[4]' --set search.max_evals=3");
   ASSERT_EQ(r.code, 0) << r.err;
   const json j = json::parse(r.out);
   const json& b = j.at("best");

@@ -16,8 +16,8 @@
 #include <cmath>
 #include <random>
 
-#include "optimize/objective.h"
 #include "exec/runner.h"
+#include "optimize/objective.h"
 #include "sim/design.h"
 #include "sim/response.h"
 

@@ -1,5 +1,7 @@
 // The design file (sim/design.*): strict validation with one-line messages that name the file,
 // the JSON path and the value; --set overrides; the shipped designs and their derived numbers.
+#include "sim/design.h"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -13,7 +15,6 @@
 #include <vector>
 
 #include "tests/cli_run.h"
-#include "sim/design.h"
 
 namespace pdamp {
 namespace {
@@ -47,7 +48,8 @@ std::string write_file(const std::string& name, const std::string& text) {
 }
 
 // The message load_design gives for this file text, or "" when it loads.
-std::string load_error(const std::string& text, const std::vector<Override>& ov = {}, const std::string& name = "bad.json") {
+std::string load_error(const std::string& text, const std::vector<Override>& ov = {},
+                       const std::string& name = "bad.json") {
   const std::string path = write_file(name, text);
   try {
     load_design(path, ov);
@@ -57,7 +59,9 @@ std::string load_error(const std::string& text, const std::vector<Override>& ov 
   return "";
 }
 
-fs::path designs_dir() { return fs::path(PDAMP_SOURCE_DIR) / "designs"; }
+fs::path designs_dir() {
+  return fs::path(PDAMP_SOURCE_DIR) / "designs";
+}
 
 // --- every kind of bad design, one at a time ---------------------------------------------
 
@@ -70,7 +74,9 @@ struct BadCase {
   const char* problem;  // words the message must contain
 };
 
-void PrintTo(const BadCase& c, std::ostream* os) { *os << c.label; }
+void PrintTo(const BadCase& c, std::ostream* os) {
+  *os << c.label;
+}
 
 json::json_pointer pointer(const std::string& dotted) {
   std::string p;
@@ -121,7 +127,8 @@ const BadCase kBadCases[] = {
     {"missing_frequency", "structure.natural_frequency", nullptr, "structure.natural_frequency", "",
      "required key is missing"},
     {"missing_contact", "contact", nullptr, "contact", "", "required key is missing"},
-    {"missing_stiffness", "contact.wall_stiffness", nullptr, "contact.wall_stiffness", "", "required key is missing"},
+    {"missing_stiffness", "contact.wall_stiffness", nullptr, "contact.wall_stiffness", "",
+     "required key is missing"},
     {"missing_count", "particles.count", nullptr, "particles.count", "", "required key is missing"},
     {"missing_height", "container.height", nullptr, "container.height", "", "required key is missing"},
     // Wrong types.
@@ -132,36 +139,47 @@ const BadCase kBadCases[] = {
     {"name_is_number", "name", "5", "name", "5", "must be a string"},
     {"section_is_array", "particles", "[1, 2]", "particles", "[1,2]", "must be a JSON object"},
     {"band_is_number", "excitation.band", "10", "excitation.band", "10", "must be [f_lo, f_hi]"},
-    {"band_of_text", "excitation.band", R"(["a", 12])", "excitation.band[0]", R"("a")", "must be a frequency"},
-    {"shape_unknown", "container.shape", R"("sphere")", "container.shape", R"("sphere")", "\"box\" or \"cylinder\""},
+    {"band_of_text", "excitation.band", R"(["a", 12])", "excitation.band[0]", R"("a")",
+     "must be a frequency"},
+    {"shape_unknown", "container.shape", R"("sphere")", "container.shape", R"("sphere")",
+     "\"box\" or \"cylinder\""},
     {"integrator_unknown", "simulation.integrator", R"("euler")", "simulation.integrator", R"("euler")",
      "\"verlet\" or \"rk4\""},
-    {"start_unknown", "simulation.start", R"("moving")", "simulation.start", R"("moving")", "\"rest\" or \"orbit\""},
-    {"orbit_damping_negative", "simulation.orbit_damping_ratio", "-0.1", "simulation.orbit_damping_ratio", "-0.1",
-     "must be in [0, 10]"},
-    {"orbit_damping_from_rest", "simulation.orbit_damping_ratio", "0.01", "simulation.orbit_damping_ratio", "0.01",
-     "needs simulation.start = \"orbit\""},
+    {"start_unknown", "simulation.start", R"("moving")", "simulation.start", R"("moving")",
+     "\"rest\" or \"orbit\""},
+    {"orbit_damping_negative", "simulation.orbit_damping_ratio", "-0.1", "simulation.orbit_damping_ratio",
+     "-0.1", "must be in [0, 10]"},
+    {"orbit_damping_from_rest", "simulation.orbit_damping_ratio", "0.01", "simulation.orbit_damping_ratio",
+     "0.01", "needs simulation.start = \"orbit\""},
     // NaN-like values: JSON has no NaN, so they arrive as text.
     {"mass_nan_text", "structure.mass", R"("NaN")", "structure.mass", R"("NaN")", "must be a number"},
-    {"amplitude_inf_text", "excitation.amplitude", R"("inf")", "excitation.amplitude", R"("inf")", "must be a number"},
+    {"amplitude_inf_text", "excitation.amplitude", R"("inf")", "excitation.amplitude", R"("inf")",
+     "must be a number"},
     {"mass_null", "structure.mass", "null", "structure.mass", "null", "must be a number"},
     // Non-physical values.
     {"negative_mass", "structure.mass", "-1", "structure.mass", "-1", "must be positive"},
     {"zero_mass", "structure.mass", "0", "structure.mass", "0", "must be positive"},
-    {"zero_frequency", "structure.natural_frequency", "0", "structure.natural_frequency", "0", "must be positive"},
-    {"damping_above_one", "structure.damping_ratio", "1.5", "structure.damping_ratio", "1.5", "must be in [0, 1]"},
-    {"negative_damping", "structure.damping_ratio", "-0.01", "structure.damping_ratio", "-0.01", "must be in [0, 1]"},
+    {"zero_frequency", "structure.natural_frequency", "0", "structure.natural_frequency", "0",
+     "must be positive"},
+    {"damping_above_one", "structure.damping_ratio", "1.5", "structure.damping_ratio", "1.5",
+     "must be in [0, 1]"},
+    {"negative_damping", "structure.damping_ratio", "-0.01", "structure.damping_ratio", "-0.01",
+     "must be in [0, 1]"},
     {"zero_damping_at_resonance", "structure.damping_ratio", "0", "structure.damping_ratio", "", "infinite"},
-    {"negative_amplitude", "excitation.amplitude", "-1e-4", "excitation.amplitude", "-0.0001", "must not be negative"},
+    {"negative_amplitude", "excitation.amplitude", "-1e-4", "excitation.amplitude", "-0.0001",
+     "must not be negative"},
     {"restitution_zero", "contact.restitution", "0", "contact.restitution", "0", "must be in (0, 1]"},
-    {"restitution_above_one", "contact.restitution", "1.5", "contact.restitution", "1.5", "must be in (0, 1]"},
-    {"restitution_negative", "contact.restitution", "-0.5", "contact.restitution", "-0.5", "must be in (0, 1]"},
+    {"restitution_above_one", "contact.restitution", "1.5", "contact.restitution", "1.5",
+     "must be in (0, 1]"},
+    {"restitution_negative", "contact.restitution", "-0.5", "contact.restitution", "-0.5",
+     "must be in (0, 1]"},
     {"wall_restitution_above_one", "contact.wall_restitution", "1.01", "contact.wall_restitution", "1.01",
      "must be in (0, 1]"},
     {"friction_negative", "contact.friction", "-0.1", "contact.friction", "-0.1", "must be in [0, 10]"},
     {"particle_friction_absurd", "contact.particle_friction", "11", "contact.particle_friction", "11",
      "must be in [0, 10]"},
-    {"stiffness_zero", "contact.particle_stiffness", "0", "contact.particle_stiffness", "0", "must be positive"},
+    {"stiffness_zero", "contact.particle_stiffness", "0", "contact.particle_stiffness", "0",
+     "must be positive"},
     {"density_negative", "particles.density", "-7800", "particles.density", "-7800", "must be positive"},
     {"diameter_zero", "particles.diameter", "0", "particles.diameter", "0", "must be positive"},
     {"length_negative", "container.length", "-0.03", "container.length", "-0.03", "must be positive"},
@@ -176,32 +194,42 @@ const BadCase kBadCases[] = {
     {"band_inverted", "excitation.band", "[12, 8]", "excitation.band", "[12,8]", "f_lo < f_hi"},
     {"band_empty", "excitation.band", "[10, 10]", "excitation.band", "[10,10]", "f_lo < f_hi"},
     {"band_no_entries", "excitation.band", "[]", "excitation.band", "[]", "must be [f_lo, f_hi]"},
-    {"band_three_entries", "excitation.band", "[8, 10, 12]", "excitation.band", "[8,10,12]", "must be [f_lo, f_hi]"},
+    {"band_three_entries", "excitation.band", "[8, 10, 12]", "excitation.band", "[8,10,12]",
+     "must be [f_lo, f_hi]"},
     {"band_zero_low", "excitation.band", "[0, 12]", "excitation.band[0]", "0", "positive frequency"},
     {"band_negative_high", "excitation.band", "[8, -12]", "excitation.band[1]", "-12", "positive frequency"},
     // Absurd counts, and integers that are not integers.
-    {"count_negative", "particles.count", "-1", "particles.count", "-1", "must be an integer in [0, 1000000]"},
-    {"count_fraction", "particles.count", "2.5", "particles.count", "2.5", "must be an integer"},
-    {"count_huge_float", "particles.count", "1e20", "particles.count", "1e+20", "must be an integer in [0, 1000000]"},
-    {"count_beyond_int64", "particles.count", "18446744073709551615", "particles.count", "18446744073709551615",
+    {"count_negative", "particles.count", "-1", "particles.count", "-1",
      "must be an integer in [0, 1000000]"},
-    {"count_beyond_uint64", "particles.count", "18446744073709551616", "particles.count", "", "must be an integer in"},
-    {"count_too_many", "particles.count", "2000000", "particles.count", "2000000", "must be an integer in [0, 1000000]"},
+    {"count_fraction", "particles.count", "2.5", "particles.count", "2.5", "must be an integer"},
+    {"count_huge_float", "particles.count", "1e20", "particles.count", "1e+20",
+     "must be an integer in [0, 1000000]"},
+    {"count_beyond_int64", "particles.count", "18446744073709551615", "particles.count",
+     "18446744073709551615", "must be an integer in [0, 1000000]"},
+    {"count_beyond_uint64", "particles.count", "18446744073709551616", "particles.count", "",
+     "must be an integer in"},
+    {"count_too_many", "particles.count", "2000000", "particles.count", "2000000",
+     "must be an integer in [0, 1000000]"},
     {"units_zero", "container.units", "0", "container.units", "0", "must be an integer in [1, 10000]"},
-    {"replicates_zero", "simulation.replicates", "0", "simulation.replicates", "0", "must be an integer in [1, 10000]"},
+    {"replicates_zero", "simulation.replicates", "0", "simulation.replicates", "0",
+     "must be an integer in [1, 10000]"},
     {"points_zero", "simulation.points", "0", "simulation.points", "0", "must be an integer in [1, 10000]"},
     {"batches_one", "simulation.batches", "1", "simulation.batches", "1", "must be an integer in [2, 10000]"},
-    {"seed_negative", "simulation.seed", "-3", "simulation.seed", "-3", "must be an integer in [0, 9007199254740992]"},
+    {"seed_negative", "simulation.seed", "-3", "simulation.seed", "-3",
+     "must be an integer in [0, 9007199254740992]"},
     {"periods_zero", "simulation.periods", "0", "simulation.periods", "0", "must be in (0, 1e7]"},
     {"transient_too_long", "simulation.transient_periods", "20", "simulation.transient_periods", "20",
      "less than simulation.periods"},
     {"steps_per_contact_too_few", "simulation.steps_per_contact", "2", "simulation.steps_per_contact", "2",
      "must be in [pi, 1e6]"},
-    {"time_step_negative", "simulation.time_step", "-1e-6", "simulation.time_step", "-1e-06", "must not be negative"},
+    {"time_step_negative", "simulation.time_step", "-1e-6", "simulation.time_step", "-1e-06",
+     "must not be negative"},
 };
 
 INSTANTIATE_TEST_SUITE_P(EveryKind, BadDesign, ::testing::ValuesIn(kBadCases),
-                         [](const ::testing::TestParamInfo<BadCase>& i) { return std::string(i.param.label); });
+                         [](const ::testing::TestParamInfo<BadCase>& i) {
+                           return std::string(i.param.label);
+                         });
 
 TEST(DesignFile, CylinderRejectsBoxKeysWithAHint) {
   json j = json::parse(kGood);
@@ -211,7 +239,8 @@ TEST(DesignFile, CylinderRejectsBoxKeysWithAHint) {
   j["container"].erase("length");
   j["particles"]["diameter"] = 0.04;
   const std::string msg2 = load_error(j.dump(), {}, "cyl2.json");
-  EXPECT_NE(msg2.find("cyl2.json: particles.diameter: must be less than container.diameter"), std::string::npos)
+  EXPECT_NE(msg2.find("cyl2.json: particles.diameter: must be less than container.diameter"),
+            std::string::npos)
       << msg2;
 }
 
@@ -303,8 +332,9 @@ TEST(DesignFile, ZeroDampingIsFineWhenTheBandMissesResonanceOrTheStructureIsFixe
 // A value of invalid UTF-8 (a fuzz_set input) passes the parser as a string; the error message
 // of the unknown key must not then throw json's type_error instead of a DesignError.
 TEST(Overrides, InvalidUtf8IsRefusedWithOneLine) {
-  for (const std::string& bad : {std::string("sears=\xcd\xff" "contain"), std::string("name=\xff"),
-                                std::string("\xc3=1")}) {
+  for (const std::string& bad : {std::string("sears=\xcd\xff"
+                                             "contain"),
+                                 std::string("name=\xff"), std::string("\xc3=1")}) {
     try {
       parse_override(bad);
       ADD_FAILURE() << "accepted " << bad;
@@ -313,7 +343,8 @@ TEST(Overrides, InvalidUtf8IsRefusedWithOneLine) {
       EXPECT_EQ(std::string(e.what()).find('\n'), std::string::npos);
     }
   }
-  EXPECT_EQ(parse_override("name=d\xc3\xa9j\xc3\xa0").value, json("d\xc3\xa9j\xc3\xa0"));  // valid UTF-8 is fine
+  EXPECT_EQ(parse_override("name=d\xc3\xa9j\xc3\xa0").value,
+            json("d\xc3\xa9j\xc3\xa0"));  // valid UTF-8 is fine
 }
 
 TEST(Overrides, ParseValuesAsJsonElseText) {
@@ -327,9 +358,10 @@ TEST(Overrides, ParseValuesAsJsonElseText) {
 
 TEST(Overrides, ApplyToTheLoadedDesign) {
   const std::string path = write_file("good.json", kGood);
-  const Design d = load_design(path, {parse_override("particles.count=8"), parse_override("excitation.band=[9,11]"),
-                                      parse_override("simulation.integrator=rk4"), parse_override("name=renamed"),
-                                      parse_override("contact.wall_restitution=0.5")});
+  const Design d =
+      load_design(path, {parse_override("particles.count=8"), parse_override("excitation.band=[9,11]"),
+                         parse_override("simulation.integrator=rk4"), parse_override("name=renamed"),
+                         parse_override("contact.wall_restitution=0.5")});
   EXPECT_EQ(d.particles.count, 8);
   EXPECT_DOUBLE_EQ(d.excitation.band_lo, 9);
   EXPECT_DOUBLE_EQ(d.excitation.band_hi, 11);
@@ -339,7 +371,8 @@ TEST(Overrides, ApplyToTheLoadedDesign) {
   EXPECT_DOUBLE_EQ(d.contact.particle_restitution, 0.75);
   EXPECT_EQ(d.raw["particles"]["count"], json(8));  // raw is the JSON after overrides
   // The last override of a path wins.
-  const Design e = load_design(path, {parse_override("particles.count=8"), parse_override("particles.count=2")});
+  const Design e =
+      load_design(path, {parse_override("particles.count=8"), parse_override("particles.count=2")});
   EXPECT_EQ(e.particles.count, 2);
 }
 
@@ -372,7 +405,8 @@ TEST(Overrides, CannotDescendIntoAValue) {
 }
 
 TEST(Overrides, MalformedAssignmentsAreRejected) {
-  for (const char* bad : {"particles.count", "=8", "particles..count=8", ".count=8", "particles.=8", "particles.count="}) {
+  for (const char* bad :
+       {"particles.count", "=8", "particles..count=8", ".count=8", "particles.=8", "particles.count="}) {
     try {
       parse_override(bad);
       ADD_FAILURE() << "accepted \"" << bad << "\"";
@@ -411,14 +445,16 @@ TEST(ShippedDesigns, EveryOneLoadsAndSaysWhereItsNumbersComeFrom) {
 
 // Table I numbers and our hand derivations (the designs' descriptions show the arithmetic).
 constexpr double kAcrylicVolume = std::numbers::pi / 6 * 0.006 * 0.006 * 0.006;  // 1.1310e-7 m^3
-constexpr double kAcrylicMass = 1190 * kAcrylicVolume;                             // 1.3459e-4 kg
+constexpr double kAcrylicMass = 1190 * kAcrylicVolume;                           // 1.3459e-4 kg
 
 double table1_restitution() {  // damper damping ratio 0.1 as a restitution
   const double z = 0.1;
   return std::exp(-z * std::numbers::pi / std::sqrt(1 - z * z));
 }
 
-Design shipped(const std::string& name) { return load_design((designs_dir() / (name + ".json")).string()); }
+Design shipped(const std::string& name) {
+  return load_design((designs_dir() / (name + ".json")).string());
+}
 
 void expect_table1_contact(const Design& d) {
   EXPECT_NEAR(d.contact.wall_restitution, table1_restitution(), 1e-5);
@@ -480,7 +516,7 @@ TEST(ShippedDesigns, ParametricBaselineAndQuickstart) {
   EXPECT_DOUBLE_EQ(b.structure.natural_frequency, 11.4);
   const Design q = shipped("quickstart");
   const double mq = 4 * 7800 * std::numbers::pi / 6 * std::pow(0.0073, 3);
-  EXPECT_NEAR(mass_ratio(q), mq / 0.573, 1e-12);                                    // 0.0111
+  EXPECT_NEAR(mass_ratio(q), mq / 0.573, 1e-12);                                                  // 0.0111
   EXPECT_NEAR(filling_ratio(q), 4 * std::numbers::pi / 6 * std::pow(0.0073, 3) / 2.7e-5, 1e-12);  // 0.0302
 }
 

@@ -5,8 +5,8 @@
 
 #include <cmath>
 
-#include "tests/physics_scene.h"
 #include "sim/run.h"
+#include "tests/physics_scene.h"
 
 namespace pdamp {
 namespace {
@@ -25,7 +25,8 @@ Design shaken(double gravity, bool free_flight) {
        {"contact", {{"restitution", 0.75}, {"friction", 0.05}, {"wall_stiffness", 1.3e5}}},
        {"gravity", gravity},
        // A fixed window (no settling): the tests compare two stepping paths over the same steps.
-       {"simulation", {{"periods", 6}, {"transient_periods", 1}, {"free_flight", free_flight}, {"settle_periods", 0}}}});
+       {"simulation",
+        {{"periods", 6}, {"transient_periods", 1}, {"free_flight", free_flight}, {"settle_periods", 0}}}});
 }
 
 struct Ending {

@@ -11,8 +11,8 @@
 #include <fstream>
 #include <numbers>
 
-#include "tests/physics_scene.h"
 #include "sim/run.h"
+#include "tests/physics_scene.h"
 
 namespace pdamp {
 namespace {
