@@ -10,6 +10,7 @@
 
 #include "sim/response.h"
 #include "sim/state.h"
+#include "sim/stats.h"
 
 namespace pdamp::opt {
 namespace {
@@ -498,6 +499,18 @@ class OptimizeRun {
 
   void finish() {
     const Evaluation& be = *obj.find(opt_point);
+    // R from the seeds that did not choose the optimum: those its confirmation added.
+    for (const Confirmation& c : res.confirmations)
+      if (c.point == opt_point && c.replicates > c.replicates_before)
+        if (const FrequencyResult* top = deciding_sample(be);
+            top && static_cast<int>(top->replicates.size()) > c.replicates_before + 1) {
+          const RunResult* fresh = top->replicates.data() + c.replicates_before;
+          const SampleMean m = sample_mean(fresh, top->replicates.size() - c.replicates_before,
+                                           [](const RunResult& r) { return r.sigma_x; });
+          res.best.fresh_ratio = m.mean / be.sigma_x0_max;
+          res.best.fresh_ratio_stderr = m.stderr_ / be.sigma_x0_max;
+          res.best.fresh_seeds = m.n;
+        }
     res.best.eval = be;
     if (const FrequencyResult* top = deciding_sample(be); top && top->unsettled > 0) {
       res.best.settled = false;

@@ -62,7 +62,11 @@ struct Optimum {
   bool feasible = false;
   std::vector<std::string> violations;  // empty when feasible
   bool settled = true;                  // every run of the sample that decides R settled
-  std::string found_in = "search";      // the phase whose evaluation it is: search, clearance, amplitude
+  // R at the deciding frequency from the confirmation's seeds alone, which did not choose the
+  // design (its search reading is biased low by the choice); fresh_seeds 0: none.
+  double fresh_ratio = 0, fresh_ratio_stderr = 0;
+  int fresh_seeds = 0;
+  std::string found_in = "search";  // the phase whose evaluation it is: search, clearance, amplitude
   // Where the optimum sits on a bound of the search a designer can widen ("search.length lower
   // bound 10 mm"), one entry per bound; empty when it is inside.
   std::vector<std::string> on_bound;

@@ -206,26 +206,30 @@ nlohmann::json result_json(const OptimizeResult& r, const std::string& reproduce
   j["simulations"] = r.simulations;
   j["cache_hits"] = r.cache_hits;
   j["found"] = r.found;
-  j["best"] = {{"length_x", p.length},
-               {"count", p.count},
-               {"diameter", p.diameter},
-               {"density", p.density},
-               {"gap_clearance", r.best.gap_clearance},
-               {"gap_clearance_normalized", r.best.gap_clearance_normalized},
-               {"ratio", e.ratio},
-               {"ratio_stderr", e.ratio_stderr},
-               {"peak_frequency_hz", e.peak_frequency},
-               {"filling_ratio", r.best.filling_ratio},
-               {"mass_ratio", r.best.mass_ratio},
-               {"amplitude", p.amplitude},
-               {"replicates", e.replicates},
-               {"frequencies", e.samples.size()},
-               {"grid_fallback", e.grid_fallback},
-               {"feasible", r.best.feasible},
-               {"violations", r.best.violations},
-               {"found_in", r.best.found_in},
-               {"settled", r.best.settled},
-               {"on_bound", r.best.on_bound}};
+  j["best"] = {
+      {"length_x", p.length},
+      {"count", p.count},
+      {"diameter", p.diameter},
+      {"density", p.density},
+      {"gap_clearance", r.best.gap_clearance},
+      {"gap_clearance_normalized", r.best.gap_clearance_normalized},
+      {"ratio", e.ratio},
+      {"ratio_stderr", e.ratio_stderr},
+      {"peak_frequency_hz", e.peak_frequency},
+      {"filling_ratio", r.best.filling_ratio},
+      {"mass_ratio", r.best.mass_ratio},
+      {"amplitude", p.amplitude},
+      {"replicates", e.replicates},
+      {"frequencies", e.samples.size()},
+      {"grid_fallback", e.grid_fallback},
+      {"feasible", r.best.feasible},
+      {"violations", r.best.violations},
+      {"found_in", r.best.found_in},
+      {"settled", r.best.settled},
+      {"fresh_seeds", r.best.fresh_seeds},
+      {"fresh_ratio", r.best.fresh_seeds > 0 ? json(r.best.fresh_ratio) : json(nullptr)},
+      {"fresh_ratio_stderr", r.best.fresh_seeds > 0 ? json(r.best.fresh_ratio_stderr) : json(nullptr)},
+      {"on_bound", r.best.on_bound}};
   if (const auto pk = peak_physics(e)) {
     const ImpactTally& t = pk->impacts;
     j["best"]["at_peak"] = {{"frequency_hz", pk->frequency},
@@ -390,6 +394,10 @@ std::string text_report(const OptimizeResult& r, const std::string& reproduce) {
         "  confirmed   N = {}, dx = {} mm: R {:.4f} +- {:.4f} ({} replicates) -> {:.4f} +- {:.4f} ({}){}\n",
         c.point.count, fmt_mm(c.point.length), c.ratio_before, c.ratio_stderr_before, c.replicates_before,
         c.ratio, c.ratio_stderr, c.replicates, c.chosen ? ": the optimum" : "");
+  if (r.best.fresh_seeds > 0)
+    s += fmt::format(
+        "  unchosen    R = {:.4f} +- {:.4f} on the {} confirmation seeds alone, which did not choose it\n",
+        r.best.fresh_ratio, r.best.fresh_ratio_stderr, r.best.fresh_seeds);
   if (r.best.found_in != "search") s += fmt::format("  found in    the {} phase\n", r.best.found_in);
   for (const std::string& b : r.best.on_bound)
     s += fmt::format("  ON BOUND    the optimum is on the {}: widen it, the optimum may lie beyond\n", b);
@@ -573,6 +581,9 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
   }
   m += fmt::format("\n{} design evaluations, {} simulations, {} cache hits, wall time {:.0f} s.\n",
                    r.evaluations, r.simulations, r.cache_hits, r.wall_seconds);
+  if (r.best.fresh_seeds > 0)
+    m += fmt::format("\nOn the {} confirmation seeds alone, which did not choose it, R = {:.4f} +- {:.4f}.\n",
+                     r.best.fresh_seeds, r.best.fresh_ratio, r.best.fresh_ratio_stderr);
   if (r.best.found_in != "search")
     m += fmt::format(
         "\nThe optimum is an evaluation of the {} phase: it read lower than the search's choice and "
