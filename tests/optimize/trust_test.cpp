@@ -79,7 +79,7 @@ TEST(Settled, FromRestTheWindowMovesUntilTheResponseHasSettled) {
   EXPECT_EQ(fixed.replicates[0].settle_periods, 0.0);
   EXPECT_NEAR(fixed.replicates[0].window_periods, 20.0, 1e-9);
 
-  d.simulation.settle_periods = -1;  // ln(100) / (2 pi zeta) = 183 periods at zeta = 0.004
+  d.simulation.settle_periods = -1;  // ln(1000) / (2 pi zeta) = 275 periods at zeta = 0.004
   const FrequencyResult settled = run_frequencies(d, {peak.frequency})[0];
   EXPECT_NEAR(settled.sigma_x / peak.sigma, 1.0, 0.01);
   EXPECT_GT(settled.replicates[0].settle_periods, 50.0);
@@ -113,10 +113,12 @@ TEST(BestKept, AnEvaluationLowerByMoreThanTheNoiseChallengesTheOptimum) {
   EXPECT_EQ(opt::lower_than({&cur, &within}, cur, 1.0, eligible), nullptr);
 }
 
-// A short optimisation of the quick start, with `extra` --set arguments.
+// A short optimisation of the quick start, with `extra` --set arguments: a fixed window (these
+// tests are of the search's bookkeeping, not of settling) and few evaluations.
 testing::CliResult optimize_quickstart(const std::string& extra) {
   return testing::run_cli(
-      fmt::format("optimize {}/designs/quickstart.json --json --threads 2 --set search.simulation.periods=30 "
+      fmt::format("optimize {}/designs/quickstart.json --json --threads 2 --set simulation.settle_periods=0 "
+                  "--set search.simulation.periods=30 "
                   "--set search.simulation.transient_periods=20 --set search.simulation.replicates=1 "
                   "--set search.confirm_replicates=1 --set search.robustness.max_evals=2 "
                   "--set search.robustness.amplitude_evals=0 --set search.report.curve_points=0 {}",

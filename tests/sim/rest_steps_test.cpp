@@ -224,6 +224,7 @@ TEST(RestSteps, TheBaselineBedKeepsItsResponseWithinTheSeedNoise) {
     Design d = design_from_json(j, "baseline-16.json");
     d.simulation.periods = 140;
     d.simulation.transient_periods = 20;
+    d.simulation.settle_periods = 0;  // the same fixed window for both stepping paths
     d.simulation.replicates = 8;
     d.simulation.rest_steps = rest_steps;
     ParallelOptions opt;
