@@ -33,6 +33,15 @@ struct ImpactTally {
     j_harmful += o.j_harmful;
     return *this;
   }
+  ImpactTally& operator-=(const ImpactTally& o) {
+    useful -= o.useful;
+    harmful -= o.harmful;
+    other_wall -= o.other_wall;
+    particle -= o.particle;
+    j_useful -= o.j_useful;
+    j_harmful -= o.j_harmful;
+    return *this;
+  }
 };
 
 // Episode tracking, done once per step (not at RK4's inner stages).

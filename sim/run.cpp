@@ -58,17 +58,6 @@ std::int64_t steps_to_watched(const RunControl& control, const State& s, std::in
   return limit;
 }
 
-ImpactTally minus(const ImpactTally& a, const ImpactTally& b) {
-  ImpactTally d;
-  d.useful = a.useful - b.useful;
-  d.harmful = a.harmful - b.harmful;
-  d.other_wall = a.other_wall - b.other_wall;
-  d.particle = a.particle - b.particle;
-  d.j_useful = a.j_useful - b.j_useful;
-  d.j_harmful = a.j_harmful - b.j_harmful;
-  return d;
-}
-
 // A change of the mean square across the window below this (0.1 % in sigma_x, a tenth of the
 // 1 % the tool resolves R to) is no trend worth moving the window for: the integrator's own
 // orbit differs from the closed form's by about that much and drifts to it at the structure's rate.
@@ -338,7 +327,7 @@ void reduce(const Model& m, const State& s, Window& w, double e0, const EnergyFl
   r.settle_periods = static_cast<double>(w.moved) / static_cast<double>(m.steps_per_period);
   r.excitation_momentum = 0;
   for (int b = 0; b < nb; ++b) r.excitation_momentum += w.momentum[b];
-  r.impacts = minus(r.impacts, w.tally_at[0]);  // the impacts of the window, not of a moved-past start
+  r.impacts -= w.tally_at[0];  // the impacts of the window, not of a moved-past start
 
   // Close episodes still open at the end: their impulse so far counts.
   for (const WallEpisode& ep : s.wall)
@@ -400,7 +389,9 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
   bool stopped = false;
   while (k < window.end && !stopped) {
     stepper.track.in_window = k >= m.transient_steps;
-    const std::int64_t room = steps_to_watched(control, s, std::min(window.end - k, window.to_boundary(k)));
+    // Only coarse steps read how far the next boundary or watched step is.
+    const std::int64_t room =
+        m.rest_steps > 1 ? steps_to_watched(control, s, std::min(window.end - k, window.to_boundary(k))) : 0;
     const int taken = stepper.advance(m, s, control, k, window.end, room, r);  // (Model, State) => State
     if (!std::isfinite(s.x) || !std::isfinite(s.v))
       throw SimulationError(fmt::format(
