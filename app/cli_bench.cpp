@@ -67,7 +67,7 @@ std::string seeds_change(const bench::Reference& was, const bench::Reference& no
 }
 
 // --extend-reference N: N more seeds at every point of each scene's reference, through a
-// journal beside it (NAME.json.journal), so that a stopped run loses only the runs in progress
+// journal beside it (NAME.json.checkpoint), so that a stopped run loses only the runs in progress
 // and the same command resumes; the reference is rewritten once every run has finished.
 int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scenes,
                       const std::string& ref_dir) {
@@ -115,7 +115,7 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
         !a.add_points.empty() ? fmt::format(" --add-point {}", fmt::join(a.add_points, " "))
         : a.extend_at.empty() ? ""
                               : fmt::format(" --extend-at {}", fmt::join(a.extend_at, " "));
-    const std::string journal = p.string() + ".journal";
+    const std::string journal = p.string() + ".checkpoint";
     opt::JournalInfo info;
     std::unique_ptr<opt::Runner> runner;
     try {
@@ -126,13 +126,13 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
                             true, &info);
     } catch (const std::runtime_error& e) {
       throw UsageError(
-          fmt::format("--extend-reference: the journal {} is for other runs (another version or "
+          fmt::format("--extend-reference: the checkpoint {} is for other runs (another version or "
                       "design); remove it to start the extension again ({})",
                       journal, one_line(e.what())));
     }
     progress(
         fmt::format("{}: {} more seed(s) at each of {} point(s): {} runs of {} periods ({} at {} steps per "
-                    "contact), journal {} (stopped, it keeps the finished runs; the same command resumes)",
+                    "contact), checkpoint {} (stopped, it keeps the finished runs; the same command resumes)",
                     s.name, a.extend_reference, points, tasks.size(), ref.periods, ref.integrator,
                     ref.steps_per_contact, journal));
     size_t finished = 0;
@@ -144,7 +144,7 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
                              tasks.size()));
       });
     } catch (const StopRequested&) {
-      // Not main's "nothing written": the journal holds the finished runs, the reference is as it was.
+      // Not main's "nothing written": the checkpoint holds the finished runs, the reference is as it was.
       fmt::print(stderr,
                  "pdamp: stopped by a signal; {} untouched, {} of {} runs kept in {} (the same command "
                  "resumes)\n",

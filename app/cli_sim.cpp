@@ -262,106 +262,11 @@ int run_simulate(SimArgs& a) {
   return 0;
 }
 
-// The sweep's checkpoint (beside --csv): every frequency finished so far, with the numbers
-// the outputs print, exact (JSON doubles round-trip). It names the pdamp version and a key of
-// the design as run (the JSON after --set and --seed) and the point count, so a checkpoint of
-// another design, another --points or another version is refused, not mixed in.
-constexpr int checkpoint_format = 1;
-
-std::string checkpoint_path(const std::string& csv) {
-  return csv + ".checkpoint";
-}
-
-std::string sweep_key(const Design& d, int points) {
-  return fmt::format("{:016x}", fnv1a(fmt::format("{}\n{}\n{}", PDAMP_VERSION, d.raw.dump(), points)));
-}
-
-json point_json(int index, const FrequencyResult& p) {
-  const ImpactTally& t = p.impacts;
-  return {{"index", index},
-          {"frequency_hz", p.frequency},
-          {"sigma_x", p.sigma_x},
-          {"sigma_x_stderr", p.sigma_x_stderr},
-          {"sigma_x0", p.sigma_x0},
-          {"eme", p.eme},
-          {"impacts", opt::tally_json(t)},
-          {"energy_balance_error", p.energy_balance_error},
-          {"max_overlap", p.max_overlap},
-          {"unsettled", p.unsettled}};
-}
-
-FrequencyResult point_from_json(const json& j) {
-  FrequencyResult p;
-  p.frequency = j.at("frequency_hz").get<double>();
-  p.sigma_x = j.at("sigma_x").get<double>();
-  p.sigma_x_stderr = j.at("sigma_x_stderr").get<double>();
-  p.sigma_x0 = j.at("sigma_x0").get<double>();
-  p.eme = j.at("eme").get<double>();
-  const json& t = j.at("impacts");
-  p.impacts.useful = t.at("useful").get<std::int64_t>();
-  p.impacts.harmful = t.at("harmful").get<std::int64_t>();
-  p.impacts.other_wall = t.at("other_wall").get<std::int64_t>();
-  p.impacts.particle = t.at("particle").get<std::int64_t>();
-  p.impacts.j_useful = t.at("j_useful").get<double>();
-  p.impacts.j_harmful = t.at("j_harmful").get<double>();
-  p.energy_balance_error = j.at("energy_balance_error").get<double>();
-  p.max_overlap = j.at("max_overlap").get<double>();
-  p.unsettled = j.at("unsettled").get<int>();
-  return p;
-}
-
-void write_checkpoint(const std::string& path, const Design& d, const std::string& key,
-                      const std::vector<std::optional<FrequencyResult>>& done) {
-  json finished = json::array();
-  for (size_t i = 0; i < done.size(); ++i)
-    if (done[i]) finished.push_back(point_json(static_cast<int>(i), *done[i]));
-  const json j = {{"pdamp_checkpoint", "sweep"},
-                  {"format", checkpoint_format},
-                  {"version", PDAMP_VERSION},
-                  {"key", key},
-                  {"design", d.name},
-                  {"points", done.size()},
-                  {"finished", finished}};
-  write_file_atomic(path, j.dump(1) + "\n");
-}
-
-// Fills `done` from the checkpoint at `path`; returns how many frequencies it held. No file:
-// 0 (the sweep starts from the beginning). Throws UsageError for a file that is not a sweep
-// checkpoint of this design, --points and version.
-int read_checkpoint(const std::string& path, const std::string& key, const std::vector<double>& freqs,
-                    std::vector<std::optional<FrequencyResult>>& done) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  if (!fs::exists(path, ec)) return 0;
-  auto refuse = [&](const std::string& why) {
-    throw UsageError(one_line(fmt::format("--resume: {}: {}; delete it to start over", path, why)));
-  };
-  if (!fs::is_regular_file(path, ec)) refuse("not a file");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) refuse("cannot be read");
-  const json j = json::parse(in, nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded() || !j.is_object() || j.value("pdamp_checkpoint", json()) != "sweep")
-    refuse("not a pdamp sweep checkpoint");
-  try {
-    if (j.at("format").get<int>() != checkpoint_format || j.at("version").get<std::string>() != PDAMP_VERSION)
-      refuse(fmt::format("written by pdamp {} (checkpoint format {}); this is pdamp {} (format {})",
-                         j.at("version").dump(), j.at("format").dump(), PDAMP_VERSION, checkpoint_format));
-    if (j.at("key").get<std::string>() != key || j.at("points").get<size_t>() != freqs.size())
-      refuse("written for another design, --set, --seed or --points");
-    int n = 0;
-    for (const json& e : j.at("finished")) {
-      const auto i = e.at("index").get<long long>();
-      if (i < 0 || i >= static_cast<long long>(freqs.size()) || done[i]) refuse("an entry out of place");
-      FrequencyResult p = point_from_json(e);
-      if (p.frequency != freqs[i]) refuse("an entry at another frequency");
-      done[i] = std::move(p);
-      ++n;
-    }
-    return n;
-  } catch (const json::exception&) {
-    refuse("not a pdamp sweep checkpoint (a field is missing or of the wrong type)");
-  }
-  return 0;
+// The sweep's identity for its checkpoint (beside --csv): the design as run (the JSON after
+// --set and --seed) and the point count, so a checkpoint of another design or another --points
+// is refused, not mixed in.
+std::string sweep_identity(const Design& d, int points) {
+  return fmt::format("sweep\n{}\n{}", d.raw.dump(), points);
 }
 
 int run_sweep(SweepArgs& a) {
@@ -372,7 +277,7 @@ int run_sweep(SweepArgs& a) {
     throw UsageError(fmt::format("--points: must be in [1, 10000] (got {})", points));
   if (a.resume && a.csv.empty())
     throw UsageError("--resume: needs --csv FILE; the checkpoint is kept beside it");
-  const std::string ckpt = a.csv.empty() ? "" : checkpoint_path(a.csv);
+  const std::string ckpt = a.csv.empty() ? "" : a.csv + ".checkpoint";
   check_outputs(a.common.design_path, {{"--csv", a.csv}, {"--csv's checkpoint", ckpt}});
   const std::vector<double> freqs = band_frequencies(d, points);
   check_limits(a.common, d, freqs);
@@ -382,25 +287,18 @@ int run_sweep(SweepArgs& a) {
     return 0;
   });
 
-  const std::string key = sweep_key(d, points);
   std::vector<std::optional<FrequencyResult>> done(points);
   int finished = 0;
-  if (a.resume) {
-    finished = read_checkpoint(ckpt, key, freqs, done);
-    if (finished == 0)
-      fmt::print(stderr, "pdamp: --resume: no checkpoint {}; the sweep starts from the beginning\n",
-                 one_line(ckpt));
-    else
-      fmt::print(stderr, "pdamp: --resume: {} of {} frequencies from {}\n", finished, points, one_line(ckpt));
-  }
+  if (a.resume && !std::filesystem::exists(ckpt))
+    fmt::print(stderr, "pdamp: --resume: no checkpoint {}; the sweep starts from the beginning\n",
+               one_line(ckpt));
 
-  // Every (frequency, replicate) of the frequencies left goes to the runner (this process's
-  // threads, or the MPI ranks) as one batch; a frequency is reduced (frequency_result, in
-  // replicate order) and checkpointed once its last replicate is in, so its numbers depend on
-  // neither the schedule nor the runner nor a resume, and a stop keeps the ones finished.
-  std::vector<int> todo;
-  for (int i = 0; i < points; ++i)
-    if (!done[i]) todo.push_back(i);
+  // Every (frequency, replicate) goes to the runner (this process's threads, or the MPI ranks)
+  // as one batch, behind the checkpoint that answers the runs a stopped sweep finished; a
+  // frequency is reduced (frequency_result, in replicate order) once its last replicate is in,
+  // so its numbers depend on neither the schedule nor the runner nor a resume.
+  std::vector<int> todo(points);
+  for (int i = 0; i < points; ++i) todo[i] = i;
   const int reps = d.simulation.replicates;
   std::vector<opt::RunTask> tasks;
   for (int i : todo)
@@ -410,7 +308,18 @@ int run_sweep(SweepArgs& a) {
   const bool show = stderr_is_terminal();
   const auto t0 = std::chrono::steady_clock::now();
   const Deadline deadline(time_limit, stop_flag());
-  const std::unique_ptr<opt::Runner> runner = make_runner(a.common);
+  std::unique_ptr<opt::Runner> runner = make_runner(a.common);
+  opt::JournalInfo info;
+  if (!ckpt.empty()) {
+    try {
+      runner = opt::with_journal(std::move(runner), ckpt, sweep_identity(d, points), a.resume, &info);
+    } catch (const std::runtime_error& e) {
+      throw UsageError(one_line(fmt::format("{}; delete it to start over", e.what())));
+    }
+    if (info.held > 0)
+      fmt::print(stderr, "pdamp: --resume: {} of {} simulations from {}\n", info.held, tasks.size(),
+                 one_line(ckpt));
+  }
   try {
     naming_design(d, [&] {
       return runner->run(tasks, &stop_flag(), [&](size_t t, const RunResult& r) {
@@ -419,7 +328,6 @@ int run_sweep(SweepArgs& a) {
         if (++have[i] < reps) return;
         done[i] = frequency_result(d, freqs[i], std::move(runs[i]));
         ++finished;
-        if (!ckpt.empty()) write_checkpoint(ckpt, d, key, done);
         if (show) progress_line(double(finished) / points, "sweep");
       });
     });
@@ -428,6 +336,9 @@ int run_sweep(SweepArgs& a) {
     if (!stop_flag().load()) throw;
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  runner.reset();  // closes the checkpoint
+  const bool kept = info.reused + info.appended > 0;
+  if (!ckpt.empty() && !kept) std::remove(ckpt.c_str());  // it holds no run
 
   if (finished < points) {
     const Stopped st = stop_reason(deadline);
@@ -435,8 +346,10 @@ int run_sweep(SweepArgs& a) {
     fmt::print(stderr, "pdamp: sweep {} after {:.1f} s: {} of {} frequencies finished; {}\n", st.why, wall,
                finished, points,
                ckpt.empty() ? std::string("nothing written (give --csv FILE to keep a checkpoint)")
-               : finished > 0
-                   ? one_line(fmt::format("kept in {}; the same command with --resume continues", ckpt))
+               : kept
+                   ? one_line(fmt::format("their simulations are kept in {}; the same command with --resume "
+                                          "continues",
+                                          ckpt))
                    : std::string("nothing written"));
     return st.code;
   }

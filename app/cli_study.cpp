@@ -151,13 +151,13 @@ std::string extra_flags(const StudyArgs& a) {
 int run_study_command(StudyArgs& a) {
   std::string plot_x = a.plot_x;
   const Study s = build_study(a, plot_x);
-  if (a.resume && a.csv.empty()) throw UsageError("--resume: needs --csv FILE (the file to resume from)");
-  const std::vector<std::pair<std::string, std::string>> outputs = {{"--csv", a.csv},
-                                                                    {"--plot", a.plot},
-                                                                    {"--plot-eme", a.plot_eme},
-                                                                    {"--plot-impacts", a.plot_impacts},
-                                                                    {"--plot-filling", a.plot_filling},
-                                                                    {"--plot-min", a.plot_min}};
+  if (a.resume && a.csv.empty())
+    throw UsageError("--resume: needs --csv FILE; the checkpoint is kept beside it");
+  const std::string checkpoint = a.csv.empty() ? "" : a.csv + ".checkpoint";
+  const std::vector<std::pair<std::string, std::string>> outputs = {
+      {"--csv", a.csv},           {"--csv's checkpoint", checkpoint}, {"--plot", a.plot},
+      {"--plot-eme", a.plot_eme}, {"--plot-impacts", a.plot_impacts}, {"--plot-filling", a.plot_filling},
+      {"--plot-min", a.plot_min}};
   check_outputs(a.common.design_path, outputs);  // the study file (or the design file) ...
   check_outputs(s.base.source, outputs);         // ... and the design a study file names
   if (!a.plot_min.empty() && s.vary.size() < 2)
@@ -187,15 +187,18 @@ int run_study_command(StudyArgs& a) {
   o.runner = runner.get();
   o.csv = a.csv;
   o.resume = a.resume;
+  if (a.resume && !std::filesystem::exists(checkpoint))
+    fmt::print(stderr, "pdamp: --resume: no checkpoint {}; the study starts from the beginning\n",
+               one_line(checkpoint));
   if (stderr_is_terminal())
     o.progress = [](const StudyProgress& p) {
-      const int fresh = p.done - p.reused - p.refused;
+      const int fresh = p.done - p.refused;
       const int left = p.total - p.done;
       const double eta = fresh > 0 ? p.seconds / fresh * left : 0;
       fmt::print(stderr,
-                 "\r\033[Kstudy: {}/{} points ({} from the CSV, {} refused) | last R = {:.4f} +- {:.4f} | "
+                 "\r\033[Kstudy: {}/{} points ({} refused) | last R = {:.4f} +- {:.4f} | "
                  "{:.0f} s, ~{:.0f} s left",
-                 p.done, p.total, p.reused, p.refused, p.last ? p.last->ratio : 0.0,
+                 p.done, p.total, p.refused, p.last ? p.last->ratio : 0.0,
                  p.last ? p.last->ratio_stderr : 0.0, p.seconds, eta);
       if (left == 0) fmt::print(stderr, "\n");
     };
@@ -210,8 +213,10 @@ int run_study_command(StudyArgs& a) {
     if (stderr_is_terminal()) fmt::print(stderr, "\n");
     fmt::print(stderr, "pdamp: study stopped{}: {} of {} points done{}\n",
                deadline.reached() ? fmt::format(" at the time limit of {} s", time_limit) : "",
-               r.computed + r.reused + r.refused, grid(s).size(),
-               a.csv.empty() ? "" : fmt::format("; their rows are in {}; rerun with --resume", a.csv));
+               r.computed + r.refused, grid(s).size(),
+               a.csv.empty() ? "; nothing kept (give --csv FILE to keep a checkpoint)"
+                             : fmt::format("; the finished simulations are in {}; rerun with --resume",
+                                           one_line(checkpoint)));
     return 130;
   }
   const std::string repro = reproduce_line("study", a.common, extra_flags(a));
@@ -250,9 +255,10 @@ void add_study_commands(CLI::App& app, std::vector<std::function<int()>>& runner
   s->add_option("--mass-by", a->mass_by,
                 "Particle field that keeps (or reaches) the mass ratio: count, diameter, density or none");
   s->add_option("--csv", a->csv,
-                "Append each point's row to FILE as it finishes; rewritten in grid order at the end");
+                "Write the points as CSV in grid order when the study finishes (a checkpoint CSV.checkpoint "
+                "while it runs)");
   s->add_flag("--resume", a->resume,
-              "Reuse the rows of --csv FILE (same design and settings) instead of recomputing them");
+              "Continue a stopped study from the checkpoint beside --csv FILE (same design and settings)");
   s->add_option("--plot", a->plot, "SVG of R against the first field, one curve per value of the second");
   s->add_option("--plot-eme", a->plot_eme, "SVG of EME against the first field");
   s->add_option("--plot-impacts", a->plot_impacts, "SVG of the useful and harmful impact ratios");

@@ -46,6 +46,19 @@ class LocalRunner final : public Runner {
   int threads_;
 };
 
+class BorrowedRunner final : public Runner {
+ public:
+  explicit BorrowedRunner(Runner& inner) : inner_(inner) {}
+  std::vector<RunResult> run(const std::vector<RunTask>& tasks, const std::atomic<bool>* stop,
+                             const std::function<void(size_t, const RunResult&)>& done) override {
+    return inner_.run(tasks, stop, done);
+  }
+  int slots() const override { return inner_.slots(); }
+
+ private:
+  Runner& inner_;
+};
+
 class JournalRunner final : public Runner {
  public:
   JournalRunner(std::unique_ptr<Runner> inner, std::string path, const std::string& identity, bool resume,
@@ -125,6 +138,7 @@ class JournalRunner final : public Runner {
       if (found_.count(key)) continue;
       found_[key] = result_from_json(j["result"]);
       lines_.emplace_back(key, line);
+      if (info_) ++info_->held;
     }
   }
 
@@ -141,6 +155,10 @@ class JournalRunner final : public Runner {
 
 std::unique_ptr<Runner> local_runner(int threads) {
   return std::make_unique<LocalRunner>(threads);
+}
+
+std::unique_ptr<Runner> borrowed_runner(Runner& inner) {
+  return std::make_unique<BorrowedRunner>(inner);
 }
 
 RunResult run_task(const Design& d, double frequency, int replicate, const std::atomic<bool>* stop) {

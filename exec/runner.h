@@ -47,6 +47,10 @@ class Runner {
 // Tasks on `threads` threads of this process (0: all cores), a pool per call.
 std::unique_ptr<Runner> local_runner(int threads);
 
+// A runner that hands every call to `inner`, which the caller keeps alive and owns (so that a
+// journal can sit in front of a runner it does not own).
+std::unique_ptr<Runner> borrowed_runner(Runner& inner);
+
 // One task as the local runner runs it: the model compiled at the frequency, run_one from the
 // replicate's seed. Throws DesignError or SimulationError.
 RunResult run_task(const Design& d, double frequency, int replicate, const std::atomic<bool>* stop);
@@ -61,13 +65,17 @@ nlohmann::json result_to_json(const RunResult& r);
 nlohmann::json tally_json(const ImpactTally& t);
 RunResult result_from_json(const nlohmann::json& j);
 
-// A checkpoint of finished runs: a file of one JSON line per run (its task_key and result),
+// The checkpoint every resumable command keeps (sweep, optimize, trade, study, the bench's
+// reference extension): a file of one JSON line per finished run (its task_key and result),
 // after a header line naming the tool version and `identity` (the command's design and
 // settings). Tasks found in it are not run again; new results are appended as they finish and
-// flushed, so a run killed at any point loses only the runs in progress. `resume` false starts
-// a new file (an existing one is replaced); true reads it first and refuses (UsageError-like
-// std::runtime_error naming the file) one written for another identity or version.
+// flushed, so a run killed at any point loses only the runs in progress, and a command that
+// reduces the same runs in the same order gives the same answer resumed or not. `resume` false
+// starts a new file (an existing one is replaced); true reads it first and refuses
+// (std::runtime_error naming the file) one written for another identity or version. A last
+// line cut short by a kill is dropped and its run is run again.
 struct JournalInfo {
+  int held = 0;      // finished runs the file held when it was opened
   int reused = 0;    // tasks answered from the file
   int appended = 0;  // tasks run and written
 };

@@ -515,20 +515,6 @@ std::string csv_row(const Study& s, const PointResult& p, const std::string& has
   return row;
 }
 
-PointResult parse_row(const Study& s, const std::string& row) {
-  std::string line = row;
-  if (!line.empty() && line.back() == '\n') line.pop_back();
-  const std::vector<std::string> cells = split(line, ',');
-  const size_t want = s.vary.size() + result_columns().size() + 1;
-  if (cells.size() != want) throw StudyError(fmt::format("a row has {} cells, not {}", cells.size(), want));
-  PointResult p;
-  p.reused = true;
-  for (size_t i = 0; i < s.vary.size(); ++i) p.values.push_back(parse_number(cells[i], s.vary[i].name));
-  for (size_t k = 0; k < result_columns().size(); ++k)
-    result_columns()[k].set(p, parse_number(cells[s.vary.size() + k], result_columns()[k].name));
-  return p;
-}
-
 std::optional<double> column_value(const Study& s, const PointResult& p, const std::string& column) {
   for (size_t i = 0; i < s.vary.size(); ++i)
     if (s.vary[i].name == column) return p.values[i];
@@ -584,70 +570,15 @@ PointResult evaluate_point(const Study& s, const std::vector<double>& values, in
   return r;
 }
 
-std::map<std::string, std::string> read_study_csv(const Study& s, const std::string& path) {
-  std::map<std::string, std::string> rows;
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return rows;
-  std::stringstream ss;
-  ss << in.rdbuf();
-  const std::string text = ss.str();
-  if (text.empty()) return rows;
-  const std::string header = csv_header(s), hash = study_hash(s);
-  if (text.rfind(header, 0) != 0) {
-    const std::string first = text.substr(0, text.find('\n'));
-    throw StudyError(fmt::format(
-        "--resume: {}: its columns are not this study's (got \"{}\", expected \"{}\")", path,
-        first.size() > 120 ? first.substr(0, 117) + "..." : first, header.substr(0, header.size() - 1)));
-  }
-  size_t pos = header.size();
-  int line = 1;
-  while (pos < text.size()) {
-    ++line;
-    const size_t nl = text.find('\n', pos);
-    if (nl == std::string::npos) break;  // cut short by a kill: dropped, the point runs again
-    const std::string row = text.substr(pos, nl + 1 - pos);
-    pos = nl + 1;
-    const bool last = pos >= text.size();
-    PointResult p;
-    try {
-      p = parse_row(s, row);
-    } catch (const StudyError& e) {
-      if (last) break;
-      throw StudyError(fmt::format("--resume: {}: line {}: {}", path, line, e.what()));
-    }
-    const std::string row_hash = row.substr(row.rfind(',') + 1, row.size() - row.rfind(',') - 2);
-    if (row_hash != hash)
-      throw StudyError(
-          fmt::format("--resume: {}: line {} is from another design or other settings (hash {}, this "
-                      "study {}); write to another file or drop --resume",
-                      path, line, row_hash, hash));
-    rows[key_of(s, p.values)] = row;
-  }
-  return rows;
-}
-
 StudyResult run_study(const Study& s, const StudyOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   StudyResult res;
   res.hash = study_hash(s);
   const std::vector<std::vector<double>> g = grid(s);
-  const std::string header = csv_header(s);
-
-  std::map<std::string, std::string> old;  // rows of the CSV, by key
-  if (!o.csv.empty() && o.resume) old = read_study_csv(s, o.csv);
 
   std::vector<std::optional<PointResult>> out(g.size());
   std::vector<size_t> todo;
-  std::set<std::string> on_grid;
   for (size_t i = 0; i < g.size(); ++i) {
-    const std::string key = key_of(s, g[i]);
-    on_grid.insert(key);
-    if (auto it = old.find(key); it != old.end()) {
-      out[i] = parse_row(s, it->second);
-      out[i]->values = g[i];
-      ++res.reused;
-      continue;
-    }
     const json j = point_json(s, g[i]);
     if (std::string why = misfit_of_json(j); !why.empty()) {
       PointResult r;
@@ -661,41 +592,38 @@ StudyResult run_study(const Study& s, const StudyOptions& o) {
     todo.push_back(i);
   }
 
-  // The journal: the kept rows rewritten (dropping a line cut short), then one row per point.
-  std::ofstream journal;
-  if (!o.csv.empty()) {
-    std::string kept = header;
-    for (const auto& [k, row] : old) kept += row;
-    write_file_atomic(o.csv, kept);
-    journal.open(o.csv, std::ios::app | std::ios::binary);
-    if (!journal) throw StudyError(fmt::format("{}: cannot be opened for appending", o.csv));
-  }
-
   // Points in parallel, each on its share of the cores; a given runner (MPI ranks) takes as
-  // many points at once as it has slots and runs every point's simulations itself.
+  // many points at once as it has slots and runs every point's simulations itself. With a CSV,
+  // every finished simulation goes to the checkpoint beside it, from which a resumed study
+  // answers them again: its points reduce the same runs, so its file is the same.
   const int cores = o.runner ? o.runner->slots() : o.threads > 0 ? o.threads : default_threads();
   const int n = static_cast<int>(todo.size());
   const int workers = std::max(1, std::min(cores, n));
   const int per_point = std::max(1, cores / workers);
+  std::unique_ptr<Runner> runs = o.runner ? borrowed_runner(*o.runner) : local_runner(per_point);
+  JournalInfo info;
+  const std::string checkpoint = o.csv.empty() ? "" : o.csv + ".checkpoint";
+  if (!checkpoint.empty()) {
+    try {
+      runs = with_journal(std::move(runs), checkpoint, "study\n" + res.hash, o.resume, &info);
+    } catch (const std::runtime_error& e) {
+      throw StudyError(e.what());
+    }
+  }
   std::mutex mu;
   std::atomic<bool> failed{false};
   StudyProgress prog;
   prog.total = static_cast<int>(g.size());
-  prog.reused = res.reused;
   prog.refused = res.refused;
-  prog.done = res.reused + res.refused;
+  prog.done = res.refused;
   const std::exception_ptr error = parallel_for(
       todo.size(), workers,
       [&](size_t t) {
         if (failed.load()) return;  // the first failure ends the study: start no more points
         const size_t i = todo[t];
         try {
-          PointResult r = evaluate_point(s, g[i], per_point, o.stop, o.runner);
+          PointResult r = evaluate_point(s, g[i], per_point, o.stop, runs.get());
           std::lock_guard<std::mutex> lock(mu);
-          if (journal.is_open()) {
-            journal << csv_row(s, r, res.hash);
-            journal.flush();
-          }
           out[i] = r;
           ++res.computed;
           ++prog.done;
@@ -709,20 +637,22 @@ StudyResult run_study(const Study& s, const StudyOptions& o) {
         }
       },
       o.stop);
-  if (journal.is_open()) journal.close();
+  runs.reset();  // closes the checkpoint
+  res.reused_runs = info.reused;
   if (error) std::rethrow_exception(error);
   res.stopped = o.stop && o.stop->load() && res.computed < n;
 
   for (auto& p : out)
     if (p) res.points.push_back(*p);
+  // A stopped study writes no CSV (its rows would look like the study's answer); the checkpoint
+  // keeps its runs. A finished one writes the file in grid order and the checkpoint has served.
   if (!o.csv.empty() && !res.stopped) {
-    // The final file in grid order, rows from an earlier grid of the same study after them.
-    std::string all = header;
+    std::string all = csv_header(s);
     for (const PointResult& p : res.points)
-      if (p.refused.empty()) all += p.reused ? old.at(key_of(s, p.values)) : csv_row(s, p, res.hash);
-    for (const auto& [k, row] : old)
-      if (!on_grid.count(k)) all += row;
+      if (p.refused.empty()) all += csv_row(s, p, res.hash);
     write_file_atomic(o.csv, all);
+    std::error_code ec;
+    std::filesystem::remove(checkpoint, ec);
   }
   res.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;

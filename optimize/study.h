@@ -28,10 +28,12 @@
 // length_normalized. So the clearance is always taken from the final diameter, and every
 // normalisation uses the sigma_x0 of the point's own amplitude, damping and band.
 //
-// Results: appended to a CSV as each point finishes (one flushed row per point), so a stopped
-// study loses only the points in flight; resume() reuses the rows whose point values and design
-// hash match. The hash covers the base design (after overrides), the fixed assignments, mass_by
-// and the peak-search settings: a CSV from another design or other settings is refused.
+// Results: a CSV written in grid order once every point is done. While the study runs, each
+// finished simulation goes to the checkpoint beside the CSV (exec/runner.h's journal), so a
+// stopped study loses only the simulations in flight and --resume answers the rest from it. The
+// checkpoint's identity is the study's hash, which covers the base design (after overrides), the
+// fixed assignments, mass_by and the peak-search settings: a checkpoint from another design or
+// other settings is refused.
 #pragma once
 
 #include <atomic>
@@ -137,7 +139,6 @@ struct PointResult {
   double sigma_x0_max = 0, peak_frequency = 0;
   int replicates = 0, frequencies = 0, runs = 0;
   bool grid_fallback = false;
-  bool reused = false;      // read from the CSV, not computed by this run
   double wall_seconds = 0;  // this run's time (not in the CSV: it is not reproducible)
 };
 
@@ -155,7 +156,7 @@ PointResult evaluate_point(const Study& s, const std::vector<double>& values, in
                            const std::atomic<bool>* stop = nullptr, Runner* runner = nullptr);
 
 struct StudyProgress {
-  int done = 0, total = 0, reused = 0, refused = 0;
+  int done = 0, total = 0, refused = 0;
   const PointResult* last = nullptr;
   double seconds = 0;
 };
@@ -165,8 +166,8 @@ struct StudyOptions {
   const std::atomic<bool>* stop = nullptr;  // finish no more points once set
   // Where the runs go; null: `threads` of this process, shared by the points in progress.
   Runner* runner = nullptr;
-  std::string csv;                                     // rows appended here as points finish; "" for none
-  bool resume = false;                                 // reuse the CSV's rows (else it is started afresh)
+  std::string csv;      // written at the end, its checkpoint CSV.checkpoint meanwhile; "" for none
+  bool resume = false;  // answer the runs in the checkpoint (else it is started afresh)
   std::function<void(const StudyProgress&)> progress;  // after each point, from any worker (serialised)
 };
 
@@ -174,22 +175,16 @@ struct StudyResult {
   std::vector<PointResult> points;  // grid order; a point not reached when stopped is absent
   std::string hash;
   bool stopped = false;
-  int computed = 0, reused = 0, refused = 0;
+  int computed = 0, refused = 0;
+  int reused_runs = 0;  // simulations answered from the checkpoint
   double wall_seconds = 0;
 };
 
 // Runs the grid: points in parallel (each point's runs in parallel too when there are fewer
-// points than cores). With a CSV: rows appended and flushed as points finish; at the end the
-// file is rewritten in grid order (atomically), so a resumed study ends with the same file as
-// one run straight through. Throws StudyError (a foreign CSV), DesignError, SimulationError.
+// points than cores). With a CSV: the file is written atomically in grid order when the study
+// finishes (not when it is stopped), so a resumed study ends with the same file as one run
+// straight through. Throws StudyError (a foreign checkpoint), DesignError, SimulationError.
 StudyResult run_study(const Study& s, const StudyOptions& o);
-
-// The rows of an existing CSV that belong to this study, keyed by the axes' text; throws
-// StudyError for a CSV of another study, design or settings. A last line cut short (a kill
-// while writing) is dropped.
-std::map<std::string, std::string> read_study_csv(const Study& s, const std::string& path);
-// Parses a CSV row back into a PointResult (reused = true).
-PointResult parse_row(const Study& s, const std::string& row);
 
 // The value as a CSV or table cell: integers exactly, reals to 10 significant digits.
 std::string cell(double v, bool integer);

@@ -48,8 +48,9 @@ std::string study_table(const Study& s, const StudyResult& r) {
     axes += fmt::format("{}{} ({} value{})", axes.empty() ? "" : " x ", f.name, f.values.size(),
                         f.values.size() > 1 ? "s" : "");
   t += fmt::format(
-      "{}: study of {}, {} points ({} computed, {} from the CSV, {} refused){}\n", s.base.name, axes,
-      grid(s).size(), r.computed, r.reused, r.refused,
+      "{}: study of {}, {} points ({} computed, {} refused{}){}\n", s.base.name, axes, grid(s).size(),
+      r.computed, r.refused,
+      r.reused_runs > 0 ? fmt::format("; {} simulations from the checkpoint", r.reused_runs) : "",
       s.mass_by != MassBy::none ? fmt::format("; mass ratio kept by the {}", mass_by_name(s.mass_by)) : "");
   std::string head;
   for (const FieldValues& f : s.vary)
@@ -85,8 +86,7 @@ json study_json(const Study& s, const StudyResult& r, const std::string& reprodu
       x["refused"] = p.refused;
     } else {
       put_results(s, p, x);
-      x["reused"] = p.reused;
-      if (!p.reused) x["wall_seconds"] = p.wall_seconds;
+      x["wall_seconds"] = p.wall_seconds;
     }
     points.push_back(x);
   }
@@ -105,7 +105,7 @@ json study_json(const Study& s, const StudyResult& r, const std::string& reprodu
             {"target_stderr", s.base.simulation.target_stderr}}},
           {"points", points},
           {"computed", r.computed},
-          {"reused", r.reused},
+          {"reused_runs", r.reused_runs},
           {"refused", r.refused},
           {"stopped", r.stopped},
           {"wall_seconds", r.wall_seconds},

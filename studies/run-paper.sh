@@ -1,7 +1,7 @@
 #!/bin/sh
 # Runs the section 4 studies at the scale of docs/paper-reproduction.md and draws its pictures.
-# Every study appends to docs/figures/NAME.csv and resumes from it, so the script can be stopped
-# (Ctrl-C) and started again without recomputing finished points. Usage, from the repository root:
+# Every study writes docs/figures/NAME.csv and keeps its finished simulations in NAME.csv.checkpoint
+# while it runs, so the script can be stopped (Ctrl-C) and started again without recomputing them. Usage, from the repository root:
 #   studies/run-paper.sh [PDAMP] [FIGURE...]      e.g. studies/run-paper.sh build/pdamp fig17 fig20
 set -e
 PDAMP=${1:-build/pdamp}
@@ -22,9 +22,7 @@ for f in $FIGS; do
     fig11) run fig11 --plot-eme "$OUT/fig11-number-size-eme.svg" ;;
     fig12) run fig12 ;;
     fig13) run fig13 --plot-filling "$OUT/fig13-material-number-filling.svg" ;;
-    fig14) # Figure 11's N = 128 rows are Figure 14's points (same design, axes and hash).
-           [ -f "$OUT/fig14-container.csv" ] || { [ -f "$OUT/fig11-number-size.csv" ] && cp "$OUT/fig11-number-size.csv" "$OUT/fig14-container.csv"; } || true
-           run fig14 --plot-eme "$OUT/fig14-container-eme.svg" --plot-impacts "$OUT/fig14-container-impacts.svg" ;;
+    fig14) run fig14 --plot-eme "$OUT/fig14-container-eme.svg" --plot-impacts "$OUT/fig14-container-impacts.svg" ;;
     fig15) run fig15 --plot-eme "$OUT/fig15-mass-ratio-eme.svg" ;;
     fig16) run fig16 ;;
     fig17) run fig17 --plot-eme "$OUT/fig17-restitution-eme.svg" ;;

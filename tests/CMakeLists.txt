@@ -2,11 +2,14 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 # Tests mirror the libraries' folders (sim/, exec/, optimize/, bench/, app/) and are selected by
 # CTest label: "unit" (fast checks of one module), "validation" (physics against closed forms and
-# references), "slow" (long runs: every test of a suite whose name ends in Slow), "fuzz" (the
-# fuzz targets' corpus replays). `ctest -L unit`, `ctest -LE slow`.
+# references), "slow" (long runs: every test of a suite whose name ends in Slow or SlowThreads),
+# "fuzz" (the fuzz targets' corpus replays). A test that runs simulations on several threads (a
+# suite whose name ends in Threads) is labelled LABEL-threads, which -L and -LE read as regular
+# expressions: `ctest -L unit` includes unit-threads, `ctest -LE slow` leaves slow-threads out, and
+# `ctest -L threads` (the TSan stage) runs just these.
 #
 # A sanitizer stage that runs only some tests builds only their files (the TSan preset: the
-# threaded tests); empty, the default: every file.
+# files holding the threads tests); empty, the default: every file.
 set(PDAMP_TEST_FILES "" CACHE STRING "Test files to build (semicolon list of paths under tests/; empty: all)")
 option(PDAMP_FUZZ_REPLAY "Build the fuzz targets' corpus replays as tests" ON)
 
@@ -32,10 +35,13 @@ function(pdamp_add_tests name label)
   add_dependencies(${name} pdamp)
   # PRE_TEST: the test list is read when ctest runs, not after the link, so a sanitizer build's
   # binary first runs under the environment of its test preset.
-  gtest_discover_tests(${name} TEST_FILTER "-*Slow.*" DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST
-                       PROPERTIES TIMEOUT 600 LABELS ${label})
-  gtest_discover_tests(${name} TEST_FILTER "*Slow.*" DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST
-                       PROPERTIES TIMEOUT 600 LABELS slow)
+  set(common DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST)
+  gtest_discover_tests(${name} TEST_FILTER "-*Slow.*:*Threads.*" ${common} PROPERTIES TIMEOUT 600 LABELS ${label})
+  gtest_discover_tests(${name} TEST_FILTER "*Threads.*-*Slow*" ${common} PROPERTIES TIMEOUT 600
+                       LABELS ${label}-threads)
+  gtest_discover_tests(${name} TEST_FILTER "*Slow.*" ${common} PROPERTIES TIMEOUT 600 LABELS slow)
+  gtest_discover_tests(${name} TEST_FILTER "*SlowThreads.*" ${common} PROPERTIES TIMEOUT 600
+                       LABELS slow-threads)
 endfunction()
 
 pdamp_add_tests(pdamp_sim_unit_tests unit sim/design_test.cpp sim/determinism_test.cpp sim/skips_test.cpp)

@@ -305,7 +305,7 @@ TEST(Limits, OptimizeAndTradeEstimateTheWholeSearchFirst) {
   EXPECT_NE(r.out.find("--force"), std::string::npos) << "the reproduce line keeps --force:\n" << r.out;
 }
 
-TEST(Limits, ForceRunsPastTheLimitAndTheTimeLimitStopsIt) {
+TEST(LimitsThreads, ForceRunsPastTheLimitAndTheTimeLimitStopsIt) {
   // 2 x 1000 short runs of quickstart, 1.5e10 particle-steps in all: refused without --force;
   // with it the sweep starts, and --time-limit stops it cleanly: exit code 124, one line saying
   // what finished, no file.
@@ -344,7 +344,7 @@ TEST(Limits, ForceRunsPastTheLimitAndTheTimeLimitStopsIt) {
 
 // sweep --json (wall_seconds aside, the one field that is a measurement of the machine) and its
 // CSV are byte-identical on 1, 2 and 4 threads and on a repeated run.
-TEST(SweepDeterminism, SweepIsByteIdenticalAcrossThreadCounts) {
+TEST(SweepThreads, SweepIsByteIdenticalAcrossThreadCounts) {
   std::string json_ref, csv_ref;
   for (const char* threads : {"1", "2", "4", "2"}) {
     const std::string csv = csv_in_scratch(fmt::format("det-{}.csv", threads));
@@ -413,29 +413,33 @@ TEST(Signals, ABenchStoppedBySigtermExitsWith130NotAsAFailedSimulation) {
   EXPECT_EQ(WEXITSTATUS(status), 130);
 }
 
-TEST(SweepResume, SigintKeepsACheckpointAndResumeEndsWithTheSameCsv) {
+TEST(SweepResumeThreads, SigintKeepsACheckpointAndResumeEndsWithTheSameCsv) {
   const std::string ref = csv_in_scratch("ref.csv");
   const Result full = pdamp(resumable(ref, "1"));
   ASSERT_EQ(full.rc, 0) << full.err;
   ASSERT_TRUE(fs::exists(ref));
   EXPECT_FALSE(fs::exists(ref + ".checkpoint"));
 
-  // Interrupted once the first frequency is in the checkpoint.
+  // Interrupted once the first run is in the checkpoint (its header line and one run).
   const std::string csv = csv_in_scratch("resumed.csv");
   const std::string ckpt = csv + ".checkpoint";
+  auto lines_in = [&] {
+    const std::string text = slurp(ckpt);
+    return std::count(text.begin(), text.end(), '\n');
+  };
   const pid_t pid = spawn(resumable(csv, "1"));
   ASSERT_GT(pid, 0);
   int status = 0;
   bool exited = false;
-  for (int k = 0; k < 6000 && !fs::exists(ckpt); ++k) {
+  for (int k = 0; k < 6000 && (!fs::exists(ckpt) || lines_in() < 2); ++k) {
     if (waitpid(pid, &status, WNOHANG) == pid) {
       exited = true;
       break;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
-  ASSERT_FALSE(exited) << "the sweep ended before a checkpoint was seen";
-  ASSERT_TRUE(fs::exists(ckpt)) << "no checkpoint within a minute";
+  ASSERT_FALSE(exited) << "the sweep ended before a run was in its checkpoint";
+  ASSERT_GE(lines_in(), 2) << "no run in the checkpoint within a minute";
   kill(pid, SIGINT);
   waitpid(pid, &status, 0);
   ASSERT_TRUE(WIFEXITED(status));
@@ -444,32 +448,33 @@ TEST(SweepResume, SigintKeepsACheckpointAndResumeEndsWithTheSameCsv) {
   EXPECT_EQ(WEXITSTATUS(status), 130);
   EXPECT_FALSE(fs::exists(csv)) << "an interrupted sweep wrote its CSV";
   ASSERT_TRUE(fs::exists(ckpt));
-  const json kept = json::parse(slurp(ckpt));
-  EXPECT_GE(kept.at("finished").size(), 1u);
-  EXPECT_LT(kept.at("finished").size(), 6u);
+  const std::string kept = slurp(ckpt);
+  const long runs = lines_in() - 1;
+  EXPECT_GE(runs, 1);
+  EXPECT_LT(runs, 6);
 
   // A checkpoint of another design, another --points or another version is refused.
   std::vector<std::string> other = resumable(csv);
   other.insert(other.end(), {"--set", "particles.count=3", "--resume"});
-  expect_refused(other, "written for another design");
+  expect_refused(other, "another design or other settings");
   std::vector<std::string> fewer = resumable(csv, "2", "5");
   fewer.push_back("--resume");
-  expect_refused(fewer, "written for another design");
-  json aged = kept;
-  aged["version"] = "0.0.1";
-  std::ofstream(ckpt, std::ios::trunc) << aged.dump();
+  expect_refused(fewer, "another design or other settings");
+  const size_t eol = kept.find('\n');
+  json header = json::parse(kept.substr(0, eol));
+  header["version"] = "0.0.1";
+  std::ofstream(ckpt, std::ios::trunc) << header.dump() << kept.substr(eol);
   std::vector<std::string> again = resumable(csv);
   again.push_back("--resume");
-  expect_refused(again, "written by pdamp");
+  expect_refused(again, "written by pdamp 0.0.1");
   std::ofstream(ckpt, std::ios::trunc) << "{ not a checkpoint";
-  expect_refused(again, "not a pdamp sweep checkpoint");
-  std::ofstream(ckpt, std::ios::trunc) << kept.dump();
+  expect_refused(again, "not a pdamp checkpoint");
+  std::ofstream(ckpt, std::ios::trunc) << kept;
 
   // Resumed on another thread count: the same bytes as the uninterrupted run.
   const Result res = pdamp(again);
   ASSERT_EQ(res.rc, 0) << res.err;
-  EXPECT_NE(res.err.find("--resume: " + std::to_string(kept.at("finished").size()) + " of 6 frequencies"),
-            std::string::npos)
+  EXPECT_NE(res.err.find("--resume: " + std::to_string(runs) + " of 6 simulations"), std::string::npos)
       << res.err;
   EXPECT_EQ(slurp(csv), slurp(ref));
   EXPECT_FALSE(fs::exists(ckpt)) << "the checkpoint outlived the finished sweep";
@@ -477,7 +482,7 @@ TEST(SweepResume, SigintKeepsACheckpointAndResumeEndsWithTheSameCsv) {
   fs::remove(ref);
 }
 
-TEST(SweepResume, TimeLimitThenResumeEndsWithTheSameCsv) {
+TEST(SweepResumeThreads, TimeLimitThenResumeEndsWithTheSameCsv) {
   const std::string ref = csv_in_scratch("ref-t.csv");
   const auto t0 = std::chrono::steady_clock::now();
   ASSERT_EQ(pdamp(resumable(ref, "1")).rc, 0);

@@ -94,7 +94,7 @@ TEST(BenchReference, ExtendingByTwoSeedsIsMakingItWithTwoMore) {
       fmt::format("bench --extend-reference 2 --scene single-nograv --reference-dir {} --threads 2",
                   two.path().string()));
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_FALSE(std::filesystem::exists(two.path() / "single-nograv.json.journal"));
+  EXPECT_FALSE(std::filesystem::exists(two.path() / "single-nograv.json.checkpoint"));
   const json a = json::parse(testing::slurp_file(two.path() / "single-nograv.json"));
   const json b = json::parse(testing::slurp_file(four.path() / "single-nograv.json"));
   const json &pa = a.at("measure").at("points"), &pb = b.at("measure").at("points");

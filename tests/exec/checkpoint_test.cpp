@@ -106,7 +106,7 @@ std::vector<RunTask> tasks_of(const Design& d) {
   return t;
 }
 
-TEST(Journal, GivesBackExactlyWhatItWasGiven) {
+TEST(JournalThreads, GivesBackExactlyWhatItWasGiven) {
   const Design d = ball();
   const std::string path = (scratch() / "journal").string();
   const std::vector<RunResult> fresh = local_runner(2)->run(tasks_of(d), nullptr);
@@ -133,7 +133,7 @@ TEST(Journal, GivesBackExactlyWhatItWasGiven) {
   }
 }
 
-TEST(Journal, AnotherIdentityOrAForeignFileIsRefused) {
+TEST(JournalThreads, AnotherIdentityOrAForeignFileIsRefused) {
   const Design d = ball();
   const std::string path = (scratch() / "journal-foreign").string();
   with_journal(local_runner(1), path, "one", false)->run({{&d, 11.4, 0}}, nullptr);
@@ -172,7 +172,7 @@ json stripped(const OptimizeResult& r) {
   return j;
 }
 
-TEST(Resume, AStoppedOptimisationEndsWithTheSameAnswer) {
+TEST(ResumeThreads, AStoppedOptimisationEndsWithTheSameAnswer) {
   const Design d = ball();
   const SearchSpec s = read_search_spec(d);
   RunOptions ro;

@@ -967,7 +967,7 @@ TEST(Optimize, RobustnessMarginBracketsTheOptimum) {
   EXPECT_GE(r.amplitude.high, 1.0);
 }
 
-TEST(OptimizeSlow, SameSeedsGiveTheSameReport) {
+TEST(OptimizeSlowThreads, SameSeedsGiveTheSameReport) {
   const Design d = single({{"simulation.replicates", 2}});
   SearchSpec s = read_search_spec(d);
   s.max_evals = 6;

@@ -220,9 +220,10 @@ Study resume_study(const Design& d) {
       MassBy::none);
 }
 
-TEST(Resume, StoppedThenKilledMidRowThenResumedGivesTheSameFile) {
+TEST(Resume, StoppedThenKilledMidLineThenResumedGivesTheSameFile) {
   const Study s = resume_study(tiny());
   const fs::path full = scratch() / "full.csv", part = scratch() / "part.csv";
+  const std::string checkpoint = part.string() + ".checkpoint";
   StudyOptions o;
   o.threads = 1;
   o.csv = full.string();
@@ -231,8 +232,9 @@ TEST(Resume, StoppedThenKilledMidRowThenResumedGivesTheSameFile) {
   const std::string expected = slurp(full);
   EXPECT_EQ(std::count(expected.begin(), expected.end(), '\n'), 7);
   EXPECT_EQ(expected.substr(0, expected.find('\n') + 1), csv_header(s));
+  EXPECT_FALSE(fs::exists(full.string() + ".checkpoint")) << "removed once the CSV is written";
 
-  // Stop after two points (the stop flag, as SIGINT sets it), then a kill in the middle of a row.
+  // Stop after two points (the stop flag, as SIGINT sets it), then a kill in the middle of a line.
   std::atomic<bool> stop{false};
   o.csv = part.string();
   o.stop = &stop;
@@ -242,51 +244,57 @@ TEST(Resume, StoppedThenKilledMidRowThenResumedGivesTheSameFile) {
   const StudyResult first = run_study(s, o);
   EXPECT_TRUE(first.stopped);
   EXPECT_EQ(first.computed, 2);
-  const std::string journal = slurp(part);
-  EXPECT_EQ(std::count(journal.begin(), journal.end(), '\n'), 3);  // header and two rows, flushed
+  EXPECT_FALSE(fs::exists(part)) << "a stopped study writes no CSV";
+  ASSERT_TRUE(fs::exists(checkpoint));
+  const std::string kept = slurp(checkpoint);
+  const long lines = std::count(kept.begin(), kept.end(), '\n');
+  EXPECT_GE(lines, 3);  // the header and at least the two points' runs, flushed
   {
-    std::ofstream app(part, std::ios::app | std::ios::binary);
-    app << "4,0.5,0.41";  // a row cut short
+    std::ofstream app(checkpoint, std::ios::app | std::ios::binary);
+    app << "{\"key\":\"0123\",\"res";  // a line cut short
   }
   stop = false;
   o.progress = {};
   o.resume = true;
   const StudyResult second = run_study(s, o);
   EXPECT_FALSE(second.stopped);
-  EXPECT_EQ(second.reused, 2);
-  EXPECT_EQ(second.computed, 4);
+  EXPECT_EQ(second.computed, 6);
+  EXPECT_EQ(second.reused_runs, lines - 1) << "every finished run is answered from the checkpoint";
   EXPECT_EQ(slurp(part), expected);
   for (size_t i = 0; i < straight.points.size(); ++i)
-    EXPECT_DOUBLE_EQ(second.points[i].ratio, straight.points[i].ratio)
-        << i;  // reused rows parse back exactly
-
-  // Resuming a finished file computes nothing and leaves it as it was.
-  const StudyResult third = run_study(s, o);
-  EXPECT_EQ(third.computed, 0);
-  EXPECT_EQ(third.reused, 6);
-  EXPECT_EQ(slurp(part), expected);
+    EXPECT_EQ(second.points[i].ratio, straight.points[i].ratio) << i;
+  EXPECT_FALSE(fs::exists(checkpoint));
 }
 
-TEST(Resume, ACsvOfAnotherDesignOrStudyIsRefused) {
+TEST(Resume, ACheckpointOfAnotherDesignOrStudyIsRefused) {
   const fs::path csv = scratch() / "foreign.csv";
+  const std::string checkpoint = csv.string() + ".checkpoint";
+  std::atomic<bool> stop{false};
   StudyOptions o;
   o.threads = 1;
   o.csv = csv.string();
-  Study one = make_study(tiny(), {}, {parse_vary("clearance_normalized=2", false)}, MassBy::none);
-  run_study(one, o);
-  const std::string before = slurp(csv);
+  o.stop = &stop;
+  o.progress = [&](const StudyProgress&) { stop = true; };
+  Study one = make_study(tiny(), {}, {parse_vary("clearance_normalized=2,3", false)}, MassBy::none);
+  ASSERT_TRUE(run_study(one, o).stopped);
+  const std::string before = slurp(checkpoint);
   o.resume = true;
+  o.progress = {};
+  stop = false;
   Study other_seed = make_study(tiny({{"simulation.seed", 9}}), {},
-                                {parse_vary("clearance_normalized=2", false)}, MassBy::none);
+                                {parse_vary("clearance_normalized=2,3", false)}, MassBy::none);
   try {
     run_study(other_seed, o);
     FAIL() << "no error";
   } catch (const StudyError& e) {
     EXPECT_NE(std::string(e.what()).find("another design or other settings"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(checkpoint), std::string::npos) << e.what();
   }
-  Study other_axes = make_study(tiny(), {}, {parse_vary("length_normalized=3", false)}, MassBy::none);
-  EXPECT_THROW(run_study(other_axes, o), StudyError);
-  EXPECT_EQ(slurp(csv), before);  // a refused resume leaves the file alone
+  Study other_fixed = make_study(tiny(), {parse_vary("diameter_normalized=2", false)},
+                                 {parse_vary("clearance_normalized=2,3", false)}, MassBy::none);
+  EXPECT_THROW(run_study(other_fixed, o), StudyError);
+  EXPECT_EQ(slurp(checkpoint), before);  // a refused resume leaves the file alone
+  EXPECT_FALSE(fs::exists(csv));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -297,7 +305,7 @@ Result pdamp(const std::string& args) {
   return pdamp::testing::run_cli(args);
 }
 
-TEST(StudyCli, JsonCsvPictureAndStudyFile) {
+TEST(StudyCliThreads, JsonCsvPictureAndStudyFile) {
   const fs::path design = scratch() / "tiny.json", csv = scratch() / "cli.csv", svg = scratch() / "cli.svg";
   std::ofstream(design) << kTiny;
   const Result r = pdamp("study " + design.string() +

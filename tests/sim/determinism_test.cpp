@@ -107,7 +107,7 @@ void expect_identical(const FrequencyResult& x, const FrequencyResult& y) {
 
 // Two frequencies x two replicates = four tasks: on 1 thread, on 2 threads, and on 2 threads
 // again. All three must agree bit for bit.
-TEST(Determinism, RunFrequenciesIsIndependentOfTheThreadCount) {
+TEST(DeterminismThreads, RunFrequenciesIsIndependentOfTheThreadCount) {
   const Design d = scene(12);
   const std::vector<double> freqs = {10.5, 12.0};
   ParallelOptions one, two;
