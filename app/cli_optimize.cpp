@@ -11,8 +11,11 @@
 #include "app/cli_common.h"
 #include "exec/output.h"
 #include "exec/runner.h"
+#include "optimize/dense_scan.h"
 #include "optimize/optimizer.h"
+#include "optimize/robustness.h"
 #include "optimize/search_spec.h"
+#include "optimize/study.h"
 #include "optimize/trade.h"
 #include "report/report.h"
 #include "sim/run.h"
@@ -79,8 +82,9 @@ void check_search_limits(const Common& c, const Design& d, const SearchSpec& s) 
   }
   w.container.length = s.length.hi;
   if (w.container.shape == ContainerShape::cylinder) w.container.width = s.length.hi;
-  const int evaluations = s.max_evals + s.confirm_candidates + s.robustness.max_evals +
-                          (s.robustness.amplitude ? s.robustness.amplitude_evals : 0);
+  const int evaluations =
+      s.max_evals + s.confirm_candidates + expected_scan_evaluations(s.robustness.max_evals) +
+      (s.robustness.amplitude ? expected_scan_evaluations(s.robustness.amplitude_evals) : 0);
   const int per_evaluation = s.peak.max_points + 2 + (s.peak.guard > 0 ? 2 : 0) + s.peak.sharp_budget(n);
   w.source = fmt::format("{} (the search's largest evaluation, N = {}, d = {:.4g} m, x {} evaluations)",
                          d.source, n, w.particles.diameter, evaluations);
@@ -170,8 +174,8 @@ std::string extra_flags(const SearchArgs& a) {
 std::function<void(const HistoryEntry&, const OptimizeResult&)> progress_printer(const SearchSpec& s,
                                                                                  std::string prefix) {
   if (!stderr_is_terminal()) return {};
-  const int expected =
-      s.max_evals + s.robustness.max_evals + (s.robustness.amplitude ? s.robustness.amplitude_evals : 0);
+  const int expected = s.max_evals + expected_scan_evaluations(s.robustness.max_evals) +
+                       (s.robustness.amplitude ? expected_scan_evaluations(s.robustness.amplitude_evals) : 0);
   return [s, expected, prefix](const HistoryEntry& h, const OptimizeResult&) {
     const int done = h.index + 1;
     double left = 0;
@@ -281,6 +285,83 @@ int run_trade(TradeArgs& t) {
   return 0;
 }
 
+struct ScanArgs {
+  Common common;
+  std::vector<int> counts;
+  std::string lengths;
+  int replicates = 4;
+  int coarse_points = 17;
+  std::string csv;
+};
+
+int run_scan(ScanArgs& a) {
+  const Design d = load(a.common);
+  DenseScanOptions o;
+  o.counts = a.counts;
+  if (!a.lengths.empty()) {
+    try {
+      o.lengths = parse_vary("container.length=" + a.lengths, false).values;
+    } catch (const std::exception& e) {
+      throw UsageError(one_line(fmt::format("--lengths: {}", e.what())));
+    }
+  }
+  for (int n : o.counts)
+    if (n < 1) throw UsageError(fmt::format("--counts: a count must be at least 1 (got {})", n));
+  for (double L : o.lengths)
+    if (!(L > 0)) throw UsageError(fmt::format("--lengths: a length must be positive (got {})", L));
+  o.replicates = a.replicates;
+  o.coarse_points = a.coarse_points;
+  o.stop = &stop_flag();
+  check_outputs(a.common.design_path, {{"--csv", a.csv}});
+  const std::unique_ptr<Runner> runner = make_runner(a.common);
+  o.runner = runner.get();
+  const DenseScanResult r = naming_design(d, [&] { return dense_scan(d, o); });
+  if (stop_flag().load()) {
+    fmt::print(stderr, "pdamp: scan stopped; nothing written\n");
+    return exit_signal;
+  }
+  const std::string repro = reproduce_line(
+      "scan", a.common,
+      fmt::format("{}{}--replicates {} --coarse-points {}",
+                  a.counts.empty() ? "" : fmt::format("--counts {} ", fmt::join(a.counts, ",")),
+                  a.lengths.empty() ? "" : fmt::format("--lengths {} ", a.lengths), a.replicates,
+                  a.coarse_points));
+  if (!a.csv.empty()) {
+    std::string out = "count,length,diameter,clearance,ratio,ratio_stderr,peak_frequency_hz,frequencies\n";
+    for (const DenseScanPoint& p : r.points)
+      if (p.refused.empty())
+        out += fmt::format("{},{},{},{},{},{},{},{}\n", p.count, p.length, p.diameter, p.clearance, p.ratio,
+                           p.ratio_stderr, p.peak_frequency, p.frequencies);
+    write_file_atomic(a.csv, out);
+  }
+  if (a.common.json) {
+    nlohmann::json j = to_json(r);
+    j["design"] = d.name;
+    j["design_file"] = d.source;
+    j["version"] = PDAMP_VERSION;
+    j["replicates"] = a.replicates;
+    j["reproduce"] = repro;
+    std::cout << j.dump(1) << "\n";
+    return 0;
+  }
+  fmt::print("{}: dense scan of R over the container length, {} seeds a frequency ({} runs, {:.0f} s)\n",
+             d.name, a.replicates, r.runs, r.wall_seconds);
+  fmt::print("  {:>5} {:>10} {:>10} {:>8} {:>8} {:>9} {:>5}\n", "N", "dx [mm]", "gap [mm]", "R", "+-",
+             "f [Hz]", "freqs");
+  for (const DenseScanPoint& p : r.points) {
+    if (!p.refused.empty())
+      fmt::print("  {:>5} {:>10.3f} {:>10.3f}  {}\n", p.count, 1e3 * p.length, 1e3 * p.clearance, p.refused);
+    else
+      fmt::print("  {:>5} {:>10.3f} {:>10.3f} {:>8.4f} {:>8.4f} {:>9.4f} {:>5}\n", p.count, 1e3 * p.length,
+                 1e3 * p.clearance, p.ratio, p.ratio_stderr, p.peak_frequency, p.frequencies);
+  }
+  if (r.best.count > 0)
+    fmt::print("  smallest R = {:.4f} +- {:.4f} at N = {}, dx = {:.3f} mm\n", r.best.ratio,
+               r.best.ratio_stderr, r.best.count, 1e3 * r.best.length);
+  fmt::print("  reproduce: {}\n", repro);
+  return 0;
+}
+
 }  // namespace
 
 void add_optimize_commands(CLI::App& app, std::vector<std::function<int()>>& runners,
@@ -303,6 +384,26 @@ void add_optimize_commands(CLI::App& app, std::vector<std::function<int()>>& run
   t->add_option("--csv", ta->csv,
                 "Write the trade table as CSV (numbers only; a checkpoint CSV.checkpoint while it runs)");
   runners.push_back([t, ta] { return t->parsed() ? run_trade(*ta) : -1; });
+
+  auto sa = std::make_shared<ScanArgs>();
+  CLI::App* sc = app.add_subcommand(
+      "scan",
+      "Dense scan of R over the container length at fixed counts: the reference for a search's optimum");
+  add_common(sc, sa->common);
+  sa->common.runner_factory = runner_factory;
+  sc->add_option("--counts", sa->counts,
+                 "Particle counts, comma-separated (default: the search's candidates)")
+      ->delimiter(',');
+  sc->add_option("--lengths", sa->lengths,
+                 "Container lengths [m], FROM:TO:COUNT or V1,V2,... (default: 16 over search.length)")
+      ->check(nonempty);
+  sc->add_option("--replicates", sa->replicates, "Seeds at every frequency (default 4)")
+      ->check(CLI::Range(1, 10000));
+  sc->add_option("--coarse-points", sa->coarse_points,
+                 "Frequencies of the coarse grid over the band (default 17)")
+      ->check(CLI::Range(3, 10000));
+  sc->add_option("--csv", sa->csv, "Write the scan as CSV");
+  runners.push_back([sc, sa] { return sc->parsed() ? run_scan(*sa) : -1; });
 }
 
 }  // namespace pdamp::cli

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <thread>
 
+#include "optimize/peak_model.h"
 #include "sim/response.h"
 #include "sim/state.h"
 
@@ -318,7 +319,8 @@ void Objective::sample(Evaluation& e, const Design& d, std::vector<double> f,
   const std::vector<double> fresh = new_frequencies(f, e.samples, lo, hi);
   // A large bed's samples only place its vertex, where R is read: screening runs (coarse_). The
   // vertex itself is whole_window_'s; settle() runs them again in full if no vertex is read.
-  const bool placing = is_large_bed(d, opt_.peak) && reads_vertex(d, opt_.peak);
+  const bool placing =
+      opt_.peak.method == PeakMethod::bracket && is_large_bed(d, opt_.peak) && reads_vertex(d, opt_.peak);
   for (double x : fresh) {
     if (placing && !freq_cache_.count({e.point, x}) && !whole_window_.count({e.point, x}))
       coarse_.insert({e.point, x});
@@ -472,7 +474,11 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
   const double z = 2 * std::max(1.0, ps.flat);
   const double fc = std::clamp(hint > 0 ? hint : bare.frequency, lo, hi);
   const int budget = std::max(1, ps.max_points);
-  const bool bed_vertex = reads_vertex(d, ps);
+  const bool bed_vertex = ps.method == PeakMethod::bracket && reads_vertex(d, ps);
+  if (ps.method == PeakMethod::model) {
+    model_search(e, d, fc);
+    return keep(std::move(ev), t0);
+  }
 
   // 1. Three frequencies around the hint, and the guards around it in the same round (step 3
   //    uses them when the bracket keeps the top at the hint, as it usually does).
@@ -687,15 +693,58 @@ const Evaluation& Objective::evaluate(const DesignPoint& p0, double hint) {
     if (i > 0 && i < n - 1 && top_three_close(i)) read_at_vertex(i);
   }
 
-  // 6. The samples that could be the maximum get every replicate; R is measured on them.
+  return keep(std::move(ev), t0);
+}
+
+const Evaluation& Objective::keep(std::unique_ptr<Evaluation> ev, std::chrono::steady_clock::time_point t0) {
+  // The samples that could be the maximum get every replicate; R is measured on them.
+  Evaluation& e = *ev;
+  const Design d = design_at(e.point);
   settle(e, d);
   finish(e);
   e.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   e.index = evals_++;
   eval_seconds_ += e.wall_seconds;
   const Evaluation& out = *ev;
-  cache_.emplace(p, std::move(ev));
+  cache_.emplace(e.point, std::move(ev));
   return out;
+}
+
+void Objective::model_search(Evaluation& e, const Design& d, double hint) {
+  const double lo = d.excitation.band_lo, hi = d.excitation.band_hi, fn = d.structure.natural_frequency;
+  const PeakSpec& ps = opt_.peak;
+  std::vector<double> first(ps.grid);
+  for (int k = 0; k < ps.grid; ++k) first[k] = lo + (hi - lo) * k / (ps.grid - 1);
+  const double cell = std::max(ps.resolution * fn, 1e-6 * fn);
+  bool on_grid = false;
+  for (double x : first) on_grid |= std::fabs(x - hint) < cell;
+  if (!on_grid) first.push_back(hint);
+  sample(e, d, first, {}, false);
+  // The narrowest top the structure can have is the bare one's (half-power half-width zeta fn);
+  // the broadest is the equivalent linear structure's at the grid's R (damping ratio zeta / R).
+  const double zeta = std::max(d.structure.damping_ratio, 1e-3);
+  const double narrowest = 0.5 * zeta * fn;
+  double grid_top = 0;
+  for (const FrequencyResult& s : e.samples) grid_top = std::max(grid_top, s.sigma_x);
+  const double broadest =
+      std::clamp(zeta / std::max(grid_top / std::max(e.sigma_x0_max, 1e-300), 1e-3) * fn, narrowest, hi - lo);
+  const size_t cap = e.samples.size() + static_cast<size_t>(ps.max_points);
+  while (e.samples.size() < cap) {
+    std::vector<ModelSample> ms;
+    for (const FrequencyResult& s : e.samples) ms.push_back({s.frequency, s.sigma_x, s.sigma_x_stderr});
+    const PeakModel m(ms, narrowest, broadest);
+    double best = -1, bound = -1, at = lo;
+    const int cells = static_cast<int>(std::ceil((hi - lo) / cell));
+    for (int k = 0; k <= cells; ++k) {
+      const double f = std::min(hi, lo + k * cell);
+      const double mu = m.mean(f), up = mu + kModelZ * m.sd(f);
+      best = std::max(best, mu);
+      if (up > bound) bound = up, at = f;
+    }
+    if (bound - best <= kModelAccuracy * best) break;
+    if (sample_at(e.samples, at, 0.5 * cell) >= 0) break;  // only more seeds would help there
+    sample(e, d, {at});
+  }
 }
 
 std::vector<FrequencyResult> Objective::at_frequencies(const DesignPoint& p0, const std::vector<double>& f,

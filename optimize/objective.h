@@ -34,6 +34,7 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -152,10 +153,15 @@ class Objective {
   // `replicates`: seeds for each new sample (0: the screening count).
   void sample(Evaluation& e, const Design& d, std::vector<double> f, const std::vector<double>& guards = {},
               bool warm = true, int replicates = 0);
+  // The model's peak search (PeakMethod::model): the grid over the band and the hint, then
+  // samples where the model's upper bound is highest while it could still move the maximum.
+  void model_search(Evaluation& e, const Design& d, double hint);
   // Brings the samples that could be the maximum up to the design's replicates.
   void settle(Evaluation& e, const Design& d);
   void refresh(Evaluation& e) const;  // samples from the cache
   void finish(Evaluation& e) const;
+  // settle() and finish() a new evaluation, then cache it.
+  const Evaluation& keep(std::unique_ptr<Evaluation> ev, std::chrono::steady_clock::time_point t0);
 
   Design base_;
   ObjectiveOptions opt_;
@@ -187,6 +193,11 @@ inline constexpr int kGuardBatches = 4;
 // more than this between samples: half the 1 % target at worst (a top midway), a sixth on average.
 // A tenth would refine the broad, chaotic tops of zeta 0.05 at 0.2 Hz spacings (0.4 %).
 inline constexpr double kSharpLoss = 5e-3;
+// The model's search stops when its upper bound (mean + kModelZ sd) anywhere in the band is
+// within kModelAccuracy of its highest mean (half the 1 % a band maximum is wanted to), or is
+// highest at a frequency already sampled (where only more seeds would help).
+inline constexpr double kModelAccuracy = 5e-3;
+inline constexpr double kModelZ = 2;
 Design guard_design(const Design& d);
 // The design screening runs (guards; a bed's flanks) use: guard_design's, and for a bed at
 // PeakSpec::screen_steps_per_contact.

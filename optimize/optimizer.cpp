@@ -385,7 +385,7 @@ class OptimizeRun {
     size_t count_index = 0;
     for (size_t k = 0; k < s.counts.size(); ++k)
       if (s.counts[k] == opt_point.count) count_index = k;
-    if (!stopped()) {
+    if (o.clearance && !stopped()) {
       ScanLimits sl;
       sl.max_evals = s.robustness.max_evals;
       sl.deadline = phase_end(0.85);
@@ -401,7 +401,7 @@ class OptimizeRun {
         res.notes.push_back("clearance scan interrupted: no margin");
       if (res.clearance.truncated) res.notes.push_back("clearance scan cut short by the time limit");
     }
-    if (s.robustness.amplitude && o.amplitude && s.robustness.amplitude_evals > 0 && !stopped()) {
+    if (s.robustness.amplitude && o.amplitude && !stopped()) {
       ScanLimits sl;
       sl.max_evals = s.robustness.amplitude_evals;
       sl.deadline = phase_end(0.95);

@@ -110,6 +110,7 @@ struct RunOptions {
   int threads = 0;
   const std::atomic<bool>* stop = nullptr;
   Runner* runner = nullptr;  // where the runs go (ObjectiveOptions::runner); null: `threads` here
+  bool clearance = true;     // clearance scan (the robustness margin in dx)
   bool amplitude = true;     // amplitude scan (if the spec asks for it)
   bool curve = true;         // response curve of the optimum over the band
   std::optional<double> start_clearance;                                    // [m]; default: the design's own

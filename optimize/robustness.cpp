@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 
 namespace pdamp::opt {
@@ -36,7 +37,9 @@ Margin scan(Objective& obj, const Evaluation& opt, const Line& line, double tole
   bool bracketed[2] = {false, false};
   for (int side = 0; side < 2; ++side) {
     const double dir = side == 0 ? -1 : 1;
-    const int budget = side == 0 ? (lim.max_evals + 1) / 2 : lim.max_evals;
+    // No cap (0): each side ends on its own, bisected to the resolution or at the range's end.
+    const int cap = lim.max_evals > 0 ? lim.max_evals : std::numeric_limits<int>::max();
+    const int budget = side == 0 && lim.max_evals > 0 ? (cap + 1) / 2 : cap;
     int stepped = 0;
     for (;;) {
       // The nearest point outside the tolerance on this side; the farthest inside nearer than it.

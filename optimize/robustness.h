@@ -42,10 +42,17 @@ struct Margin {
 };
 
 struct ScanLimits {
-  int max_evals = 8;
+  int max_evals = 0;  // both sides together; 0: no cap (until bisected, within the deadline)
   std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
   std::function<void(const Evaluation&, const char* phase)> on_eval;
 };
+
+// What an uncapped scan (ScanLimits::max_evals 0) is expected to cost, both sides together: a
+// few steps out and a few bisections each side. For estimates ahead of a run, not a cap.
+inline constexpr int kUncappedScanEvaluations = 12;
+inline int expected_scan_evaluations(int max_evals) {
+  return max_evals > 0 ? max_evals : kUncappedScanEvaluations;
+}
 
 // Clearance scan through `opt` (N, d, rho, a held) over lengths [length_lo, length_hi].
 // step: first step [m]; resolution: stop bisecting below this [m].

@@ -269,6 +269,10 @@ SearchSpec read_search_spec(const Design& d, std::set<std::string>* keys_read) {
   }
   {
     Reader p = r.sub("peak");
+    const std::string method = p.text("method", s.peak.method == PeakMethod::model ? "model" : "bracket");
+    if (method != "model" && method != "bracket")
+      p.fail(p.at("method"), "must be \"model\" or \"bracket\"", json(method));
+    s.peak.method = method == "model" ? PeakMethod::model : PeakMethod::bracket;
     s.peak.step = p.number("step", s.peak.step, 0, 0.5, true);
     s.peak.resolution = p.number("resolution", s.peak.resolution, 0, 0.5, true);
     s.peak.max_points = p.integer("max_points", s.peak.max_points, 1, 1000);
@@ -353,7 +357,8 @@ nlohmann::json to_json(const SearchSpec& s) {
             {"confirm_replicates", s.confirm_replicates},
             {"confirm_candidates", s.confirm_candidates},
             {"peak",
-             {{"step", s.peak.step},
+             {{"method", s.peak.method == PeakMethod::model ? "model" : "bracket"},
+              {"step", s.peak.step},
               {"resolution", s.peak.resolution},
               {"max_points", s.peak.max_points},
               {"grid", s.peak.grid},

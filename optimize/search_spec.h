@@ -30,8 +30,8 @@
 //                     "steps_per_contact": 50 },  each the design's own when absent
 //     "peak": { "step": 0.01, "resolution": 0.002, "max_points": 6, "grid": 9, "flat": 1, "guard": 0.05,
 //               "screen": 1, "refine": 2 },
-//     "robustness": { "tolerance": 0.1, "clearance_step": 0, "max_evals": 8,
-//                     "amplitude": true, "amplitude_factor": 1.5, "amplitude_evals": 4 },
+//     "robustness": { "tolerance": 0.1, "clearance_step": 0, "max_evals": 0,
+//                     "amplitude": true, "amplitude_factor": 1.5, "amplitude_evals": 0 },
 //     "report": { "curve_points": 7 }
 //   }
 #pragma once
@@ -57,15 +57,22 @@ struct Range {
   bool contains(double x) const { return x >= lo && x <= hi; }
 };
 
-// The peak search of one design point (objective.h): bracket the band maximum of sigma_x(f),
-// refine it, fall back to a grid when the response is not single-peaked.
+// The peak search of one design point (objective.h). model: a grid over the band, then samples
+// where a model of sigma_x(f) fitted with the seeds' noise says the maximum could still be
+// (optimize/peak_model.h); bracket: bracket the band maximum from three frequencies around the
+// bare peak, refine it, fall back to a grid when the response is not single-peaked.
 enum class PeakEstimate { max, fit };
+enum class PeakMethod { model, bracket };
 
 struct PeakSpec {
+  PeakMethod method = PeakMethod::model;
+  // model: grid over the band first, then up to max_points samples where the model's upper
+  // bound is highest, on a candidate grid `resolution` x fn apart. The settings from `flat` down
+  // (guards, beds' vertex, sharp tops) are the bracket method's.
   double step = 0.01;         // half-spacing of the first three frequencies, fraction of fn
   double resolution = 0.002;  // stop refining when the bracket is narrower than 2 x this x fn
-  int max_points = 6;         // frequencies per design point; a bracket may need more, then 2 more refine it
-  int grid = 9;               // coarse grid over the band when the response is not single-peaked
+  int max_points = 6;         // frequencies per design point past the grid (model) or in all (bracket)
+  int grid = 9;               // coarse grid over the band (model: always; bracket: where not single-peaked)
   double flat = 1.0;          // stop refining when both neighbours are within flat x stderr of the peak
   int refine = 2;             // frequencies per refinement step: 2, both midpoints; 1, the parabolic
                               // vertex (a setting, not the core count, so results do not depend on it)
@@ -139,10 +146,10 @@ struct PeakSpec {
 struct RobustnessSpec {
   double tolerance = 0.1;         // R <= R_opt (1 + tolerance) defines the margin (docs/model.md section 5)
   double clearance_step = 0;      // first step of the clearance scan [m]; 0: 0.5 sigma_x0
-  int max_evals = 8;              // clearance scan evaluations, both sides together
+  int max_evals = 0;              // clearance scan evaluations, both sides together; 0: until bisected
   bool amplitude = true;          // also scan the excitation amplitude (paper Figure 16)
   double amplitude_factor = 1.5;  // geometric step of the amplitude scan
-  int amplitude_evals = 4;        // amplitude scan evaluations, both sides together
+  int amplitude_evals = 0;        // amplitude scan evaluations, both sides together; 0: until bisected
 };
 
 struct SimulationOverride {

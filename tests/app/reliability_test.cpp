@@ -296,7 +296,8 @@ TEST(Limits, OptimizeAndTradeEstimateTheWholeSearchFirst) {
   // own time limit ends it with the best point so far.
   const std::vector<std::string> big = {"optimize", design("quickstart.json"), "--max-evals", "100000",
                                         "--no-amplitude"};
-  expect_refused(big, "x 100008 evaluations");
+  // 10^5 search evaluations, 2 confirmations and the two uncapped margin scans' expected 12 each.
+  expect_refused(big, "x 100026 evaluations");
   std::vector<std::string> forced = big;
   forced.insert(forced.end(), {"--force", "--time-limit", "1"});
   const Result r = pdamp(forced);

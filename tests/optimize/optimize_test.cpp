@@ -19,6 +19,7 @@
 
 #include "optimize/objective.h"
 #include "optimize/optimizer.h"
+#include "optimize/peak_model.h"
 #include "optimize/search.h"
 #include "optimize/search_spec.h"
 #include "optimize/trade.h"
@@ -334,9 +335,12 @@ TEST(Minimize, FixedVariablesAreNotSearched) {
 // ---------------------------------------------------------------------------------------------
 // The objective
 
-ObjectiveOptions one_thread() {
+// The tests below up to the model's are of the bracket method's rules (guards, beds' vertex,
+// sharp tops), which it alone has.
+ObjectiveOptions one_thread(PeakMethod method = PeakMethod::bracket) {
   ObjectiveOptions o;
   o.threads = 1;
+  o.peak.method = method;
   return o;
 }
 
@@ -407,6 +411,56 @@ TEST(Objective, PeakSearchAgreesWithADenseSweep) {
       << "peak search " << e.ratio << " at " << e.peak_frequency << " Hz";
   // A dozen frequencies at most, though the peak is 0.6 Hz below the bare one the search starts at.
   EXPECT_LE(e.samples.size(), 10u);
+}
+
+// The model's search on the same design: a grid over the band, then samples where the model
+// says the top could be; within the dense sweep's grid error of its maximum.
+TEST(Objective, TheModelsPeakSearchAgreesWithADenseSweep) {
+  const Design d = single();
+  Objective obj(d, one_thread(PeakMethod::model));
+  const DesignPoint p = point_at(d, 0.040);
+  const Evaluation& e = obj.evaluate(p);
+  Design dd = obj.design_at(obj.rounded(p));
+  dd.excitation.band_lo = 10.4;
+  dd.excitation.band_hi = 11.2;
+  ParallelOptions po;
+  po.threads = 1;
+  const SweepResult s = sweep(dd, 41, po);
+  double dense = 0;
+  for (const FrequencyResult& f : s.points) dense = std::max(dense, f.sigma_x);
+  dense /= e.sigma_x0_max;
+  EXPECT_NEAR(e.ratio, dense, 0.02 * dense) << "model " << e.ratio << " at " << e.peak_frequency << " Hz";
+  EXPECT_LE(static_cast<int>(e.samples.size()), PeakSpec{}.grid + 1 + PeakSpec{}.max_points);
+}
+
+// A response with two tops, the higher one off the grid and away from where a local search
+// from the bare peak would climb: the model's upper bound sends samples to it.
+TEST(Objective, TheModelFindsTheHigherOfTwoTops) {
+  // Two linear structures' responses summed stand in for the split response of a particle
+  // damper tuned near the structure (sim/ is not needed: the model is fed samples directly).
+  auto y = [](double f) {
+    auto top = [](double f, double f0, double w, double a) { return a / std::hypot(1.0, (f - f0) / w); };
+    return top(f, 4.90, 0.04, 1.0) + top(f, 5.05, 0.04, 0.85);
+  };
+  std::vector<ModelSample> s;
+  for (int k = 0; k < 9; ++k) {
+    const double f = 4 + 0.25 * k;
+    s.push_back({f, y(f), 0.003});
+  }
+  s.push_back({4.998, y(4.998), 0.003});
+  for (int round = 0; round < 8; ++round) {
+    const PeakModel m(s, 0.05, 0.5);
+    double best = -1, bound = -1, at = 0;
+    for (double f = 4; f <= 6; f += 0.01) {
+      best = std::max(best, m.mean(f));
+      if (m.mean(f) + kModelZ * m.sd(f) > bound) bound = m.mean(f) + kModelZ * m.sd(f), at = f;
+    }
+    if (bound - best <= kModelAccuracy * best) break;
+    s.push_back({at, y(at), 0.003});
+  }
+  double top = 0;
+  for (const ModelSample& x : s) top = std::max(top, x.y);
+  EXPECT_GT(top, 0.99 * y(4.90)) << "the samples' largest; the truth " << y(4.90);
 }
 
 TEST(Objective, GuardRunsScreenApartFromTheSamples) {
@@ -861,7 +915,7 @@ TEST(OptimizeSlow, CobylaAndSbplxAgreeWithADenseScan) {
   ro.threads = 1;
   ro.amplitude = false;
   ro.curve = false;
-  s.robustness.max_evals = 0;
+  ro.clearance = false;
 
   s.length = {0.034, 0.050};
   SearchSpec grid = s;
@@ -928,8 +982,8 @@ TEST(Optimize, IntegerCountsByAnOuterLoop) {
                            {"simulation.transient_periods", 20}});
   SearchSpec s = read_search_spec(d);
   s.max_evals = 8;
-  s.robustness.max_evals = 0;
   RunOptions ro;
+  ro.clearance = false;
   ro.threads = 1;
   ro.amplitude = false;
   ro.curve = false;
@@ -1014,8 +1068,8 @@ TEST(Optimize, TheConfirmationIsRecordedAndDecides) {
   s.max_evals = 8;
   s.confirm_replicates = 2;
   s.confirm_candidates = 3;
-  s.robustness.max_evals = 0;
   RunOptions ro;
+  ro.clearance = false;
   ro.threads = 2;
   ro.amplitude = false;
   ro.curve = false;

@@ -6,10 +6,12 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "optimize/dense_scan.h"
 #include "optimize/optimizer.h"
 #include "optimize/search_spec.h"
 #include "sim/design.h"
@@ -121,7 +123,7 @@ testing::CliResult optimize_quickstart(const std::string& extra) {
                   "--set search.simulation.periods=30 "
                   "--set search.simulation.transient_periods=20 --set search.simulation.replicates=1 "
                   "--set search.confirm_replicates=1 --set search.robustness.max_evals=2 "
-                  "--set search.robustness.amplitude_evals=0 --set search.report.curve_points=0 {}",
+                  "--set search.robustness.amplitude=false --set search.report.curve_points=0 {}",
                   PDAMP_SOURCE_DIR, extra));
 }
 
@@ -150,6 +152,67 @@ TEST(Infeasible, ASearchWhoseProposalsDoNotFitCompletesWithAFeasibleOptimum) {
   EXPECT_TRUE(j.at("best").at("feasible").get<bool>());
   const std::string notes = j.at("notes").dump();
   EXPECT_NE(notes.find("lower bound on dx is raised"), std::string::npos) << notes;
+}
+
+// The dense scans kept with the bench's references (bench/reference/scan-*.json, each with the
+// command that made it): R over the container length at every candidate count, from a refined
+// frequency grid with several seeds on the design's own settled windows.
+opt::DenseScanResult stored_scan(const std::string& name) {
+  std::ifstream in(fs::path(PDAMP_SOURCE_DIR) / "bench" / "reference" / ("scan-" + name + ".json"));
+  EXPECT_TRUE(in) << name;
+  return opt::scan_from_json(json::parse(in));
+}
+
+TEST(DenseScan, ReadsBetweenItsLengthsLinearlyAndNowhereElse) {
+  opt::DenseScanResult s;
+  for (double L : {0.01, 0.02, 0.03}) {
+    opt::DenseScanPoint p;
+    p.count = 4;
+    p.length = L;
+    p.ratio = 10 * L;
+    s.points.push_back(p);
+  }
+  EXPECT_NEAR(*opt::scan_ratio_at(s, 4, 0.025), 0.25, 1e-12);
+  EXPECT_NEAR(*opt::scan_ratio_at(s, 4, 0.01), 0.1, 1e-12);
+  EXPECT_FALSE(opt::scan_ratio_at(s, 4, 0.031).has_value());
+  EXPECT_FALSE(opt::scan_ratio_at(s, 2, 0.02).has_value());
+  const opt::DenseScanResult back = opt::scan_from_json(opt::to_json(s));
+  ASSERT_EQ(back.points.size(), 3u);
+  EXPECT_EQ(back.points[1].ratio, s.points[1].ratio);
+}
+
+// The optimum of `pdamp optimize` with the design's default search settings, against the
+// design's dense scan: it lands where the scan's R is within 3 % of the scan's smallest (over
+// every count), and the R it reports from fresh seeds agrees with the scan's there within 3 %
+// plus two combined standard errors. The quick start is lightly damped (zeta = 0.004), the
+// floor near 0.02.
+void expect_optimum_on_scan(const std::string& name) {
+  const opt::DenseScanResult scan = stored_scan(name);
+  ASSERT_GT(scan.best.count, 0);
+  const testing::CliResult r =
+      testing::run_cli(fmt::format("optimize {}/designs/{}.json --json", PDAMP_SOURCE_DIR, name));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const json b = json::parse(r.out).at("best");
+  const int n = b.at("count").get<int>();
+  const double length = b.at("length_x").get<double>();
+  const std::optional<double> there = opt::scan_ratio_at(scan, n, length);
+  ASSERT_TRUE(there.has_value()) << "N = " << n << ", dx = " << length << " is outside the scan";
+  EXPECT_LE(*there, 1.03 * scan.best.ratio)
+      << name << ": the optimum N = " << n << ", dx = " << 1e3 * length << " mm reads R = " << *there
+      << " on the scan, whose smallest is " << scan.best.ratio << " at N = " << scan.best.count
+      << ", dx = " << 1e3 * scan.best.length << " mm";
+  const double fresh = b.at("fresh_ratio").get<double>(), fresh_se = b.at("fresh_ratio_stderr").get<double>();
+  const double scan_se = scan.best.ratio_stderr;
+  EXPECT_LE(std::abs(fresh - *there), 0.03 * *there + 2 * std::hypot(fresh_se, scan_se))
+      << name << ": reported R = " << fresh << " +- " << fresh_se << ", the scan's there " << *there;
+}
+
+TEST(DenseScanSlow, TheQuickStartsOptimumIsWithinThreePercentOfItsScansMinimum) {
+  expect_optimum_on_scan("quickstart");
+}
+
+TEST(DenseScanSlow, TheFloorsOptimumIsWithinThreePercentOfItsScansMinimum) {
+  expect_optimum_on_scan("floor-5hz");
 }
 
 }  // namespace

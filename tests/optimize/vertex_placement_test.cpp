@@ -68,6 +68,7 @@ struct Reading {
 Reading read_on(Runner& runner, Design d, std::uint64_t seed, int vertex_screen = PeakSpec{}.vertex_screen) {
   d.simulation.seed = seed;
   ObjectiveOptions o;
+  o.peak.method = PeakMethod::bracket;  // the bracket method's vertex
   o.runner = &runner;
   o.peak.vertex_screen = vertex_screen;
   Objective obj(d, o);
