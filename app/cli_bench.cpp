@@ -204,7 +204,7 @@ int run_bench(BenchArgs& a) {
     int bad = 0;
     for (size_t i = 0; i < cases.size(); ++i) bad += !out[i].sound(cases[i]);
     if (a.json)
-      std::cout << stress::to_json(cases, out).dump(2) << "\n";
+      print_json(stress::to_json(cases, out));
     else
       fmt::print("{}", stress::table(cases, out));
     if (bad > 0) fmt::print(stderr, "pdamp: bench --stress: {} of {} cases unsound\n", bad, cases.size());
@@ -258,7 +258,7 @@ int run_bench(BenchArgs& a) {
       j["pooled_from"] = a.pool;
       j.erase("seed_base");
       j.erase("max_seconds");
-      std::cout << j.dump(2) << "\n";
+      print_json(j);
     } else {
       fmt::print("{}", bench::table(r, o));
       const std::string f = bench::speed_factors(r, "default", "paper");
@@ -392,7 +392,7 @@ int run_bench(BenchArgs& a) {
             po.peer_dir, po.dt, po.duration, po.repeats, bench::peer_table(r));
     }
   }
-  if (a.json) std::cout << out.dump(2) << "\n";
+  if (a.json) print_json(out);
   return stopped ? exit_signal : 0;
 }
 

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <csignal>
 #include <filesystem>
+#include <iostream>
 
 #include "exec/limits.h"
 #include "exec/output.h"
@@ -14,6 +15,11 @@ namespace pdamp::cli {
 
 std::string nonempty(const std::string& value) {
   return value.empty() ? "must not be empty" : "";
+}
+
+void print_json(nlohmann::json j) {
+  if (j.is_object()) j["pdamp_version"] = PDAMP_VERSION;
+  std::cout << j.dump(2) << "\n";
 }
 
 void add_common(CLI::App* sub, Common& c) {

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <functional>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -44,6 +45,10 @@ inline std::unique_ptr<opt::Runner> make_runner(const Common& c) {
 }
 
 void add_common(CLI::App* sub, Common& c);
+
+// Prints a command's JSON answer on stdout, with the version that produced it
+// ("pdamp_version") added to an object.
+void print_json(nlohmann::json j);
 
 // A check for an option whose value may not be empty: CLI11 takes `--points ""` (an unset
 // shell variable) as the option's default, which would run something nobody asked for.

@@ -211,7 +211,7 @@ int run_optimize(SearchArgs& a) {
   end_progress();
   const std::string repro = reproduce_line("optimize", a.common, extra_flags(a));
   if (a.common.json)
-    std::cout << result_json(r, repro).dump(2) << "\n";
+    print_json(result_json(r, repro));
   else
     std::cout << text_report(r, repro);
   if (!a.report.empty()) {
@@ -266,7 +266,7 @@ int run_trade(TradeArgs& t) {
   const std::string repro =
       reproduce_line("trade", a.common, fmt::format("--mass-ratios {}{}{}", list, ex.empty() ? "" : " ", ex));
   if (a.common.json)
-    std::cout << trade_json(tr, repro).dump(2) << "\n";
+    print_json(trade_json(tr, repro));
   else
     std::cout << trade_text(tr, repro);
   if (!a.report.empty())
@@ -338,10 +338,9 @@ int run_scan(ScanArgs& a) {
     nlohmann::json j = to_json(r);
     j["design"] = d.name;
     j["design_file"] = d.source;
-    j["version"] = PDAMP_VERSION;
     j["replicates"] = a.replicates;
     j["reproduce"] = repro;
-    std::cout << j.dump(1) << "\n";
+    print_json(j);
     return 0;
   }
   fmt::print("{}: dense scan of R over the container length, {} seeds a frequency ({} runs, {:.0f} s)\n",

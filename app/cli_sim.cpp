@@ -229,7 +229,7 @@ int run_simulate(SimArgs& a) {
     j["energy"] = energy;
     j["runs"] = runs;
     j.update(design_facts(d, peak.sigma));
-    std::cout << j.dump(2) << "\n";
+    print_json(j);
   } else {
     fmt::print("{} at {:.4g} Hz ({} replicate{}, dt {:.3g} s, {} steps each)\n", d.name, f, nrep,
                nrep > 1 ? "s" : "", m.dt, m.total_steps);
@@ -397,7 +397,7 @@ int run_sweep(SweepArgs& a) {
               {"wall_seconds", s.wall_seconds},
               {"reproduce", repro}};
     j.update(design_facts(d, s.sigma_x0_max));
-    std::cout << j.dump(2) << "\n";
+    print_json(j);
   } else {
     fmt::print("{}: sweep of {} points over [{:.4g}, {:.4g}] Hz, {} replicate(s) each\n", d.name, points,
                d.excitation.band_lo, d.excitation.band_hi, d.simulation.replicates);

@@ -221,7 +221,7 @@ int run_study_command(StudyArgs& a) {
   }
   const std::string repro = reproduce_line("study", a.common, extra_flags(a));
   if (a.common.json)
-    std::cout << study_json(s, r, repro).dump(2) << "\n";
+    print_json(study_json(s, r, repro));
   else
     fmt::print("{}  wall time {:.1f} s; reproduce: {}\n", study_table(s, r), r.wall_seconds, repro);
 

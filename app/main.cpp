@@ -1,7 +1,9 @@
 // pdamp: particle-damper design tool. Parses the command line and hands over to a command.
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <iostream>
 #include <optional>
 
@@ -20,21 +22,54 @@ namespace {
 
 // Runs the command the arguments name, its simulations through `runner_factory`.
 int run_command(int argc, char** argv, const pdamp::cli::RunnerFactory& runner_factory) {
-  CLI::App app{"pdamp: particle-damper simulation and design optimisation"};
+  CLI::App app{"pdamp " PDAMP_VERSION ": particle-damper simulation and design optimisation"};
   app.require_subcommand(1);
+  app.set_version_flag("--version", "pdamp " PDAMP_VERSION);
   std::vector<std::function<int()>> runners;
   pdamp::cli::add_sim_commands(app, runners, runner_factory);
   pdamp::cli::add_bench_commands(app, runners);
   pdamp::cli::add_optimize_commands(app, runners, runner_factory);
   pdamp::cli::add_study_commands(app, runners, runner_factory);
+  std::string help_on;
+  CLI::App* help = app.add_subcommand("help", "Help on pdamp, or on one command: pdamp help COMMAND");
+  help->add_option("command", help_on, "The command");
+
+  // A first argument that is neither an option nor a command is named, with the commands.
+  std::vector<std::string> names;
+  for (const CLI::App* sub : app.get_subcommands({})) names.push_back(sub->get_name());
+  if (argc == 1) {
+    fmt::print(stderr, "pdamp: a command is required: {} (pdamp help COMMAND)\n", fmt::join(names, ", "));
+    return 2;
+  }
+  if (argv[1][0] != '-' && std::find(names.begin(), names.end(), argv[1]) == names.end()) {
+    fmt::print(stderr, "pdamp: unknown command \"{}\"; the commands are {} (pdamp help COMMAND)\n",
+               pdamp::cli::one_line(argv[1]), fmt::join(names, ", "));
+    return 2;
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
     return app.exit(e);
   } catch (const CLI::CallForAllHelp& e) {
     return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
   } catch (const CLI::ParseError& e) {
     fmt::print(stderr, "pdamp: {}\n", e.what());
+    return 2;
+  }
+  if (help->parsed()) {
+    if (help_on.empty()) {
+      std::cout << app.get_formatter()->make_help(&app, "pdamp", CLI::AppFormatMode::Normal);
+      return 0;
+    }
+    for (CLI::App* sub : app.get_subcommands({}))
+      if (sub->get_name() == help_on && sub != help) {
+        std::cout << sub->help();
+        return 0;
+      }
+    fmt::print(stderr, "pdamp: help: unknown command \"{}\"; the commands are {}\n",
+               pdamp::cli::one_line(help_on), fmt::join(names, ", "));
     return 2;
   }
   pdamp::cli::install_signal_handlers();

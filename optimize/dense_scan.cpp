@@ -38,8 +38,8 @@ struct Sampled {
   }
 };
 
-DenseScanPoint scan_point(Objective& obj, const Design& d, int count, double length, double diameter, double density,
-                     const DenseScanOptions& o, double sigma_x0_max, int& runs) {
+DenseScanPoint scan_point(Objective& obj, const Design& d, int count, double length, double diameter,
+                          double density, const DenseScanOptions& o, double sigma_x0_max, int& runs) {
   DenseScanPoint sp;
   sp.count = count;
   sp.length = length;
@@ -102,7 +102,8 @@ DenseScanResult dense_scan(const Design& d, const DenseScanOptions& o) {
   const std::vector<int> counts = o.counts.empty() ? spec.counts : o.counts;
   std::vector<double> lengths = o.lengths;
   if (lengths.empty())
-    for (int i = 0; i < 16; ++i) lengths.push_back(spec.length.lo + (spec.length.hi - spec.length.lo) * i / 15);
+    for (int i = 0; i < 16; ++i)
+      lengths.push_back(spec.length.lo + (spec.length.hi - spec.length.lo) * i / 15);
   std::sort(lengths.begin(), lengths.end());
   const double mu = spec.mass_ratio > 0 ? spec.mass_ratio : mass_ratio(d);
   ObjectiveOptions oo;
@@ -110,12 +111,13 @@ DenseScanResult dense_scan(const Design& d, const DenseScanOptions& o) {
   oo.stop = o.stop;
   oo.runner = o.runner;
   Objective obj(d, oo);
-  res.sigma_x0_max = sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
-                                       d.structure.damping_ratio, d.excitation.amplitude)
-                         .sigma;
+  res.sigma_x0_max =
+      sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
+                        d.structure.damping_ratio, d.excitation.amplitude)
+          .sigma;
   if (spec.material != Material::fixed)
-    throw DesignError(fmt::format("{}: search.material: a dense scan keeps the material; it must be \"fixed\"",
-                                  d.source));
+    throw DesignError(
+        fmt::format("{}: search.material: a dense scan keeps the material; it must be \"fixed\"", d.source));
   for (int n : counts) {
     const double dp = diameter_for(d, mu, n, spec.density.lo);
     std::vector<DenseScanPoint> line;
@@ -138,7 +140,8 @@ DenseScanResult dense_scan(const Design& d, const DenseScanOptions& o) {
         more.push_back(0.5 * (line[j].length + low->length));
       }
       if (more.empty()) break;
-      for (double L : more) line.push_back(scan_point(obj, d, n, L, dp, spec.density.lo, o, res.sigma_x0_max, res.runs));
+      for (double L : more)
+        line.push_back(scan_point(obj, d, n, L, dp, spec.density.lo, o, res.sigma_x0_max, res.runs));
       std::sort(line.begin(), line.end(), [](const auto& a, const auto& b) { return a.length < b.length; });
     }
     res.points.insert(res.points.end(), line.begin(), line.end());

@@ -25,8 +25,8 @@
 namespace pdamp::opt {
 
 struct DenseScanOptions {
-  std::vector<int> counts;      // empty: the search's candidate counts
-  std::vector<double> lengths;  // container lengths [m]; empty: 16 over search.length
+  std::vector<int> counts;          // empty: the search's candidate counts
+  std::vector<double> lengths;      // container lengths [m]; empty: 16 over search.length
   double length_resolution = 5e-4;  // [m]: the refinement around the smallest R stops here
   int replicates = 4;
   int coarse_points = 17;

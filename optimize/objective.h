@@ -2,21 +2,24 @@
 // with its standard error (docs/model.md sections 4 and 5).
 //
 // A dense sweep of the band per design is what a search cannot afford, so the band maximum is
-// found by a peak search: three frequencies around a hint (by default the bare structure's peak), the bracket
-// extended until the largest sample is inside it (a step that doubles each time; where it lands on the band's
-// edge and the edge is largest, the gap to its neighbour is halved until within a first step, so a top just
-// inside the edge is not read at the edge), then refined (both midpoints, or the parabolic vertex:
-// peak.refine) until the bracket is narrower than the resolution or the top is flat within the noise. When
-// the samples are not single-peaked the search falls back to a coarse grid over the band and refines around
-// its maximum. Samples from inside a plateau flanked by chaotic humps look single-peaked, so two guard runs
-// (one seed each, a few percent of fn either side of the local peak) check beyond the bracket, and one that
-// comes out higher sends the search to the grid too. A guard only has to tell whether it could beat the top:
-// it runs the design's transient, then a window that stops at a coarse error (guard_design), and one that is
-// not clearly below the top is measured again as a sample. The guards run in the first round, beside the
-// three frequencies around the hint, so that round keeps the cores busy; a bracket that moves the top gets
-// new guards around it. At small clearances the peak can be a narrow spike just below fn: the refinement goes
-// on while the neighbours are significantly lower, so a spike inside the first bracket is followed; one
-// outside every sample is missed, as by any grid.
+// found by a peak search. By default (PeakMethod::model, model_search): a grid over the band and
+// the hint, then samples where a model of sigma_x(f) fitted with the seeds' noise
+// (optimize/peak_model.h) puts its upper bound highest, until that bound is within
+// kModelAccuracy of the model's top. The bracket method (the rest of this paragraph): three frequencies
+// around a hint (by default the bare structure's peak), the bracket extended until the largest sample is
+// inside it (a step that doubles each time; where it lands on the band's edge and the edge is largest, the
+// gap to its neighbour is halved until within a first step, so a top just inside the edge is not read at the
+// edge), then refined (both midpoints, or the parabolic vertex: peak.refine) until the bracket is narrower
+// than the resolution or the top is flat within the noise. When the samples are not single-peaked the search
+// falls back to a coarse grid over the band and refines around its maximum. Samples from inside a plateau
+// flanked by chaotic humps look single-peaked, so two guard runs (one seed each, a few percent of fn either
+// side of the local peak) check beyond the bracket, and one that comes out higher sends the search to the
+// grid too. A guard only has to tell whether it could beat the top: it runs the design's transient, then a
+// window that stops at a coarse error (guard_design), and one that is not clearly below the top is measured
+// again as a sample. The guards run in the first round, beside the three frequencies around the hint, so that
+// round keeps the cores busy; a bracket that moves the top gets new guards around it. At small clearances the
+// peak can be a narrow spike just below fn: the refinement goes on while the neighbours are significantly
+// lower, so a spike inside the first bracket is followed; one outside every sample is missed, as by any grid.
 //
 // Noise: every design runs on the same seeds (common random numbers): replicate r of every
 // design at every frequency uses replicate_seed(seed, r). The frequencies are screened with the

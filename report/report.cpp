@@ -593,7 +593,7 @@ std::vector<std::string> write_markdown_report(const OptimizeResult& r, const st
     m +=
         fmt::format("\n**On a bound:** the optimum is on the {}; widen it, the optimum may lie beyond.\n", b);
   for (const std::string& n : r.notes) m += fmt::format("\n*Note:* {}\n", n);
-  m += "\n## Reproduce\n\n```\n" + reproduce + "\n```\n\n";
+  m += fmt::format("\n## Reproduce\n\nWith pdamp {}:\n\n```\n{}\n```\n\n", PDAMP_VERSION, reproduce);
   m += fmt::format(
       "Simulation settings of every evaluation: {} periods, the first {} discarded; frequencies screened "
       "with {} replicate(s), the samples that decide the maximum run with {}, the confirmed candidates "
@@ -742,7 +742,8 @@ std::vector<std::string> write_trade_report(const TradeResult& t, const std::str
                      1e3 * (r.result.clearance.high - r.result.clearance.low), r.result.evaluations);
   }
   for (const std::string& w : t.warnings) m += "\n*Warning:* " + w + "\n";
-  m += fmt::format("\nWall time {:.0f} s.\n\n```\n{}\n```\n", t.wall_seconds, reproduce);
+  m += fmt::format("\nWall time {:.0f} s. With pdamp {}:\n\n```\n{}\n```\n", t.wall_seconds, PDAMP_VERSION,
+                   reproduce);
   write_file_atomic(path, m);
   written.push_back(path);
   return written;

@@ -124,6 +124,33 @@ TEST(Cli, SimulateJson) {
   EXPECT_EQ(j["design"], "quickstart");
 }
 
+TEST(Cli, VersionHelpAndUnknownCommands) {
+  const Result v = pdamp({"--version"});
+  EXPECT_EQ(v.rc, 0);
+  EXPECT_EQ(v.out, std::string("pdamp ") + PDAMP_VERSION + "\n");
+  const Result h = pdamp({"help", "sweep"});
+  EXPECT_EQ(h.rc, 0);
+  EXPECT_NE(h.out.find("--points"), std::string::npos) << h.out;
+  const Result all = pdamp({"help"});
+  EXPECT_EQ(all.rc, 0);
+  for (const char* c : {"simulate", "sweep", "optimize", "trade", "scan", "study", "bench"})
+    EXPECT_NE(all.out.find(c), std::string::npos) << c;
+  for (const std::vector<std::string>& args :
+       {std::vector<std::string>{"frobnicate"}, std::vector<std::string>{"help", "frobnicate"}}) {
+    const Result u = pdamp(args);
+    EXPECT_EQ(u.rc, 2);
+    EXPECT_NE(u.err.find("unknown command \"frobnicate\""), std::string::npos) << u.err;
+    EXPECT_NE(u.err.find("optimize"), std::string::npos) << "the commands are listed: " << u.err;
+  }
+  const Result none = pdamp({});
+  EXPECT_EQ(none.rc, 2);
+  EXPECT_NE(none.err.find("a command is required"), std::string::npos) << none.err;
+  // Every JSON answer says which version produced it.
+  const Result j = pdamp(quick("simulate", {"--json"}));
+  ASSERT_EQ(j.rc, 0) << j.err;
+  EXPECT_EQ(json::parse(j.out).at("pdamp_version"), PDAMP_VERSION);
+}
+
 TEST(Cli, SimulateIsReproducibleAndTheSeedMatters) {
   const Result a = pdamp(quick("simulate", {"--json", "--seed", "7"}));
   const Result b = pdamp(quick("simulate", {"--json", "--seed", "7"}));
