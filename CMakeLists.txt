@@ -59,6 +59,29 @@ add_subdirectory(report)
 add_subdirectory(bench)
 add_subdirectory(app)
 
+# Installed: the binary, and under share/pdamp the designs, the studies and the bench's scenes,
+# references and peer inputs, which an installed pdamp finds beside its bin/ folder.
+include(GNUInstallDirs)
+install(TARGETS pdamp RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY designs studies DESTINATION ${CMAKE_INSTALL_DATADIR}/pdamp)
+install(DIRECTORY bench/scenes bench/reference bench/peers DESTINATION ${CMAKE_INSTALL_DATADIR}/pdamp/bench
+        PATTERN "*.checkpoint" EXCLUDE)
+install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR})
+
+# `cpack -G DEB` in the build folder: a Debian package with its library dependencies found by
+# dpkg-shlibdeps.
+set(CPACK_PACKAGE_NAME pdamp)
+set(CPACK_PACKAGE_VENDOR "pdamp")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "Particle-damper simulation and design optimisation")
+set(CPACK_PACKAGE_CONTACT "pdamp developers <pdamp@localhost>")
+set(CPACK_GENERATOR DEB)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+set(CPACK_DEBIAN_PACKAGE_SUGGESTS "gnuplot")
+set(CPACK_DEBIAN_PACKAGE_SECTION science)
+include(CPack)
+
 if(PDAMP_FUZZ)
   add_subdirectory(tests/fuzz)
 elseif(PDAMP_BUILD_TESTS)

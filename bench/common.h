@@ -61,8 +61,9 @@ inline std::string read_text(const std::filesystem::path& p) {
 }
 
 // The bench folder (scenes.cpp): ./bench when run from the repository root, else the one beside
-// the running executable's build folder (build*/pdamp -> bench/), else the source tree it was
-// built from (PDAMP_BENCH_DIR).
+// the running executable's build folder (build*/pdamp -> bench/), else an installed one
+// (PREFIX/bin/pdamp -> PREFIX/share/pdamp/bench), else the source tree it was built from
+// (PDAMP_BENCH_DIR).
 std::filesystem::path bench_dir();
 
 // Wall seconds per particle-step of one thread for an integrator at a resolution, from a short

@@ -28,6 +28,8 @@ fs::path detail::bench_dir() {
   const fs::path e = exe_dir();
   if (!e.empty() && fs::is_directory(e.parent_path() / "bench" / "scenes", ec))
     return e.parent_path() / "bench";
+  if (!e.empty() && fs::is_directory(e.parent_path() / "share" / "pdamp" / "bench" / "scenes", ec))
+    return e.parent_path() / "share" / "pdamp" / "bench";
   return PDAMP_BENCH_DIR;
 }
 

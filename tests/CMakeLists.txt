@@ -56,6 +56,13 @@ pdamp_add_tests(pdamp_optimize_validation_tests validation optimize/trust_test.c
 pdamp_add_tests(pdamp_bench_unit_tests unit bench/bench_reference_test.cpp bench/stress_test.cpp)
 pdamp_add_tests(pdamp_app_unit_tests unit app/cli_test.cpp app/design_files_test.cpp app/reliability_test.cpp)
 
+# cmake --install into a temporary prefix, then the installed pdamp from another folder.
+if(NOT PDAMP_TEST_FILES)
+  add_test(NAME Install.TheInstalledBinaryFindsItsDataFromAnotherFolder
+           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/app/install_test.sh ${PROJECT_BINARY_DIR})
+  set_tests_properties(Install.TheInstalledBinaryFindsItsDataFromAnotherFolder PROPERTIES LABELS unit TIMEOUT 300)
+endif()
+
 if(PDAMP_FUZZ_REPLAY)
   add_subdirectory(fuzz)
 endif()
