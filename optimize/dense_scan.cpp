@@ -152,17 +152,22 @@ DenseScanResult dense_scan(const Design& d, const DenseScanOptions& o) {
   return res;
 }
 
-std::optional<double> scan_ratio_at(const DenseScanResult& s, int count, double length) {
+std::optional<DenseScanPoint> scan_at(const DenseScanResult& s, int count, double length) {
   const DenseScanPoint* below = nullptr;
   for (const DenseScanPoint& p : s.points) {
     if (p.count != count || !p.refused.empty()) continue;
-    if (p.length == length) return p.ratio;
+    if (p.length == length) return p;
     if (p.length < length) {
       below = &p;
     } else {
       if (!below) return std::nullopt;
       const double t = (length - below->length) / (p.length - below->length);
-      return below->ratio + t * (p.ratio - below->ratio);
+      DenseScanPoint at = p;
+      at.length = length;
+      at.clearance = length - p.diameter;
+      at.ratio = below->ratio + t * (p.ratio - below->ratio);
+      at.ratio_stderr = below->ratio_stderr + t * (p.ratio_stderr - below->ratio_stderr);
+      return at;
     }
   }
   return std::nullopt;

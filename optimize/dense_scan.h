@@ -16,6 +16,7 @@
 
 #include <atomic>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -54,9 +55,9 @@ struct DenseScanResult {
 // Throws DesignError (the design's search settings), SimulationError.
 DenseScanResult dense_scan(const Design& d, const DenseScanOptions& o);
 
-// R of the scan at (count, length), linear between its lengths; nullopt outside them or at a
-// count it did not scan.
-std::optional<double> scan_ratio_at(const DenseScanResult& s, int count, double length);
+// The scan at (count, length): R and its standard error linear between its lengths; nullopt
+// outside them or at a count it did not scan.
+std::optional<DenseScanPoint> scan_at(const DenseScanResult& s, int count, double length);
 
 nlohmann::json to_json(const DenseScanResult& s);
 DenseScanResult scan_from_json(const nlohmann::json& j);

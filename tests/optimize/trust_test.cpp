@@ -172,10 +172,10 @@ TEST(DenseScan, ReadsBetweenItsLengthsLinearlyAndNowhereElse) {
     p.ratio = 10 * L;
     s.points.push_back(p);
   }
-  EXPECT_NEAR(*opt::scan_ratio_at(s, 4, 0.025), 0.25, 1e-12);
-  EXPECT_NEAR(*opt::scan_ratio_at(s, 4, 0.01), 0.1, 1e-12);
-  EXPECT_FALSE(opt::scan_ratio_at(s, 4, 0.031).has_value());
-  EXPECT_FALSE(opt::scan_ratio_at(s, 2, 0.02).has_value());
+  EXPECT_NEAR(opt::scan_at(s, 4, 0.025)->ratio, 0.25, 1e-12);
+  EXPECT_NEAR(opt::scan_at(s, 4, 0.01)->ratio, 0.1, 1e-12);
+  EXPECT_FALSE(opt::scan_at(s, 4, 0.031).has_value());
+  EXPECT_FALSE(opt::scan_at(s, 2, 0.02).has_value());
   const opt::DenseScanResult back = opt::scan_from_json(opt::to_json(s));
   ASSERT_EQ(back.points.size(), 3u);
   EXPECT_EQ(back.points[1].ratio, s.points[1].ratio);
@@ -184,8 +184,10 @@ TEST(DenseScan, ReadsBetweenItsLengthsLinearlyAndNowhereElse) {
 // The optimum of `pdamp optimize` with the design's default search settings, against the
 // design's dense scan: it lands where the scan's R is within 3 % of the scan's smallest (over
 // every count), and the R it reports from fresh seeds agrees with the scan's there within 3 %
-// plus two combined standard errors. The quick start is lightly damped (zeta = 0.004), the
-// floor near 0.02.
+// plus two combined standard errors. Both comparisons allow the scan's own noise (two combined
+// standard errors of the two scan readings): a scan of a few seeds is no truer than that. The
+// quick start is lightly damped (zeta = 0.004), the floor near 0.02; the floor's search runs on
+// shorter windows than its scan (search.simulation), which the reported R is read from.
 void expect_optimum_on_scan(const std::string& name) {
   const opt::DenseScanResult scan = stored_scan(name);
   ASSERT_GT(scan.best.count, 0);
@@ -195,16 +197,17 @@ void expect_optimum_on_scan(const std::string& name) {
   const json b = json::parse(r.out).at("best");
   const int n = b.at("count").get<int>();
   const double length = b.at("length_x").get<double>();
-  const std::optional<double> there = opt::scan_ratio_at(scan, n, length);
+  const std::optional<opt::DenseScanPoint> there = opt::scan_at(scan, n, length);
   ASSERT_TRUE(there.has_value()) << "N = " << n << ", dx = " << length << " is outside the scan";
-  EXPECT_LE(*there, 1.03 * scan.best.ratio)
-      << name << ": the optimum N = " << n << ", dx = " << 1e3 * length << " mm reads R = " << *there
+  const double scan_noise = 2 * std::hypot(there->ratio_stderr, scan.best.ratio_stderr);
+  EXPECT_LE(there->ratio, 1.03 * scan.best.ratio + scan_noise)
+      << name << ": the optimum N = " << n << ", dx = " << 1e3 * length << " mm reads R = " << there->ratio
       << " on the scan, whose smallest is " << scan.best.ratio << " at N = " << scan.best.count
       << ", dx = " << 1e3 * scan.best.length << " mm";
   const double fresh = b.at("fresh_ratio").get<double>(), fresh_se = b.at("fresh_ratio_stderr").get<double>();
-  const double scan_se = scan.best.ratio_stderr;
-  EXPECT_LE(std::abs(fresh - *there), 0.03 * *there + 2 * std::hypot(fresh_se, scan_se))
-      << name << ": reported R = " << fresh << " +- " << fresh_se << ", the scan's there " << *there;
+  EXPECT_LE(std::abs(fresh - there->ratio),
+            0.03 * there->ratio + 2 * std::hypot(fresh_se, there->ratio_stderr))
+      << name << ": reported R = " << fresh << " +- " << fresh_se << ", the scan's there " << there->ratio;
 }
 
 TEST(DenseScanSlow, TheQuickStartsOptimumIsWithinThreePercentOfItsScansMinimum) {
