@@ -82,6 +82,7 @@ Sample solve(const Design& d, const Solver& s, int threads, const std::atomic<bo
     opt::ObjectiveOptions oo;
     oo.threads = threads;
     oo.stop = stop;
+    if (s.bracket) oo.peak.method = opt::PeakMethod::bracket;
     if (s.fit) oo.peak.estimate = opt::PeakEstimate::fit;
     if (s.cold) oo.peak.warm_transient = 0;
     if (s.largest) oo.peak.vertex_replicates = 0;

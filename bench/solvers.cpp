@@ -23,11 +23,12 @@ const std::vector<Solver>& solvers() {
   //   default -> settled: a longer transient and more seeds at the top;
   //   default -> free-flight: the largest step the contacts present allow;
   //   verlet-peak -> window: more seeds at the top, over the paper's whole window.
-  // The peak search's features, each off alone in a row of its own:
-  //   default-cold: warm starts after the first round (a bed's);
-  //   default-max: R at the vertex with fresh seeds rather than the largest sample (a bed's);
-  //   default-fine: a bed's screening runs at 25 steps per contact rather than the scene's step;
-  //   default-early: a large bed's vertex from rest over the whole window rather than warm and
+  //   default -> bracket: the peak search's method (a model of sigma_x(f), or a bracket).
+  // The bracket method's features, each off alone in a row of its own:
+  //   bracket-cold: warm starts after the first round (a bed's);
+  //   bracket-max: R at the vertex with fresh seeds rather than the largest sample (a bed's);
+  //   bracket-fine: a bed's screening runs at 25 steps per contact rather than the scene's step;
+  //   bracket-early: a large bed's vertex from rest over the whole window rather than warm and
   //   early-stopped; no-flank: a large bed's vertex placed from flanks at 0.85 of the centre or
   //   more; no-vertex-screen: a large bed's vertex placed from a step either side with 6 seeds
   //   each; no-sharp-refine: a few balls' sharp top refined past the budget.
@@ -36,6 +37,12 @@ const std::vector<Solver>& solvers() {
   // time is what the skip buys; default-rest4, default-rest8: resting contacts at reduced
   // resolution.
   static const std::vector<Solver> s = [] {
+    const auto bracket_row = [](const char* name, const char* summary, Solver r) {
+      r.name = name;
+      r.summary = summary;
+      r.bracket = true;
+      return r;
+    };
     std::vector<Solver> v = {
         {"paper", "the paper's way: RK4, fixed 250 periods (50 transient), dense 21-point band sweep",
          Integrator::rk4, 0, 250, 50, 0, Method::sweep, 21},
@@ -48,11 +55,15 @@ const std::vector<Solver>& solvers() {
         {"verlet-early", "Verlet, early stop (target_stderr 0.01), dense 21-point sweep", Integrator::verlet,
          0, 250, 50, 0.01, Method::sweep, 21},
         {"default",
-         "the default: Verlet, early stop (target_stderr 0.01), peak search; a bed of 100 balls or more read "
-         "at its vertex from rest over the whole window, placed from flanks at 0.85 of the centre or more, "
-         "screened from rest and placed from a step either side with 6 seeds each; fewer than 8 balls "
-         "refine a sharp top past the budget",
+         "the default: Verlet, early stop (target_stderr 0.01), the model's peak search (a grid over the "
+         "band, then samples where a model of sigma_x(f) with the seeds' noise puts its upper bound highest)",
          Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0},
+        bracket_row("bracket",
+                    "default with the bracket peak search: three frequencies around the bare peak, bracketed "
+                    "and refined; a bed of 100 balls or more read at its vertex from rest over the whole "
+                    "window, placed from flanks at 0.85 of the centre or more and from a step either side "
+                    "with 6 seeds each; fewer than 8 balls refine a sharp top past the budget",
+                    {"", "", Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0}),
         {"default-25", "default at 25 steps per contact instead of 50: the step's cost against its error",
          Integrator::verlet, 25, 250, 50, 0.01, Method::peak, 0},
         {"default-fit",
@@ -70,34 +81,43 @@ const std::vector<Solver>& solvers() {
          "verlet-peak with 4 seeds at the samples near the top: the paper's whole window (model.md) for a "
          "bed that settles for longer than an early stop looks",
          Integrator::verlet, 0, 250, 50, 0, Method::peak, 0, false, 4},
-        {"default-cold",
-         "default with every run from rest: no warm starts on the equivalent linear orbit after the first "
-         "round (peak.warm_transient 0); a bed of 100 balls or more screens from rest in the default too",
-         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true},
-        {"default-max",
-         "default with R the largest sample: no last sample at the vertex with fresh seeds "
-         "(peak.vertex_replicates 0)",
-         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, true},
-        {"default-fine",
-         "default with a bed's screening runs (guards, flanks) at the scene's step, not 25 steps per contact "
-         "(peak.screen_steps_per_contact 0)",
-         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, true},
-        {"default-early",
-         "default with a bed of 100 balls or more read at its vertex warm and early-stopped like its "
-         "neighbours, not from rest over the whole window (peak.window_particles 0)",
-         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, 0},
-        {"no-flank",
-         "default with a large bed's vertex placed from the first top three close enough, whatever their "
-         "flanks, not from flanks at 0.85 of the centre or more (peak.vertex_flank 0)",
-         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, 0},
-        {"no-vertex-screen",
-         "default with a large bed's vertex placed from the top three as found, one seed each, not from a "
-         "step either side with 6 seeds each (peak.vertex_screen 1); screened from rest as in the default",
-         Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false, false, -1, -1,
-         1},
+        bracket_row(
+            "bracket-cold",
+            "bracket with every run from rest: no warm starts on the equivalent linear orbit after the first "
+            "round (peak.warm_transient 0); a bed of 100 balls or more screens from rest in the default too",
+            {"", "", Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, true}),
+        bracket_row(
+            "bracket-max",
+            "bracket with R the largest sample: no last sample at the vertex with fresh seeds "
+            "(peak.vertex_replicates 0)",
+            {"", "", Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, true}),
+        bracket_row("bracket-fine",
+                    "bracket with a bed's screening runs (guards, flanks) at the scene's step, not 25 steps "
+                    "per contact "
+                    "(peak.screen_steps_per_contact 0)",
+                    {"", "", Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false,
+                     false, true}),
+        bracket_row(
+            "bracket-early",
+            "bracket with a bed of 100 balls or more read at its vertex warm and early-stopped like its "
+            "neighbours, not from rest over the whole window (peak.window_particles 0)",
+            {"", "", Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false,
+             false, 0}),
+        bracket_row(
+            "no-flank",
+            "bracket with a large bed's vertex placed from the first top three close enough, whatever their "
+            "flanks, not from flanks at 0.85 of the centre or more (peak.vertex_flank 0)",
+            {"", "", Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false,
+             false, -1, 0}),
+        bracket_row(
+            "no-vertex-screen",
+            "bracket with a large bed's vertex placed from the top three as found, one seed each, not from a "
+            "step either side with 6 seeds each (peak.vertex_screen 1); screened from rest as in the default",
+            {"", "", Integrator::verlet, 0, 250, 50, 0.01, Method::peak, 0, false, 1, false, false, false,
+             false, -1, -1, 1}),
     };
     // The skip rows: the default with one skip forced, run only when named; and no-sharp-refine, whose
-    // switch acts only on a few balls (a bed's search is the default's to the bit).
+    // switch acts only on a few balls (a bed's search is the bracket row's to the bit).
     const Solver def = *std::find_if(v.begin(), v.end(), [](const Solver& r) { return r.name == "default"; });
     const auto skip = [&](const char* name, const char* summary, auto force) {
       Solver r = def;
@@ -129,9 +149,12 @@ const std::vector<Solver>& solvers() {
          "contact.friction=0); with friction it is the default",
          [](Solver& r) { r.rotation = true; });
     skip("no-sharp-refine",
-         "default with a few balls' refinement cut by peak.max_points even where its top is still sharp "
+         "bracket with a few balls' refinement cut by peak.max_points even where its top is still sharp "
          "(peak.sharp_points 0); a bed of 8 balls or more searches alike",
-         [](Solver& r) { r.sharp_points = 0; });
+         [](Solver& r) {
+           r.bracket = true;
+           r.sharp_points = 0;
+         });
     // Not a skip (the answer moves within the noise, not to the bit): resting contacts at reduced
     // resolution, run when named like the skips.
     skip("default-rest4",
@@ -177,6 +200,7 @@ json solver_settings(const Solver& s) {
   if (s.rotation) j["rotation"] = true;
   if (s.rest_steps > 1) j["rest_steps"] = s.rest_steps;
   if (s.fixed_window) j["fixed_window"] = true;
+  if (s.method == Method::peak) j["peak_method"] = s.bracket ? "bracket" : "model";
   return j;
 }
 

@@ -56,6 +56,8 @@ struct Solver {
   bool on_request = false;
   // The paper's fixed window (simulation.settle_periods 0): no settling check moves it.
   bool fixed_window = false;
+  // peak only: the bracket method (search.peak.method bracket) instead of the model's
+  bool bracket = false;
 };
 
 // The built-in configurations: "paper", "default" and one row per switch between them.
