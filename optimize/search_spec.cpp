@@ -7,6 +7,8 @@
 #include <numbers>
 #include <set>
 
+#include "sim/suggest.h"
+
 namespace pdamp::opt {
 namespace {
 
@@ -85,7 +87,8 @@ class Reader {
   }
   void finish() const {
     for (auto it = j_.begin(); it != j_.end(); ++it)
-      if (!seen_.count(it.key())) fail(at(it.key()), "unknown key", it.value());
+      if (!seen_.count(it.key()))
+        fail(at(it.key()), "unknown key" + did_you_mean(it.key(), seen_), it.value());
   }
   static bool is_int(const json& v) {
     if (v.is_number_integer()) return std::fabs(v.get<double>()) < 2e9;

@@ -13,6 +13,8 @@
 #include <utility>
 #include <vector>
 
+#include "sim/suggest.h"
+
 namespace pdamp {
 namespace {
 
@@ -163,7 +165,7 @@ class Section {
       if (seen_.count(it.key())) continue;
       for (const auto& [k, why] : hints)
         if (k == it.key()) fail(at(it.key()), "unknown key " + why, it.value());
-      fail(at(it.key()), "unknown key", it.value());
+      fail(at(it.key()), "unknown key" + did_you_mean(it.key(), seen_), it.value());
     }
   }
 

@@ -289,7 +289,8 @@ TEST(Cli, BadDesignContent) {
 
 TEST(Cli, BadSetOverrides) {
   expect_refused(quick("simulate", {"--set", "particles.cout=8"}),
-                 "quickstart.json: particles.cout: unknown key (got 8) [set by --set particles.cout]");
+                 "quickstart.json: particles.cout: unknown key (did you mean \"count\"?) (got 8) [set by "
+                 "--set particles.cout]");
   expect_refused(quick("simulate", {"--set", "particles.count"}), "--set: expected PATH=VALUE");
   expect_refused(quick("simulate", {"--set", "particles..count=3"}), "--set: malformed path");
   expect_refused(quick("simulate", {"--set", "contact.restitution=2"}),

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "sim/suggest.h"
 #include "tests/cli_run.h"
 
 namespace pdamp {
@@ -379,9 +380,30 @@ TEST(Overrides, ApplyToTheLoadedDesign) {
 TEST(Overrides, UnknownPathIsRejectedByValidation) {
   const std::string path = write_file("good.json", kGood);
   const std::string msg = load_error(kGood, {parse_override("particles.cout=8")}, "good.json");
-  EXPECT_EQ(msg, path + ": particles.cout: unknown key (got 8) [set by --set particles.cout]");
+  EXPECT_EQ(
+      msg,
+      path + ": particles.cout: unknown key (did you mean \"count\"?) (got 8) [set by --set particles.cout]");
   const std::string msg2 = load_error(kGood, {parse_override("solver.order=4")}, "good.json");
   EXPECT_EQ(msg2, path + ": solver: unknown key (got {\"order\":4}) [set by --set solver.order]");
+}
+
+// A mistyped key is named with the nearest one the section knows (an edit or a swapped pair of
+// letters for every three), and a key near none gets no guess.
+TEST(Overrides, AMistypedKeyGetsTheNearestKnownOne) {
+  const std::string path = write_file("good.json", kGood);
+  EXPECT_NE(load_error(kGood, {parse_override("simulation.perods=8")}, "good.json")
+                .find("did you mean \"periods\""),
+            std::string::npos);
+  EXPECT_NE(
+      load_error(kGood, {parse_override("particles.cuont=8")}, "good.json").find("did you mean \"count\""),
+      std::string::npos);
+  EXPECT_NE(load_error(kGood, {parse_override("Gravity=9.81")}, "good.json").find("did you mean \"gravity\""),
+            std::string::npos);
+  EXPECT_EQ(load_error(kGood, {parse_override("particles.zzz=8")}, "good.json").find("did you mean"),
+            std::string::npos);
+  EXPECT_EQ(edit_distance("cuont", "count"), 1u);
+  EXPECT_EQ(edit_distance("periods", "periods"), 0u);
+  EXPECT_EQ(nearest_key("max_eval", {"max_evals", "presample"}), "max_evals");
 }
 
 TEST(Overrides, BadValueNamesTheOverride) {
