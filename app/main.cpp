@@ -9,6 +9,7 @@
 
 #include "app/cli_bench.h"
 #include "app/cli_common.h"
+#include "app/cli_init.h"
 #include "app/cli_optimize.h"
 #include "app/cli_sim.h"
 #include "app/cli_study.h"
@@ -30,6 +31,7 @@ int run_command(int argc, char** argv, const pdamp::cli::RunnerFactory& runner_f
   pdamp::cli::add_bench_commands(app, runners);
   pdamp::cli::add_optimize_commands(app, runners, runner_factory);
   pdamp::cli::add_study_commands(app, runners, runner_factory);
+  pdamp::cli::add_init_command(app, runners);
   std::string help_on;
   CLI::App* help = app.add_subcommand("help", "Help on pdamp, or on one command: pdamp help COMMAND");
   help->add_option("command", help_on, "The command");

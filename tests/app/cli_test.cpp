@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <numbers>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -149,6 +150,42 @@ TEST(Cli, VersionHelpAndUnknownCommands) {
   const Result j = pdamp(quick("simulate", {"--json"}));
   ASSERT_EQ(j.rc, 0) << j.err;
   EXPECT_EQ(json::parse(j.out).at("pdamp_version"), PDAMP_VERSION);
+}
+
+// pdamp init writes a design the reader takes, by its rules: d from the mass ratio, the gap at
+// 3 sigma_x0, a contact of 1/200 of the natural period; it replaces no file unasked.
+TEST(Cli, InitWritesAValidDesignByItsRules) {
+  const fs::path out = scratch() / "init-floor.json";
+  fs::remove(out);
+  const std::vector<std::string> args = {
+      "init",        out.string(), "--frequency",  "5",    "--mass",  "200", "--damping", "0.02",
+      "--amplitude", "1e-3",       "--mass-ratio", "0.02", "--count", "4"};
+  const Result r = pdamp(args);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const json j = json::parse(slurp(out));
+  const double d = j["particles"]["diameter"].get<double>(), rho = j["particles"]["density"].get<double>();
+  const double m = rho * std::numbers::pi / 6 * d * d * d;
+  EXPECT_NEAR(4 * m / 200, 0.02, 0.02 * 1e-3 * 4);  // the mass ratio, to the 4 digits d is written with
+  const double s0 = 1e-3 / (2 * 0.02 * std::sqrt(2.0));
+  EXPECT_NEAR(j["container"]["length"].get<double>() - d, 3 * s0, 1e-3 * 3 * s0 + 1e-4);
+  const double k = j["contact"]["wall_stiffness"].get<double>();
+  EXPECT_NEAR(std::numbers::pi * std::sqrt(m / k), 1.0 / (200 * 5), 1e-3 / (200 * 5));
+  const Result sim =
+      pdamp({"simulate", out.string(), "--set", "simulation.periods=6", "--set",
+             "simulation.transient_periods=2", "--set", "simulation.settle_periods=0", "--json"});
+  ASSERT_EQ(sim.rc, 0) << sim.err;
+  const std::string before = slurp(out);
+  const Result again = pdamp(args);
+  EXPECT_EQ(again.rc, 2);
+  EXPECT_NE(again.err.find("--force"), std::string::npos) << again.err;
+  EXPECT_EQ(slurp(out), before);
+  std::vector<std::string> cheese = args;
+  cheese[1] = (scratch() / "init-cheese.json").string();
+  cheese.insert(cheese.end(), {"--material", "cheese"});
+  const Result bad = pdamp(cheese);
+  EXPECT_EQ(bad.rc, 2);
+  EXPECT_NE(bad.err.find("cheese"), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(cheese[1]));
 }
 
 TEST(Cli, SimulateIsReproducibleAndTheSeedMatters) {
