@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # A worker rank killed (SIGKILL) in the middle of a distributed study or optimisation: mpirun
-# ends the job within seconds (nothing waits for the dead rank), the study CSV and the
-# optimiser's checkpoint keep what had finished, and the same command with --resume on two
+# ends the job within seconds (nothing waits for the dead rank), the study's and the
+# optimiser's checkpoints keep what had finished, and the same command with --resume on two
 # ranks then ends with the answer of an uninterrupted run, byte for byte.
 # Usage: rank_killed.sh "MPIRUN [FLAGS]" PDAMP_LOCAL PDAMP_MPI
 set -euo pipefail
@@ -57,20 +57,19 @@ kill_worker_after() {
   [ "$killed_rc" -ne 0 ] || fail "pdamp $*: exit code 0 after a rank was killed"
 }
 
-# Study: rows are appended to the CSV as points finish.
+# Study: every finished simulation is a line of the checkpoint beside the CSV, which is written
+# only when the study finishes.
 study=(study ../ball.json --set simulation.periods=100 --vary clearance_normalized=1:4:6 --csv out.csv)
 mkdir ref-study run-study
 (cd ref-study && "$local_pdamp" "${study[@]}" --threads 2 >/dev/null)
 cd run-study
-kill_worker_after out.csv 2 '^[0-9]' "${study[@]}" --threads 1
-kept=$(count '^[0-9]' out.csv)
-[ "$kept" -ge 2 ] || fail "study: $kept rows kept in the CSV after the kill (2 were there)"
-while read -r row; do
-  grep -qxF -- "$row" ../ref-study/out.csv || fail "study: a kept row is not the uninterrupted run's: $row"
-done < <(grep '^[0-9]' out.csv)
+kill_worker_after out.csv.checkpoint 6 . "${study[@]}" --threads 1
+kept=$(($(count . out.csv.checkpoint) - 1))  # less the header line
+[ "$kept" -ge 5 ] || fail "study: $kept simulations kept in the checkpoint after the kill"
+[ ! -f out.csv ] || fail "study: a CSV was written by the killed run"
 "${mpirun[@]}" -np 2 "$mpi_pdamp" "${study[@]}" --threads 1 --resume >/dev/null 2>resume.err || fail "study --resume: $(cat resume.err)"
 cmp -s out.csv ../ref-study/out.csv || fail "study: the resumed CSV is not the uninterrupted run's"
-echo "study: $kept of 6 rows kept; --resume on 2 ranks wrote the uninterrupted CSV"
+echo "study: $kept simulations kept; --resume on 2 ranks wrote the uninterrupted CSV"
 cd ..
 
 # Optimize: every finished simulation is a line of the checkpoint.
