@@ -33,8 +33,8 @@ struct InitArgs {
 
 // Densities of common ball materials [kg/m^3].
 const std::map<std::string, double>& materials() {
-  static const std::map<std::string, double> m = {{"steel", 7800},   {"lead", 11340},  {"tungsten", 19300},
-                                                  {"glass", 2500},   {"acrylic", 1190}, {"rubber", 1100},
+  static const std::map<std::string, double> m = {{"steel", 7800},    {"lead", 11340},   {"tungsten", 19300},
+                                                  {"glass", 2500},    {"acrylic", 1190}, {"rubber", 1100},
                                                   {"aluminium", 2700}};
   return m;
 }
@@ -58,40 +58,42 @@ json initial_design(const InitArgs& a, const std::string& name) {
   const auto round4 = [](double x) { return std::stod(fmt::format("{:.4g}", x)); };
   const std::string description = fmt::format(
       "Written by pdamp init. Structure: M = {} kg, fn = {} Hz, zeta = {}, driven by a = {} m, so the bare "
-      "band peak is sigma_x0 = a / (2 zeta sqrt 2) = {:.4g} mm. Damper: {} {} balls (rho = {} kg/m^3) at mass "
+      "band peak is sigma_x0 = a / (2 zeta sqrt 2) = {:.4g} mm. Damper: {} {} balls (rho = {} kg/m^3) at "
+      "mass "
       "ratio {}, so d = (6 mu M / (pi N rho))^(1/3) = {:.4g} mm ({:.4g} g each); a square section of "
       "ceil(sqrt N) diameters and 10 % play ({:.4g} mm); the gap clearance 3 sigma_x0 ({:.4g} mm); contact "
       "stiffness k = m (200 pi fn)^2 = {:.4g} N/m, so a contact lasts 1/200 of the natural period; e = {}, "
       "mu_s = {}. The search: container lengths with 0.5 to 10 sigma_x0 of clearance, counts up to {} at the "
       "mass ratio.",
-      a.mass, a.frequency, a.damping, a.amplitude, 1e3 * s0, n, a.material, rho, a.mass_ratio, 1e3 * d, 1e3 * m,
-      1e3 * side, 3e3 * s0, k, a.restitution, a.friction, n);
-  return {
-      {"name", name},
-      {"description", description},
-      {"structure", {{"mass", a.mass}, {"natural_frequency", a.frequency}, {"damping_ratio", a.damping}}},
-      {"excitation", {{"amplitude", a.amplitude}}},
-      {"container", {{"length", round4(length)}, {"width", round4(side)}, {"height", round4(side)}}},
-      {"particles", {{"count", n}, {"diameter", round4(d)}, {"density", rho}}},
-      {"contact",
-       {{"restitution", a.restitution},
-        {"friction", a.friction},
-        {"wall_stiffness", round4(k)},
-        {"particle_stiffness", round4(k)}}},
-      {"gravity", 9.81},
-      {"simulation", {{"periods", 120}, {"transient_periods", 40}, {"seed", 1}, {"replicates", 2}, {"points", 9}}},
-      {"search",
-       {{"mass_ratio", a.mass_ratio},
-        {"material", "fixed"},
-        {"length", {round4(d + 0.5 * s0), round4(d + 10 * s0)}},
-        {"simulation", {{"periods", 60}, {"transient_periods", 40}, {"replicates", 2}}}}}};
+      a.mass, a.frequency, a.damping, a.amplitude, 1e3 * s0, n, a.material, rho, a.mass_ratio, 1e3 * d,
+      1e3 * m, 1e3 * side, 3e3 * s0, k, a.restitution, a.friction, n);
+  return {{"name", name},
+          {"description", description},
+          {"structure", {{"mass", a.mass}, {"natural_frequency", a.frequency}, {"damping_ratio", a.damping}}},
+          {"excitation", {{"amplitude", a.amplitude}}},
+          {"container", {{"length", round4(length)}, {"width", round4(side)}, {"height", round4(side)}}},
+          {"particles", {{"count", n}, {"diameter", round4(d)}, {"density", rho}}},
+          {"contact",
+           {{"restitution", a.restitution},
+            {"friction", a.friction},
+            {"wall_stiffness", round4(k)},
+            {"particle_stiffness", round4(k)}}},
+          {"gravity", 9.81},
+          {"simulation",
+           {{"periods", 120}, {"transient_periods", 40}, {"seed", 1}, {"replicates", 2}, {"points", 9}}},
+          {"search",
+           {{"mass_ratio", a.mass_ratio},
+            {"material", "fixed"},
+            {"length", {round4(d + 0.5 * s0), round4(d + 10 * s0)}},
+            {"simulation", {{"periods", 60}, {"transient_periods", 40}, {"replicates", 2}}}}}};
 }
 
 int run_init(const InitArgs& a) {
   if (!materials().count(a.material)) {
     std::string known;
     for (const auto& [k, v] : materials()) known += (known.empty() ? "" : ", ") + k;
-    throw UsageError(fmt::format("--material: unknown material \"{}\" (known: {})", one_line(a.material), known));
+    throw UsageError(
+        fmt::format("--material: unknown material \"{}\" (known: {})", one_line(a.material), known));
   }
   namespace fs = std::filesystem;
   std::error_code ec;
@@ -114,12 +116,14 @@ int run_init(const InitArgs& a) {
 
 void add_init_command(CLI::App& app, std::vector<std::function<int()>>& runners) {
   auto a = std::make_shared<InitArgs>();
-  CLI::App* s = app.add_subcommand(
-      "init",
-      "Write a first design from the structure's modal data, e.g. pdamp init floor.json --frequency 5 --mass 200 "
-      "--damping 0.02 --amplitude 1e-3 --mass-ratio 0.02");
+  CLI::App* s = app.add_subcommand("init",
+                                   "Write a first design from the structure's modal data, e.g. pdamp init "
+                                   "floor.json --frequency 5 --mass 200 "
+                                   "--damping 0.02 --amplitude 1e-3 --mass-ratio 0.02");
   s->add_option("design", a->output, "The design file to write (JSON)")->required()->check(nonempty);
-  s->add_option("--frequency", a->frequency, "Natural frequency fn [Hz]")->required()->check(CLI::Range(1e-3, 1e4));
+  s->add_option("--frequency", a->frequency, "Natural frequency fn [Hz]")
+      ->required()
+      ->check(CLI::Range(1e-3, 1e4));
   s->add_option("--mass", a->mass, "Modal mass M [kg]")->required()->check(CLI::Range(1e-6, 1e9));
   s->add_option("--damping", a->damping, "Damping ratio zeta")->required()->check(CLI::Range(1e-4, 0.5));
   s->add_option("--amplitude", a->amplitude, "Excitation amplitude a [m] (base motion; docs/model.md)")
@@ -127,12 +131,14 @@ void add_init_command(CLI::App& app, std::vector<std::function<int()>>& runners)
       ->check(CLI::Range(1e-9, 1.0));
   s->add_option("--mass-ratio", a->mass_ratio, "Particle mass over modal mass (default 0.02)")
       ->check(CLI::Range(1e-4, 1.0));
-  s->add_option("--material", a->material, "Ball material: steel (default), lead, tungsten, glass, acrylic, "
-                                           "rubber, aluminium");
+  s->add_option("--material", a->material,
+                "Ball material: steel (default), lead, tungsten, glass, acrylic, "
+                "rubber, aluminium");
   s->add_option("--count", a->count, "Balls in the cavity (default 4)")->check(CLI::Range(1, 100000));
   s->add_option("--restitution", a->restitution, "Coefficient of restitution (default 0.75)")
       ->check(CLI::Range(0.01, 1.0));
-  s->add_option("--friction", a->friction, "Coefficient of friction (default 0.05)")->check(CLI::Range(0.0, 2.0));
+  s->add_option("--friction", a->friction, "Coefficient of friction (default 0.05)")
+      ->check(CLI::Range(0.0, 2.0));
   s->add_flag("--force", a->force, "Replace the file if it exists");
   runners.push_back([s, a] { return s->parsed() ? run_init(*a) : -1; });
 }

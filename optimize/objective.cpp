@@ -729,21 +729,43 @@ void Objective::model_search(Evaluation& e, const Design& d, double hint) {
   const double broadest =
       std::clamp(zeta / std::max(grid_top / std::max(e.sigma_x0_max, 1e-300), 1e-3) * fn, narrowest, hi - lo);
   const size_t cap = e.samples.size() + static_cast<size_t>(ps.max_points);
+  const int cells = static_cast<int>(std::ceil((hi - lo) / cell));
+  // Where the model's upper bound is highest, and its highest mean; `away` from these frequencies.
+  struct Pick {
+    double best = -1, bound = -1, at = 0;
+  };
+  const auto pick = [&](const PeakModel& m, const std::vector<double>& away) {
+    Pick p;
+    p.at = lo;
+    for (int k = 0; k <= cells; ++k) {
+      const double f = std::min(hi, lo + k * cell);
+      const double mu = m.mean(f), up = mu + kModelZ * m.sd(f);
+      p.best = std::max(p.best, mu);
+      bool taken = false;
+      for (double x : away) taken |= std::fabs(f - x) < 0.5 * cell;
+      if (!taken && up > p.bound) p.bound = up, p.at = f;
+    }
+    return p;
+  };
   while (e.samples.size() < cap) {
     std::vector<ModelSample> ms;
     for (const FrequencyResult& s : e.samples) ms.push_back({s.frequency, s.sigma_x, s.sigma_x_stderr});
     const PeakModel m(ms, narrowest, broadest);
-    double best = -1, bound = -1, at = lo;
-    const int cells = static_cast<int>(std::ceil((hi - lo) / cell));
-    for (int k = 0; k <= cells; ++k) {
-      const double f = std::min(hi, lo + k * cell);
-      const double mu = m.mean(f), up = mu + kModelZ * m.sd(f);
-      best = std::max(best, mu);
-      if (up > bound) bound = up, at = f;
+    const Pick first = pick(m, {});
+    if (first.bound - first.best <= kModelAccuracy * first.best) break;
+    if (sample_at(e.samples, first.at, 0.5 * cell) >= 0) break;  // only more seeds would help there
+    // Two a round, so the round's runs share the cores whatever their count (a fixed two, so the
+    // samples do not depend on the threads): the second where the bound is highest once the
+    // first is taken as read at the model's mean there.
+    std::vector<double> next = {first.at};
+    if (e.samples.size() + 2 <= cap) {
+      ms.push_back({first.at, m.mean(first.at), 0});
+      std::vector<double> away = {first.at};
+      for (const FrequencyResult& s : e.samples) away.push_back(s.frequency);
+      const Pick second = pick(PeakModel(ms, narrowest, broadest), away);
+      if (second.bound - second.best > kModelAccuracy * second.best) next.push_back(second.at);
     }
-    if (bound - best <= kModelAccuracy * best) break;
-    if (sample_at(e.samples, at, 0.5 * cell) >= 0) break;  // only more seeds would help there
-    sample(e, d, {at});
+    sample(e, d, next);
   }
 }
 
