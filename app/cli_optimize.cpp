@@ -3,6 +3,7 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -64,11 +65,14 @@ void add_search_options(CLI::App* sub, SearchArgs& a) {
                 "Run even when the search's estimated memory or particle-steps are over the limits");
 }
 
-// The search's most expensive evaluations, estimated before the first: its largest count at
-// the smallest diameter the material allows (smaller particles mean shorter contacts, so finer
-// steps), in the longest container, at the peak search's most frequencies, for every
-// evaluation the budget allows. A search that could not finish is refused up front (unless
-// --force) rather than found out hours into it; the estimate errs high, as a limit should.
+// The search's work, estimated before its first evaluation: every evaluation at the largest
+// count's smallest diameter (smaller particles mean shorter contacts, so finer steps), in the
+// longest container, at the peak search's most frequencies, with the search's evaluations
+// shared over the counts as the search shares them when each count takes its share (an
+// evaluation of n balls costs n / N of one of N), and the confirmation and the margin scans at
+// the largest count. A search that could
+// not finish is refused up front (unless --force) rather than found out hours into it; the
+// estimate errs high, as a limit should.
 void check_search_limits(const Common& c, const Design& d, const SearchSpec& s) {
   if (s.counts.empty()) return;
   Design w = search_design(d, s);
@@ -82,12 +86,24 @@ void check_search_limits(const Common& c, const Design& d, const SearchSpec& s) 
   }
   w.container.length = s.length.hi;
   if (w.container.shape == ContainerShape::cylinder) w.container.width = s.length.hi;
+  double search = 0;  // the search's evaluations, in evaluations of the largest count
+  int left = s.max_evals, remaining = static_cast<int>(s.counts.size());
+  for (int k : s.counts) {
+    const int share = std::max(1, left / std::max(1, remaining--));
+    left -= share;
+    search += share * static_cast<double>(k) / n;
+  }
   const int evaluations =
-      s.max_evals + s.confirm_candidates + expected_scan_evaluations(s.robustness.max_evals) +
+      static_cast<int>(std::ceil(search)) + s.confirm_candidates +
+      expected_scan_evaluations(s.robustness.max_evals) +
       (s.robustness.amplitude ? expected_scan_evaluations(s.robustness.amplitude_evals) : 0);
-  const int per_evaluation = s.peak.max_points + 2 + (s.peak.guard > 0 ? 2 : 0) + s.peak.sharp_budget(n);
-  w.source = fmt::format("{} (the search's largest evaluation, N = {}, d = {:.4g} m, x {} evaluations)",
-                         d.source, n, w.particles.diameter, evaluations);
+  const int per_evaluation =
+      s.peak.method == PeakMethod::model
+          ? s.peak.grid + 1 + s.peak.max_points
+          : s.peak.max_points + 2 + (s.peak.guard > 0 ? 2 : 0) + s.peak.sharp_budget(n);
+  w.source =
+      fmt::format("{} (the search's largest evaluation, N = {}, d = {:.4g} m, x {} evaluations of its cost)",
+                  d.source, n, w.particles.diameter, evaluations);
   check_limits(c, w, band_frequencies(w, evaluations * per_evaluation));
 }
 

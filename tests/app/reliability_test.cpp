@@ -296,8 +296,9 @@ TEST(Limits, OptimizeAndTradeEstimateTheWholeSearchFirst) {
   // own time limit ends it with the best point so far.
   const std::vector<std::string> big = {"optimize", design("quickstart.json"), "--max-evals", "100000",
                                         "--no-amplitude"};
-  // 10^5 search evaluations, 2 confirmations and the two uncapped margin scans' expected 12 each.
-  expect_refused(big, "x 100026 evaluations");
+  // 10^5 search evaluations shared over counts 2 and 4 (50000 x 2/4 + 50000 of the largest's
+  // cost), 2 confirmations and the two uncapped margin scans' expected 12 each.
+  expect_refused(big, "x 75026 evaluations of its cost");
   std::vector<std::string> forced = big;
   forced.insert(forced.end(), {"--force", "--time-limit", "1"});
   const Result r = pdamp(forced);
