@@ -9,6 +9,7 @@
 // sharp top between samples keeps the model uncertain there and a smooth curve does not.
 #pragma once
 
+#include <Eigen/Core>
 #include <vector>
 
 namespace pdamp::opt {
@@ -29,8 +30,8 @@ class PeakModel {
   double k(double a, double b) const;
   std::vector<ModelSample> s_;
   double mu_ = 0, scale_ = 1, ell_ = 1, signal_ = 1;
-  std::vector<double> alpha_;           // K^-1 (y - mu)
-  std::vector<std::vector<double>> L_;  // Cholesky factor of K
+  Eigen::VectorXd alpha_;  // K^-1 (y - mu)
+  Eigen::MatrixXd L_;      // Cholesky factor of K
 };
 
 }  // namespace pdamp::opt

@@ -391,11 +391,12 @@ TEST(Objective, CommonRandomNumbers) {
     for (size_t r = 0; r < f.replicates.size(); ++r) EXPECT_EQ(f.replicates[r].seed, s5[r]);
 }
 
-TEST(Objective, PeakSearchAgreesWithADenseSweep) {
-  // In the periodic regime the response is single-peaked; the peak search's R must match the
-  // maximum of a dense sweep of the same design to within the sweep's own grid error.
+// In the periodic regime the response is single-peaked; a peak search's R must match the
+// maximum of a dense sweep of the same design to within the sweep's own grid error. Returns
+// how many frequencies the search took.
+size_t expect_peak_search_agrees_with_a_dense_sweep(PeakMethod method) {
   const Design d = single();
-  Objective obj(d, one_thread());
+  Objective obj(d, one_thread(method));
   const DesignPoint p = point_at(d, 0.040);
   const Evaluation& e = obj.evaluate(p);
   Design dd = obj.design_at(obj.rounded(p));
@@ -409,28 +410,19 @@ TEST(Objective, PeakSearchAgreesWithADenseSweep) {
   dense /= e.sigma_x0_max;
   EXPECT_NEAR(e.ratio, dense, 0.02 * dense)
       << "peak search " << e.ratio << " at " << e.peak_frequency << " Hz";
+  return e.samples.size();
+}
+
+TEST(Objective, PeakSearchAgreesWithADenseSweep) {
   // A dozen frequencies at most, though the peak is 0.6 Hz below the bare one the search starts at.
-  EXPECT_LE(e.samples.size(), 10u);
+  EXPECT_LE(expect_peak_search_agrees_with_a_dense_sweep(PeakMethod::bracket), 10u);
 }
 
 // The model's search on the same design: a grid over the band, then samples where the model
-// says the top could be; within the dense sweep's grid error of its maximum.
+// says the top could be.
 TEST(Objective, TheModelsPeakSearchAgreesWithADenseSweep) {
-  const Design d = single();
-  Objective obj(d, one_thread(PeakMethod::model));
-  const DesignPoint p = point_at(d, 0.040);
-  const Evaluation& e = obj.evaluate(p);
-  Design dd = obj.design_at(obj.rounded(p));
-  dd.excitation.band_lo = 10.4;
-  dd.excitation.band_hi = 11.2;
-  ParallelOptions po;
-  po.threads = 1;
-  const SweepResult s = sweep(dd, 41, po);
-  double dense = 0;
-  for (const FrequencyResult& f : s.points) dense = std::max(dense, f.sigma_x);
-  dense /= e.sigma_x0_max;
-  EXPECT_NEAR(e.ratio, dense, 0.02 * dense) << "model " << e.ratio << " at " << e.peak_frequency << " Hz";
-  EXPECT_LE(static_cast<int>(e.samples.size()), PeakSpec{}.grid + 1 + PeakSpec{}.max_points);
+  EXPECT_LE(static_cast<int>(expect_peak_search_agrees_with_a_dense_sweep(PeakMethod::model)),
+            PeakSpec{}.grid + 1 + PeakSpec{}.max_points);
 }
 
 // A response with two tops, the higher one off the grid and away from where a local search
