@@ -37,7 +37,7 @@ void add_common(CLI::App* sub, Common& c) {
 
 void add_run_limits(CLI::App* sub, Common& c) {
   sub->add_flag("--force", c.force,
-                "Run even when the estimated memory or particle-steps are over the limits");
+                "Run even when the estimated memory or wall time (a day) is over the limits");
   sub->add_option("--time-limit", c.time_limit, "Stop cleanly after SECONDS of wall-clock time (0: no limit)")
       ->check(nonempty);
 }
@@ -91,8 +91,17 @@ void check_limits(const Common& c, const Design& d, const std::vector<double>& f
     check_meaningful(d, frequencies);
     return 0;
   });
+  const ResourceLimits limits;
   try {
-    check_resources(estimate_run(d, frequencies, c.threads), ResourceLimits{}, c.force);
+    const RunEstimate e = estimate_run(d, frequencies, c.threads);
+    check_resources(e, limits, c.force);
+    if (e.particle_steps > limits.timed_above && !frequencies.empty()) {
+      // Timed on the design itself: the rate depends on its contacts, its step and this machine.
+      const double rate = measure_rate(d, frequencies[frequencies.size() / 2]);
+      check_time(e, rate, limits, c.force);
+      fmt::print(stderr, "{}: estimated {} on {:g} thread(s) ({})\n", one_line(d.source),
+                 human_seconds(estimated_seconds(e, rate)), std::max(e.concurrent, 1.0), describe(e));
+    }
   } catch (const ResourceError& e) {
     throw UsageError(one_line(fmt::format("{}: {}", d.source, e.what())));
   }

@@ -62,7 +62,7 @@ void add_search_options(CLI::App* sub, SearchArgs& a) {
       "Continue from the checkpoint of an interrupted run of the same command: the same answer, none of its "
       "finished simulations run again");
   sub->add_flag("--force", a.common.force,
-                "Run even when the search's estimated memory or particle-steps are over the limits");
+                "Run even when the search's estimated memory or wall time (a day) is over the limits");
 }
 
 // The search's work, estimated before its first evaluation: every evaluation at the largest

@@ -181,12 +181,66 @@ void check_resources(const RunEstimate& e, const ResourceLimits& limits, bool fo
   const double mem = limits.max_bytes > 0 ? limits.max_bytes : machine_memory_bytes();
   if (mem > 0 && e.bytes > mem)
     refuse(fmt::format("{} is more than the {} of memory", human_bytes(e.bytes), human_bytes(mem)));
-  if (e.particle_steps > limits.max_particle_steps)
-    refuse(fmt::format("{:.3g} particle-steps is more than {:.3g}", e.particle_steps,
-                       limits.max_particle_steps));
   if (e.placement_work > limits.max_placement_work)
     refuse(fmt::format("placing {:g} particles at random may take {:.3g} pair tests, more than {:.3g}",
                        e.particles, e.placement_work, limits.max_placement_work));
+}
+
+double measure_rate(const Design& d, double frequency_hz, double seconds) {
+  using clock = std::chrono::steady_clock;
+  const Model m = compile_model(d, frequency_hz);
+  std::atomic<bool> stop{false};
+  // Timed from the first watched step, so the placement of many particles (before it, and not
+  // stoppable) does not count as stepping. Steps inside a free flight are not seen by a
+  // watcher: the rate errs low, the estimate long.
+  struct Mark {
+    std::int64_t step = -1;
+    clock::time_point at;
+  } first, last;
+  RunControl control;
+  control.stop = &stop;
+  control.watchers.push_back({64, [&](const Model&, const State& s) {
+                                last = {s.step, clock::now()};
+                                if (first.step < 0) first = last;
+                                if (std::chrono::duration<double>(last.at - first.at).count() > seconds)
+                                  stop.store(true);
+                              }});
+  const clock::time_point t0 = clock::now();
+  std::int64_t steps = 0;
+  {
+    Deadline backstop(10 * seconds + 1, stop);  // a run no watcher sees (no particles, a long flight)
+    try {
+      steps = run_one(m, replicate_seed(d.simulation.seed, 0), control).steps;
+    } catch (const StopRequested&) {
+    }
+  }
+  const double per_step = std::max(m.n, 1);
+  if (first.step >= 0 && last.step > first.step)
+    return static_cast<double>(last.step - first.step) * per_step /
+           std::max(std::chrono::duration<double>(last.at - first.at).count(), 1e-9);
+  const double wall = std::chrono::duration<double>(clock::now() - t0).count();
+  return static_cast<double>(std::max<std::int64_t>(steps, 1)) * per_step / std::max(wall, 1e-9);
+}
+
+double estimated_seconds(const RunEstimate& e, double rate) {
+  return e.particle_steps / (rate * std::max(e.concurrent, 1.0));
+}
+
+std::string human_seconds(double s) {
+  if (s >= 2 * 86400) return fmt::format("{:.1f} days", s / 86400);
+  if (s >= 2 * 3600) return fmt::format("{:.1f} h", s / 3600);
+  if (s >= 120) return fmt::format("{:.0f} min", s / 60);
+  return fmt::format("{:.0f} s", s);
+}
+
+void check_time(const RunEstimate& e, double rate, const ResourceLimits& limits, bool force) {
+  const double t = estimated_seconds(e, rate);
+  if (force || !(t > limits.max_seconds)) return;
+  throw ResourceError(fmt::format(
+      "too long to run: about {} on {:g} thread{} at {:.3g} particle-steps per thread-second (measured on "
+      "this design), more than the {} limit; estimate: {}; give --force to run it anyway",
+      human_seconds(t), std::max(e.concurrent, 1.0), e.concurrent > 1 ? "s" : "", rate,
+      human_seconds(limits.max_seconds), describe(e)));
 }
 
 void check_meaningful(const Design& d, const std::vector<double>& frequencies) {

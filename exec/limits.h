@@ -41,7 +41,12 @@ struct RunEstimate {
 
 struct ResourceLimits {
   double max_particles = 1e8;
-  double max_particle_steps = 1e10;
+  // A run estimated to take longer than this on this machine is refused [s]: a day, so that runs
+  // of hours go through (with the estimate printed) and only the absurd is stopped.
+  double max_seconds = 86400;
+  // Runs of fewer particle-steps are not timed: they take a minute or so at the slowest rates
+  // measured (about 1e7 per thread-second), so measuring would cost more than it tells.
+  double timed_above = 1e9;
   double max_bytes = 0;  // 0: the machine's memory (machine_memory_bytes)
   // The random sequential placement of sim/state.cpp tries up to 2000 n + 10^4 positions, each
   // against every particle placed so far: O(n^2), before the first step and without a stop check.
@@ -62,6 +67,20 @@ std::string describe(const RunEstimate& e);
 // represented at all (steps or grid cells beyond the simulator's integer counters) is refused
 // even with `force`.
 void check_resources(const RunEstimate& e, const ResourceLimits& limits, bool force);
+
+// Particle-steps per second of one thread on `d` at `frequency_hz`, measured on this machine by
+// simulating the design from its start for about `seconds` of wall time (placement included,
+// which only lowers the rate: the estimate errs long).
+double measure_rate(const Design& d, double frequency_hz, double seconds = 0.15);
+
+// Wall seconds of `e` at `rate` particle-steps per thread-second on its concurrent runs.
+double estimated_seconds(const RunEstimate& e, double rate);
+// "3.2 h", "14 min", "40 s", "2.5 days".
+std::string human_seconds(double seconds);
+
+// Throws ResourceError when `e` would take longer than limits.max_seconds at `rate`, unless
+// `force`.
+void check_time(const RunEstimate& e, double rate, const ResourceLimits& limits, bool force);
 
 // Refuses a run whose numbers would mean nothing though the design passed validation: a
 // measurement window of no time step at some frequency (sigma_x would come out 0, which reads

@@ -299,14 +299,22 @@ struct Stepper {
 
 // Progress, the stop flag and the particles' finiteness, about every 1 % of the run's steps.
 struct Monitor {
-  std::int64_t every = 1, countdown = 0;
-  explicit Monitor(const Model& m) : every(std::max<std::int64_t>(1, m.total_steps / 100)) {}
+  // Progress every 1 % of the run; the stop flag and finiteness every 1024 steps at most, so that
+  // a stop takes effect within milliseconds however long the run (a check is one atomic load
+  // and a pass over the particles: noise beside 1024 steps).
+  static constexpr std::int64_t kCheckEvery = 1024;
+  std::int64_t progress_every = 1, next_progress = 0, every = 1, countdown = 0;
+  explicit Monitor(const Model& m)
+      : progress_every(std::max<std::int64_t>(1, m.total_steps / 100)),
+        every(std::min(progress_every, kCheckEvery)) {}
 
   void tick(const Model& m, const State& s, const RunControl& control, std::int64_t k) {
     if (--countdown > 0) return;
     countdown = every;
-    if (control.progress)
+    if (control.progress && k >= next_progress) {
+      next_progress = k + progress_every;
       control.progress(std::min(1.0, static_cast<double>(k) / static_cast<double>(m.total_steps)));
+    }
     if (control.stop && control.stop->load(std::memory_order_relaxed))
       throw StopRequested("stopped before the run finished");
     for (int i = 0; i < m.n; ++i)
@@ -475,15 +483,10 @@ std::vector<FrequencyResult> run_frequencies(const Design& d, const std::vector<
       static_cast<size_t>(tasks), opt.threads,
       [&](size_t t) {
         const int fi = static_cast<int>(t) / reps, ri = static_cast<int>(t) % reps;
-        try {
-          RunControl ctl = (t == 0 && opt.first) ? *opt.first : RunControl{};
-          ctl.stop = opt.stop;
-          results[t] = run_one(models[fi], replicate_seed(d.simulation.seed, ri), ctl);
-        } catch (...) {
-          if (opt.progress) opt.progress(done.fetch_add(1) + 1, tasks);
-          throw;
-        }
-        if (opt.progress) opt.progress(done.fetch_add(1) + 1, tasks);
+        RunControl ctl = (t == 0 && opt.first) ? *opt.first : RunControl{};
+        ctl.stop = opt.stop;
+        results[t] = run_one(models[fi], replicate_seed(d.simulation.seed, ri), ctl);
+        if (opt.progress) opt.progress(done.fetch_add(1) + 1, tasks);  // runs finished, not abandoned
       },
       opt.stop);
   if (error) std::rethrow_exception(error);

@@ -244,21 +244,37 @@ TEST(Hostile, LimitOptions) {
 
 // --- resource limits -------------------------------------------------------------------------
 
-TEST(Limits, ParticleStepsAreRefusedWithTheEstimate) {
-  // The parametric baseline (4 replicates) for 10^5 periods: 16 particles x about 2e9 steps per run.
+TEST(Limits, RunsOfDaysAreRefusedWithTheEstimate) {
+  // The parametric baseline (4 replicates) for 10^7 periods: 16 particles x about 2e11 steps per
+  // run, weeks on one thread at any rate this simulator reaches (about 2e7 particle-steps per
+  // second here; a thousand times that would still be over the day).
   const std::string csv = csv_in_scratch("big.csv");
   const std::vector<std::string> big = {"sweep",     design("parametric-baseline.json"),
-                                        "--set",     "simulation.periods=1e5",
+                                        "--set",     "simulation.periods=1e7",
                                         "--points",  "3",
                                         "--threads", "1",
                                         "--csv",     csv};
-  expect_refused(big, "particle-steps is more than 1e+10");
+  expect_refused(big, "too long to run: about");
+  expect_refused(big, "more than the 24.0 h limit");
   expect_refused(big, "give --force to run it anyway");
   const Result r = pdamp(big);
   EXPECT_NE(r.err.find("12 runs x"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("x 16 particles"), std::string::npos) << r.err;
-  expect_refused({"simulate", design("parametric-baseline.json"), "--set", "simulation.periods=1e6"},
-                 "particle-steps");
+  EXPECT_NE(r.err.find("particle-steps per thread-second (measured on this design)"), std::string::npos)
+      << r.err;
+  expect_refused({"simulate", design("parametric-baseline.json"), "--set", "simulation.periods=1e7"},
+                 "too long to run");
+}
+
+TEST(Limits, RunsOfMinutesGoThroughWithTheEstimatePrinted) {
+  // A minute or so of bare-structure steps (2 x 1e9, the structure alone): over the size that
+  // is timed, under the day. Stopped by --time-limit once it has started.
+  const Result r = pdamp({"simulate", design("quickstart.json"), "--set", "particles.count=0", "--set",
+                          "simulation.periods=1e7", "--threads", "2", "--time-limit", "0.5"});
+  EXPECT_EQ(r.rc, 124) << r.err;
+  EXPECT_NE(r.err.find("0 of 2 replicate run(s) finished"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("designs/quickstart.json: estimated "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("on 2 thread(s)"), std::string::npos) << r.err;
 }
 
 TEST(Limits, MemoryIsRefusedWithTheEstimate) {
@@ -291,14 +307,15 @@ TEST(Limits, OptimizeAndTradeEstimateTheWholeSearchFirst) {
       "(the search's largest evaluation, N = 20000");
   expect_refused({"trade", design("quickstart.json"), "--set", "search.counts=[2,20000]", "--mass-ratios",
                   "0.02,0.05", "--max-evals", "1"},
-                 "particle-steps is more than 1e+10");
-  // A budget of 10^5 evaluations is over the limit too; with --force the search starts, and its
-  // own time limit ends it with the best point so far.
-  const std::vector<std::string> big = {"optimize", design("quickstart.json"), "--max-evals", "100000",
+                 "too long to run");
+  // A budget of 3 x 10^5 evaluations is over the limit too (about ten days on two threads); with
+  // --force the search starts, and its own time limit ends it with the best point so far.
+  const std::vector<std::string> big = {"optimize", design("quickstart.json"), "--max-evals", "300000",
                                         "--no-amplitude"};
-  // 10^5 search evaluations shared over counts 2 and 4 (50000 x 2/4 + 50000 of the largest's
-  // cost), 2 confirmations and the two uncapped margin scans' expected 12 each.
-  expect_refused(big, "x 75026 evaluations of its cost");
+  // 3 x 10^5 search evaluations shared over counts 2 and 4 (150000 x 2/4 + 150000 of the
+  // largest's cost), 2 confirmations and the two uncapped margin scans' expected 12 each.
+  expect_refused(big, "x 225026 evaluations of its cost");
+  expect_refused(big, "too long to run");
   std::vector<std::string> forced = big;
   forced.insert(forced.end(), {"--force", "--time-limit", "1"});
   const Result r = pdamp(forced);
@@ -308,16 +325,18 @@ TEST(Limits, OptimizeAndTradeEstimateTheWholeSearchFirst) {
 }
 
 TEST(LimitsThreads, ForceRunsPastTheLimitAndTheTimeLimitStopsIt) {
-  // 2 x 1000 short runs of quickstart, 1.5e10 particle-steps in all: refused without --force;
+  // 2 x 1000 runs of quickstart at 1000 times its periods, 1.5e13 particle-steps in all (days on
+  // two threads): refused without --force;
   // with it the sweep starts, and --time-limit stops it cleanly: exit code 124, one line saying
   // what finished, no file.
   const std::string csv = csv_in_scratch("forced.csv");
   std::vector<std::string> args = {"sweep",     design("quickstart.json"),
                                    "--set",     "simulation.replicates=1000",
+                                   "--set",     "simulation.periods=1.2e5",
                                    "--points",  "2",
                                    "--threads", "2",
                                    "--csv",     csv};
-  expect_refused(args, "particle-steps is more than 1e+10");
+  expect_refused(args, "too long to run");
   args.insert(args.end(), {"--force", "--time-limit", "0.5"});
   const auto before = scratch_files();
   const auto t0 = std::chrono::steady_clock::now();
@@ -325,15 +344,19 @@ TEST(LimitsThreads, ForceRunsPastTheLimitAndTheTimeLimitStopsIt) {
   const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_EQ(r.rc, 124) << r.err;
   EXPECT_TRUE(r.out.empty()) << r.out;
-  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  // Two lines: the estimate it went ahead with, and what finished.
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 2) << r.err;
+  EXPECT_NE(r.err.find("designs/quickstart.json: estimated "), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("--time-limit 0.5 s reached"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("0 of 2 frequencies finished"), std::string::npos) << r.err;
   EXPECT_LT(took, 60) << "the stop came late";
   EXPECT_EQ(scratch_files(), before);
-  // simulate stops the same way: 10^4 replicates.
-  const std::vector<std::string> sim = {
-      "simulate", design("quickstart.json"), "--set", "simulation.replicates=10000", "--threads", "2"};
-  expect_refused(sim, "particle-steps is more than 1e+10");
+  // simulate stops the same way: 10^4 replicates of 10^5 periods.
+  const std::vector<std::string> sim = {"simulate",  design("quickstart.json"),
+                                        "--set",     "simulation.replicates=10000",
+                                        "--set",     "simulation.periods=1e5",
+                                        "--threads", "2"};
+  expect_refused(sim, "too long to run");
   std::vector<std::string> forced = sim;
   forced.insert(forced.end(), {"--force", "--time-limit", "0.5"});
   const Result s = pdamp(forced);
