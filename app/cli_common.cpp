@@ -128,6 +128,32 @@ void check_outputs(const std::string& design_path,
   }
 }
 
+void check_output_folder(const std::string& option, const std::string& path,
+                         const std::vector<std::pair<std::string, std::string>>& files) {
+  namespace fs = std::filesystem;
+  if (path.empty()) return;
+  try {
+    check_new_folder(path);
+  } catch (const std::runtime_error& e) {
+    throw UsageError(one_line(fmt::format("{}: {}", option, e.what())));
+  }
+  std::error_code ec;
+  fs::path folder = fs::weakly_canonical(path, ec);
+  if (!folder.has_filename()) folder = folder.parent_path();  // "out/"
+  for (const auto& [other, file] : files) {
+    if (file.empty() || ec) continue;
+    std::error_code ec2;
+    const fs::path p = fs::weakly_canonical(file, ec2);
+    if (ec2) continue;
+    if (p == folder)
+      throw UsageError(
+          one_line(fmt::format("{}: {}: is also the {} file; choose another output", option, path, other)));
+    if (p.parent_path() == folder)
+      throw UsageError(one_line(fmt::format("{}: {}: would hold the {} file {}; choose another output",
+                                            option, path, other, file)));
+  }
+}
+
 std::string reproduce_line(const std::string& command, const Common& c, const std::string& extra) {
   std::string s = fmt::format("pdamp {} {}", command, c.design_path);
   for (const std::string& o : c.sets) s += fmt::format(" --set '{}'", o);

@@ -101,6 +101,12 @@ void check_output(const std::string& option, const std::string& path);
 void check_outputs(const std::string& design_path,
                    const std::vector<std::pair<std::string, std::string>>& outputs);
 
+// Checks that an output folder given by `option` (e.g. "--vtk") can be made: absent or empty, in a
+// writable directory (exec/output.h check_new_folder), and not the folder of any of `files` (the
+// other outputs, which would be in it when it is renamed into place). Throws UsageError.
+void check_output_folder(const std::string& option, const std::string& path,
+                         const std::vector<std::pair<std::string, std::string>>& files);
+
 // The command line that reproduces a run, for reports.
 std::string reproduce_line(const std::string& command, const Common& c, const std::string& extra = "");
 

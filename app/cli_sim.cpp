@@ -22,6 +22,7 @@
 #include "exec/limits.h"
 #include "exec/output.h"
 #include "exec/runner.h"
+#include "report/vtk.h"
 #include "sim/response.h"
 #include "sim/run.h"
 
@@ -72,8 +73,8 @@ json design_facts(const Design& d, double sigma0_max) {
 struct SimArgs {
   Common common;
   std::optional<double> frequency;
-  std::string trace, dump;
-  long trace_every = 0, dump_every = 0;  // 0: the default; the option itself takes >= 1 only
+  std::string trace, dump, vtk;
+  long trace_every = 0, dump_every = 0, vtk_every = 0;  // 0: the default; the option itself takes >= 1 only
 };
 
 struct SweepArgs {
@@ -114,10 +115,12 @@ int run_simulate(SimArgs& a) {
                                  d.excitation.band_lo, d.excitation.band_hi, f));
   // Output paths are checked before any file is opened, so a bad second path leaves no first file.
   check_outputs(a.common.design_path, {{"--trace", a.trace}, {"--dump", a.dump}});
+  check_output_folder("--vtk", a.vtk, {{"--trace", a.trace}, {"--dump", a.dump}});
   check_limits(a.common, d, {f});  // before compile_model allocates anything
   const Model m = naming_design(d, [&] { return compile_model(d, f); });
 
   std::unique_ptr<AtomicFile> trace, dump;
+  std::unique_ptr<opt::VtkSeries> vtk;
   RunControl ctl;
   ctl.stop = &stop_flag();
   if (!a.trace.empty()) {
@@ -145,13 +148,18 @@ int run_simulate(SimArgs& a) {
                               s.vel[i].z(), mm.radius[i]);
          }});
   }
+  if (!a.vtk.empty()) {
+    vtk = std::make_unique<opt::VtkSeries>(a.vtk);
+    const long every = a.vtk_every > 0 ? a.vtk_every : std::max<long>(1, m.steps_per_period / 20);
+    ctl.watchers.push_back({every, [&v = *vtk](const Model& mm, const State& s) { v.frame(mm, s); }});
+  }
   if (stderr_is_terminal()) ctl.progress = [](double x) { progress_line(x, "simulate"); };
 
   const int nrep = d.simulation.replicates;
   ParallelOptions po;
   po.threads = a.common.threads;
   po.stop = &stop_flag();
-  po.first = &ctl;  // trace and dump follow the first replicate
+  po.first = &ctl;  // trace, dump and VTK frames follow the first replicate
   std::atomic<int> finished{0};
   po.progress = [&finished](int done, int) { finished.store(done); };
   const Deadline deadline(time_limit, stop_flag());
@@ -162,13 +170,15 @@ int run_simulate(SimArgs& a) {
     if (!stop_flag().load()) throw;
   }
   if (!result) {
-    // The trace and dump temporaries go with their AtomicFiles: nothing is written.
+    // The trace and dump temporaries go with their AtomicFiles, the VTK frames with their
+    // folder: nothing is written.
     const Stopped st = stop_reason(deadline);
     fmt::print(stderr, "pdamp: simulate {}: {} of {} replicate run(s) finished; nothing written\n", st.why,
                std::min(finished.load(), nrep), nrep);
     return st.code;
   }
   const FrequencyResult& fr = *result;
+  if (vtk) vtk->commit();  // first: the one rename that can be refused (files put in the folder meanwhile)
   if (trace) trace->commit();
   if (dump) dump->commit();
   std::int64_t steps_run = 0, steps_flown = 0, steps_coarse = 0, coarse_rejected = 0;
@@ -442,6 +452,13 @@ void add_sim_commands(CLI::App& app, std::vector<std::function<int()>>& runners,
       ->check(CLI::Range(1L, 1000000000L));
   s->add_option("--dump", sim->dump, "Particle trajectories, LAMMPS text dump format")->check(nonempty);
   s->add_option("--dump-every", sim->dump_every, "Steps between dump frames (default: 20 per period)")
+      ->check(nonempty)
+      ->check(CLI::Range(1L, 1000000000L));
+  s->add_option("--vtk", sim->vtk,
+                "Particle frames for ParaView: a folder (absent or empty) of VTK .vtp files and .pvd "
+                "collections")
+      ->check(nonempty);
+  s->add_option("--vtk-every", sim->vtk_every, "Steps between VTK frames (default: 20 per period)")
       ->check(nonempty)
       ->check(CLI::Range(1L, 1000000000L));
   runners.push_back([s, sim] { return s->parsed() ? run_simulate(*sim) : -1; });

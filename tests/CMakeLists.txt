@@ -61,6 +61,28 @@ if(NOT PDAMP_TEST_FILES)
   add_test(NAME Install.TheInstalledBinaryFindsItsDataFromAnotherFolder
            COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/app/install_test.sh ${PROJECT_BINARY_DIR})
   set_tests_properties(Install.TheInstalledBinaryFindsItsDataFromAnotherFolder PROPERTIES LABELS unit TIMEOUT 300)
+
+  # simulate --vtk read back with VTK's own reader, as ParaView reads it: needs a python3 that
+  # imports vtk (Debian's python3-vtk9). The first python3 on PATH may be another one (pyenv).
+  set(PDAMP_VTK_PYTHON "" CACHE FILEPATH "python3 with the vtk module, for the --vtk test (empty: search)")
+  if(NOT PDAMP_VTK_PYTHON)
+    find_program(pdamp_python3 python3)
+    foreach(candidate ${pdamp_python3} /usr/bin/python3)
+      execute_process(COMMAND ${candidate} -c "import vtk, numpy" RESULT_VARIABLE pdamp_vtk_rc OUTPUT_QUIET ERROR_QUIET)
+      if(pdamp_vtk_rc EQUAL 0)
+        set(PDAMP_VTK_PYTHON ${candidate} CACHE FILEPATH "python3 with the vtk module, for the --vtk test" FORCE)
+        break()
+      endif()
+    endforeach()
+  endif()
+  if(PDAMP_VTK_PYTHON)
+    add_test(NAME Vtk.SimulateFramesReadBackWithVtk
+             COMMAND ${PDAMP_VTK_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/app/vtk_test.py $<TARGET_FILE:pdamp>
+                     ${PROJECT_SOURCE_DIR})
+    set_tests_properties(Vtk.SimulateFramesReadBackWithVtk PROPERTIES LABELS unit TIMEOUT 120)
+  else()
+    message(STATUS "No python3 with the vtk module (python3-vtk9): the --vtk read-back test is not registered")
+  endif()
 endif()
 
 if(PDAMP_FUZZ_REPLAY)

@@ -383,6 +383,35 @@ TEST(Cli, UnwritableOutputsWriteNothing) {
   EXPECT_FALSE(fs::exists(csv));
 }
 
+TEST(Cli, VtkFolderRefusals) {
+  // --vtk names a folder: absent or empty, never one with files, a file, or one that would hold
+  // another output of the run. (tests/app/vtk_test.py reads a run's frames back with VTK.)
+  expect_refused(quick("simulate", {"--vtk", "/nonexistent/frames"}),
+                 "--vtk: /nonexistent/frames: directory /nonexistent does not exist");
+  const fs::path file = scratch() / "a-file.txt", full = scratch() / "full", frames = scratch() / "frames";
+  std::ofstream(file) << "x";
+  fs::create_directory(full);
+  std::ofstream(full / "kept.txt") << "kept";
+  expect_refused(quick("simulate", {"--vtk", file.string()}),
+                 "--vtk: " + file.string() + ": exists and is not a folder");
+  expect_refused(quick("simulate", {"--vtk", full.string()}),
+                 "--vtk: " + full.string() + ": is a folder with files");
+  EXPECT_EQ(slurp(full / "kept.txt"), "kept");
+  fs::create_directory(frames);
+  expect_refused(quick("simulate", {"--vtk", frames.string(), "--dump", (frames / "run.dump").string()}),
+                 "would hold the --dump file");
+  EXPECT_TRUE(fs::is_empty(frames));
+  fs::remove_all(full);
+  fs::remove(file);
+  // An empty folder is taken and filled.
+  const Result r = pdamp(quick("simulate", {"--vtk", frames.string() + "/", "--vtk-every", "5000"}));
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_TRUE(fs::exists(frames / "particles.pvd"));
+  EXPECT_TRUE(fs::exists(frames / "container_000000.vtp"));
+  fs::remove_all(frames);
+  expect_refused(quick("simulate", {"--vtk-every", "0", "--vtk", frames.string()}), "--vtk-every");
+}
+
 TEST(Cli, UnknownSubcommandOrOption) {
   const Result r = pdamp({"simulatee", design("quickstart.json")});
   EXPECT_EQ(r.rc, 2);

@@ -219,6 +219,7 @@ TEST(Hostile, OutputPaths) {
     expect_refused(quick("sweep", {"--points", "2", "--csv", p}), "--csv");
     expect_refused(quick("simulate", {"--trace", p}), "--trace");
     expect_refused(quick("simulate", {"--dump", p}), "--dump");
+    expect_refused(quick("simulate", {"--vtk", p}), "--vtk");  // scratch() is a folder with files
   }
   // A read-only directory (root writes anyway, so only checked for other users).
   const fs::path ro = scratch() / "read-only";
