@@ -65,7 +65,7 @@ std::string one_line(const std::string& message) {
   return out;
 }
 
-Design load(const Common& c) {
+Design load(const Common& c, const nlohmann::json* design) {
   try {
     std::vector<Override> ov;
     for (const std::string& s : c.sets) ov.push_back(parse_override(s));
@@ -76,7 +76,7 @@ Design load(const Common& c) {
         throw UsageError(fmt::format("--seed: must be in [0, {}] (got {})", max_seed, *c.seed));
       ov.push_back({"simulation.seed", nlohmann::json(*c.seed)});
     }
-    return load_design(c.design_path, ov);
+    return design ? load_design_json(*design, c.design_path, ov) : load_design(c.design_path, ov);
   } catch (const DesignError& e) {
     // The reader quotes file names, keys and --set arguments as given; any of them may hold a
     // newline, and the promise is one line on stderr.

@@ -75,8 +75,9 @@ void check_limits(const Common& c, const Design& d, const std::vector<double>& f
 std::string one_line(const std::string& message);
 
 // Loads the design with --set and --seed applied. Throws DesignError (or UsageError for --seed),
-// its message on one line.
-Design load(const Common& c);
+// its message on one line. With `design`, that JSON is the design and c.design_path its name in
+// messages (the Python module's dicts).
+Design load(const Common& c, const nlohmann::json* design = nullptr);
 
 // Runs f(); a DesignError it throws that does not name the design file yet (one raised while
 // setting up a run, e.g. particles that cannot be placed) is rethrown with the file in front,

@@ -26,18 +26,6 @@ namespace {
 
 using namespace pdamp::opt;
 
-struct SearchArgs {
-  Common common;
-  std::string algorithm;
-  std::optional<int> max_evals;
-  std::optional<double> time_limit;
-  std::string report;
-  std::string pictures = "svg";
-  bool no_amplitude = false;
-  std::string checkpoint;
-  bool resume = false;
-};
-
 struct TradeArgs {
   SearchArgs search;
   std::vector<double> mass_ratios;
@@ -63,48 +51,6 @@ void add_search_options(CLI::App* sub, SearchArgs& a) {
       "finished simulations run again");
   sub->add_flag("--force", a.common.force,
                 "Run even when the search's estimated memory or particle-steps are over the limits");
-}
-
-// The search's work, estimated before its first evaluation: every evaluation at the largest
-// count's smallest diameter (smaller particles mean shorter contacts, so finer steps), in the
-// longest container, at the peak search's most frequencies, with the search's evaluations
-// shared over the counts as the search shares them when each count takes its share (an
-// evaluation of n balls costs n / N of one of N), and the confirmation and the margin scans at
-// the largest count. A search that could
-// not finish is refused up front (unless --force) rather than found out hours into it; the
-// estimate errs high, as a limit should.
-void check_search_limits(const Common& c, const Design& d, const SearchSpec& s) {
-  if (s.counts.empty()) return;
-  Design w = search_design(d, s);
-  const int n = s.counts.back();
-  w.particles.count = n;
-  if (s.material == Material::fixed) {
-    w.particles.diameter = diameter_for(w, s.mass_ratio, n, w.particles.density);
-  } else {
-    w.particles.diameter = s.diameter.lo;
-    w.particles.density = density_for(w, s.mass_ratio, n, s.diameter.lo);
-  }
-  w.container.length = s.length.hi;
-  if (w.container.shape == ContainerShape::cylinder) w.container.width = s.length.hi;
-  double search = 0;  // the search's evaluations, in evaluations of the largest count
-  int left = s.max_evals, remaining = static_cast<int>(s.counts.size());
-  for (int k : s.counts) {
-    const int share = std::max(1, left / std::max(1, remaining--));
-    left -= share;
-    search += share * static_cast<double>(k) / n;
-  }
-  const int evaluations =
-      static_cast<int>(std::ceil(search)) + s.confirm_candidates +
-      expected_scan_evaluations(s.robustness.max_evals) +
-      (s.robustness.amplitude ? expected_scan_evaluations(s.robustness.amplitude_evals) : 0);
-  const int per_evaluation =
-      s.peak.method == PeakMethod::model
-          ? s.peak.grid + 1 + s.peak.max_points
-          : s.peak.max_points + 2 + (s.peak.guard > 0 ? 2 : 0) + s.peak.sharp_budget(n);
-  w.source =
-      fmt::format("{} (the search's largest evaluation, N = {}, d = {:.4g} m, x {} evaluations of its cost)",
-                  d.source, n, w.particles.diameter, evaluations);
-  check_limits(c, w, band_frequencies(w, evaluations * per_evaluation));
 }
 
 // Where the runs go: this process's threads, behind a checkpoint when there is one. The
@@ -160,32 +106,6 @@ void finish_runs(Runs& r, bool stopped) {
     std::filesystem::remove(r.checkpoint);
 }
 
-// The design's search settings with the command line's on top. Throws DesignError/UsageError.
-SearchSpec spec_of(const Design& d, const SearchArgs& a) {
-  SearchSpec s = read_search_spec(d);
-  if (!a.algorithm.empty()) s.algorithm = parse_algorithm(a.algorithm, "--algorithm");
-  if (a.max_evals) {
-    if (*a.max_evals < 1)
-      throw UsageError(fmt::format("--max-evals: must be at least 1 (got {})", *a.max_evals));
-    s.max_evals = *a.max_evals;
-  }
-  if (a.time_limit) {
-    if (!(*a.time_limit >= 0))
-      throw UsageError(fmt::format("--time-limit: must be >= 0 seconds (got {})", *a.time_limit));
-    s.time_limit = *a.time_limit;
-  }
-  return s;
-}
-
-std::string extra_flags(const SearchArgs& a) {
-  std::string x;
-  if (!a.algorithm.empty()) x += fmt::format(" --algorithm {}", a.algorithm);
-  if (a.max_evals) x += fmt::format(" --max-evals {}", *a.max_evals);
-  if (a.time_limit) x += fmt::format(" --time-limit {}", *a.time_limit);
-  if (a.no_amplitude) x += " --no-amplitude";
-  return x.empty() ? x : x.substr(1);
-}
-
 // One status line on stderr, rewritten in place; only when stderr is a terminal.
 std::function<void(const HistoryEntry&, const OptimizeResult&)> progress_printer(const SearchSpec& s,
                                                                                  std::string prefix) {
@@ -216,7 +136,7 @@ int run_optimize(SearchArgs& a) {
   const SearchSpec s = spec_of(d, a);
   check_outputs(a.common.design_path, {{"--report", a.report}, {"--checkpoint", a.checkpoint}});
   check_search_limits(a.common, d, s);
-  std::unique_ptr<Runs> runs = make_runs(a, d, a.report, "optimize " + extra_flags(a));
+  std::unique_ptr<Runs> runs = make_runs(a, d, a.report, "optimize " + search_flags(a));
   RunOptions ro;
   ro.threads = a.common.threads;
   ro.stop = &stop_flag();
@@ -225,7 +145,7 @@ int run_optimize(SearchArgs& a) {
   ro.on_eval = progress_printer(s, "optimize: ");
   const OptimizeResult r = optimize_design(d, s, ro);
   end_progress();
-  const std::string repro = reproduce_line("optimize", a.common, extra_flags(a));
+  const std::string repro = reproduce_line("optimize", a.common, search_flags(a));
   if (a.common.json)
     print_json(result_json(r, repro));
   else
@@ -254,7 +174,7 @@ int run_trade(TradeArgs& t) {
   std::string list;
   for (double mu : t.mass_ratios) list += fmt::format("{}{}", list.empty() ? "" : ",", mu);
   std::unique_ptr<Runs> runs = make_runs(a, d, !t.csv.empty() ? t.csv : a.report,
-                                         fmt::format("trade --mass-ratios {} {}", list, extra_flags(a)));
+                                         fmt::format("trade --mass-ratios {} {}", list, search_flags(a)));
   auto spec_for = [&](double mu) {
     Design dm = d;
     dm.search["mass_ratio"] = mu;
@@ -278,7 +198,7 @@ int run_trade(TradeArgs& t) {
     inner = progress_printer(base, fmt::format("trade mu={:.4g} ({}/{}): ", mu, k + 1, n));
   });
   end_progress();
-  const std::string ex = extra_flags(a);
+  const std::string ex = search_flags(a);
   const std::string repro =
       reproduce_line("trade", a.common, fmt::format("--mass-ratios {}{}{}", list, ex.empty() ? "" : " ", ex));
   if (a.common.json)
@@ -378,6 +298,74 @@ int run_scan(ScanArgs& a) {
 }
 
 }  // namespace
+
+// The search's work, estimated before its first evaluation: every evaluation at the largest
+// count's smallest diameter (smaller particles mean shorter contacts, so finer steps), in the
+// longest container, at the peak search's most frequencies, with the search's evaluations
+// shared over the counts as the search shares them when each count takes its share (an
+// evaluation of n balls costs n / N of one of N), and the confirmation and the margin scans at
+// the largest count. A search that could
+// not finish is refused up front (unless --force) rather than found out hours into it; the
+// estimate errs high, as a limit should.
+void check_search_limits(const Common& c, const Design& d, const SearchSpec& s) {
+  if (s.counts.empty()) return;
+  Design w = search_design(d, s);
+  const int n = s.counts.back();
+  w.particles.count = n;
+  if (s.material == Material::fixed) {
+    w.particles.diameter = diameter_for(w, s.mass_ratio, n, w.particles.density);
+  } else {
+    w.particles.diameter = s.diameter.lo;
+    w.particles.density = density_for(w, s.mass_ratio, n, s.diameter.lo);
+  }
+  w.container.length = s.length.hi;
+  if (w.container.shape == ContainerShape::cylinder) w.container.width = s.length.hi;
+  double search = 0;  // the search's evaluations, in evaluations of the largest count
+  int left = s.max_evals, remaining = static_cast<int>(s.counts.size());
+  for (int k : s.counts) {
+    const int share = std::max(1, left / std::max(1, remaining--));
+    left -= share;
+    search += share * static_cast<double>(k) / n;
+  }
+  const int evaluations =
+      static_cast<int>(std::ceil(search)) + s.confirm_candidates +
+      expected_scan_evaluations(s.robustness.max_evals) +
+      (s.robustness.amplitude ? expected_scan_evaluations(s.robustness.amplitude_evals) : 0);
+  const int per_evaluation =
+      s.peak.method == PeakMethod::model
+          ? s.peak.grid + 1 + s.peak.max_points
+          : s.peak.max_points + 2 + (s.peak.guard > 0 ? 2 : 0) + s.peak.sharp_budget(n);
+  w.source =
+      fmt::format("{} (the search's largest evaluation, N = {}, d = {:.4g} m, x {} evaluations of its cost)",
+                  d.source, n, w.particles.diameter, evaluations);
+  check_limits(c, w, band_frequencies(w, evaluations * per_evaluation));
+}
+
+// The design's search settings with the command line's on top. Throws DesignError/UsageError.
+SearchSpec spec_of(const Design& d, const SearchArgs& a) {
+  SearchSpec s = read_search_spec(d);
+  if (!a.algorithm.empty()) s.algorithm = parse_algorithm(a.algorithm, "--algorithm");
+  if (a.max_evals) {
+    if (*a.max_evals < 1)
+      throw UsageError(fmt::format("--max-evals: must be at least 1 (got {})", *a.max_evals));
+    s.max_evals = *a.max_evals;
+  }
+  if (a.time_limit) {
+    if (!(*a.time_limit >= 0))
+      throw UsageError(fmt::format("--time-limit: must be >= 0 seconds (got {})", *a.time_limit));
+    s.time_limit = *a.time_limit;
+  }
+  return s;
+}
+
+std::string search_flags(const SearchArgs& a) {
+  std::string x;
+  if (!a.algorithm.empty()) x += fmt::format(" --algorithm {}", a.algorithm);
+  if (a.max_evals) x += fmt::format(" --max-evals {}", *a.max_evals);
+  if (a.time_limit) x += fmt::format(" --time-limit {}", *a.time_limit);
+  if (a.no_amplitude) x += " --no-amplitude";
+  return x.empty() ? x : x.substr(1);
+}
 
 void add_optimize_commands(CLI::App& app, std::vector<std::function<int()>>& runners,
                            const RunnerFactory& runner_factory) {

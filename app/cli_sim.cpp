@@ -100,18 +100,28 @@ void progress_line(double fraction, const char* what) {
   if (fraction >= 1) fmt::print(stderr, "\n");
 }
 
+// The steps of a frequency's runs, summed over its replicates.
+struct Steps {
+  std::int64_t run = 0, flown = 0, coarse = 0, coarse_rejected = 0;
+  double window_periods = 0;  // the replicates' mean
+};
+Steps steps_of(const FrequencyResult& fr) {
+  Steps st;
+  for (const RunResult& r : fr.replicates) {
+    st.run += r.steps;
+    st.flown += r.flown_steps;
+    st.coarse += r.coarse_steps;
+    st.coarse_rejected += r.coarse_rejected;
+    st.window_periods += r.window_periods / static_cast<double>(fr.replicates.size());
+  }
+  return st;
+}
+
 int run_simulate(SimArgs& a) {
   const double time_limit = time_limit_seconds(a.common);
   Design d = load(a.common);
   const double fn = d.structure.natural_frequency;
-  const BandPeak peak = sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, fn,
-                                          d.structure.damping_ratio, d.excitation.amplitude);
-  const double f = a.frequency.value_or(peak.frequency);
-  if (!std::isfinite(f) || f <= 0)
-    throw UsageError(fmt::format("--frequency: must be a positive frequency in Hz (got {})", f));
-  if (f < d.excitation.band_lo * (1 - 1e-12) || f > d.excitation.band_hi * (1 + 1e-12))
-    throw UsageError(fmt::format("--frequency: must lie in the design's band [{:.6g}, {:.6g}] Hz (got {})",
-                                 d.excitation.band_lo, d.excitation.band_hi, f));
+  const double f = simulate_frequency(d, a.frequency);
   // Output paths are checked before any file is opened, so a bad second path leaves no first file.
   check_outputs(a.common.design_path, {{"--trace", a.trace}, {"--dump", a.dump}});
   check_limits(a.common, d, {f});  // before compile_model allocates anything
@@ -171,65 +181,13 @@ int run_simulate(SimArgs& a) {
   const FrequencyResult& fr = *result;
   if (trace) trace->commit();
   if (dump) dump->commit();
-  std::int64_t steps_run = 0, steps_flown = 0, steps_coarse = 0, coarse_rejected = 0;
-  double window_periods = 0;
-  for (const RunResult& r : fr.replicates) {
-    steps_run += r.steps;
-    steps_flown += r.flown_steps;
-    steps_coarse += r.coarse_steps;
-    coarse_rejected += r.coarse_rejected;
-    window_periods += r.window_periods / static_cast<double>(fr.replicates.size());
-  }
+  const Steps st = steps_of(fr);
+  const std::int64_t steps_run = st.run, steps_flown = st.flown, steps_coarse = st.coarse,
+                     coarse_rejected = st.coarse_rejected;
   const double s0 = sigma_x0(f, fn, d.structure.damping_ratio, d.excitation.amplitude);
   const std::string repro = reproduce_line("simulate", a.common, fmt::format("--frequency {}", f));
   if (a.common.json) {
-    json j = {{"design", d.name},
-              {"frequency_hz", f},
-              {"sigma_x", fr.sigma_x},
-              {"sigma_x_stderr", fr.sigma_x_stderr},
-              {"sigma_x0", s0},
-              {"ratio", ratio_json(fr.sigma_x, s0)},
-              {"eme", fr.eme},
-              {"impacts", impacts_json(fr.impacts)},
-              {"energy_balance_error", fr.energy_balance_error},
-              {"max_overlap_ratio", fr.max_overlap},
-              {"replicates", nrep},
-              {"dt", m.dt},
-              {"steps", steps_run},
-              {"flown_steps", steps_flown},
-              {"coarse_steps", steps_coarse},
-              {"coarse_rejected", coarse_rejected},
-              {"window_periods", window_periods},
-              {"settled", fr.unsettled == 0},
-              {"unsettled_runs", fr.unsettled},
-              {"stderr_basis", stderr_basis(nrep)},
-              {"reproduce", repro}};
-    json seeds = json::array(), energy = json::array(), runs = json::array();
-    for (const RunResult& r : fr.replicates) {
-      seeds.push_back(r.seed);
-      // Per seed: the spread over seeds is part of the answer (docs/model.md section 3), and the batch
-      // sigmas show whether the within-run error sees the fluctuations the seeds do.
-      runs.push_back({{"seed", r.seed},
-                      {"sigma_x", r.sigma_x},
-                      {"sigma_x_stderr", r.sigma_x_stderr},
-                      {"window_periods", r.window_periods},
-                      {"settled", r.settled},
-                      {"settle_periods", r.settle_periods},
-                      {"flown_steps", r.flown_steps},
-                      {"coarse_steps", r.coarse_steps},
-                      {"batch_sigma", r.batch_sigma}});
-      energy.push_back({{"base_work", r.energy.base_work},
-                        {"structure_damping", r.energy.structure_damping},
-                        {"contact_damping", r.energy.contact_damping},
-                        {"friction", r.energy.friction},
-                        {"stored_change", r.energy.stored_change},
-                        {"closing_error", r.energy.closing_error()}});
-    }
-    j["seeds"] = seeds;
-    j["energy"] = energy;
-    j["runs"] = runs;
-    j.update(design_facts(d, peak.sigma));
-    print_json(j);
+    print_json(simulate_json(d, m, fr, repro));
   } else {
     fmt::print("{} at {:.4g} Hz ({} replicate{}, dt {:.3g} s, {} steps each)\n", d.name, f, nrep,
                nrep > 1 ? "s" : "", m.dt, m.total_steps);
@@ -272,9 +230,7 @@ std::string sweep_identity(const Design& d, int points) {
 int run_sweep(SweepArgs& a) {
   const double time_limit = time_limit_seconds(a.common);
   Design d = load(a.common);
-  const int points = a.points.value_or(d.simulation.points);
-  if (points < 1 || points > 10000)
-    throw UsageError(fmt::format("--points: must be in [1, 10000] (got {})", points));
+  const int points = sweep_points(d, a.points);
   if (a.resume && a.csv.empty())
     throw UsageError("--resume: needs --csv FILE; the checkpoint is kept beside it");
   const std::string ckpt = a.csv.empty() ? "" : a.csv + ".checkpoint";
@@ -372,32 +328,7 @@ int run_sweep(SweepArgs& a) {
   int unsettled = 0;
   for (const FrequencyResult& p : s.points) unsettled += p.unsettled;
   if (a.common.json) {
-    json pts = json::array();
-    for (const FrequencyResult& p : s.points)
-      pts.push_back({{"frequency_hz", p.frequency},
-                     {"sigma_x", p.sigma_x},
-                     {"sigma_x_stderr", p.sigma_x_stderr},
-                     {"sigma_x0", p.sigma_x0},
-                     {"ratio", ratio_json(p.sigma_x, p.sigma_x0)},
-                     {"eme", p.eme},
-                     {"impacts", impacts_json(p.impacts)},
-                     {"energy_balance_error", p.energy_balance_error},
-                     {"settled", p.unsettled == 0}});
-    json j = {{"design", d.name},
-              {"ratio", s.sigma_x0_max > 0 ? json(s.ratio) : json(nullptr)},
-              {"ratio_stderr", s.sigma_x0_max > 0 ? json(s.ratio_stderr) : json(nullptr)},
-              {"peak_frequency_hz", s.peak_frequency},
-              {"settled", unsettled == 0},
-              {"sigma_x0_max", s.sigma_x0_max},
-              {"sigma_x0_peak_frequency_hz", s.sigma_x0_peak_frequency},
-              {"points", pts},
-              {"replicates", d.simulation.replicates},
-              {"stderr_basis", stderr_basis(d.simulation.replicates)},
-              {"seed", d.simulation.seed},
-              {"wall_seconds", s.wall_seconds},
-              {"reproduce", repro}};
-    j.update(design_facts(d, s.sigma_x0_max));
-    print_json(j);
+    print_json(sweep_json(d, s, repro));
   } else {
     fmt::print("{}: sweep of {} points over [{:.4g}, {:.4g}] Hz, {} replicate(s) each\n", d.name, points,
                d.excitation.band_lo, d.excitation.band_hi, d.simulation.replicates);
@@ -425,6 +356,114 @@ int run_sweep(SweepArgs& a) {
 }
 
 }  // namespace
+
+double simulate_frequency(const Design& d, std::optional<double> frequency) {
+  const BandPeak peak =
+      sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
+                        d.structure.damping_ratio, d.excitation.amplitude);
+  const double f = frequency.value_or(peak.frequency);
+  if (!std::isfinite(f) || f <= 0)
+    throw UsageError(fmt::format("--frequency: must be a positive frequency in Hz (got {})", f));
+  if (f < d.excitation.band_lo * (1 - 1e-12) || f > d.excitation.band_hi * (1 + 1e-12))
+    throw UsageError(fmt::format("--frequency: must lie in the design's band [{:.6g}, {:.6g}] Hz (got {})",
+                                 d.excitation.band_lo, d.excitation.band_hi, f));
+  return f;
+}
+
+int sweep_points(const Design& d, std::optional<int> points) {
+  const int n = points.value_or(d.simulation.points);
+  if (n < 1 || n > 10000) throw UsageError(fmt::format("--points: must be in [1, 10000] (got {})", n));
+  return n;
+}
+
+json simulate_json(const Design& d, const Model& m, const FrequencyResult& fr, const std::string& repro) {
+  const double f = fr.frequency;
+  const double s0 =
+      sigma_x0(f, d.structure.natural_frequency, d.structure.damping_ratio, d.excitation.amplitude);
+  const BandPeak peak =
+      sigma_x0_band_max(d.excitation.band_lo, d.excitation.band_hi, d.structure.natural_frequency,
+                        d.structure.damping_ratio, d.excitation.amplitude);
+  const int nrep = d.simulation.replicates;
+  const Steps st = steps_of(fr);
+  json j = {{"design", d.name},
+            {"frequency_hz", f},
+            {"sigma_x", fr.sigma_x},
+            {"sigma_x_stderr", fr.sigma_x_stderr},
+            {"sigma_x0", s0},
+            {"ratio", ratio_json(fr.sigma_x, s0)},
+            {"eme", fr.eme},
+            {"impacts", impacts_json(fr.impacts)},
+            {"energy_balance_error", fr.energy_balance_error},
+            {"max_overlap_ratio", fr.max_overlap},
+            {"replicates", nrep},
+            {"dt", m.dt},
+            {"steps", st.run},
+            {"flown_steps", st.flown},
+            {"coarse_steps", st.coarse},
+            {"coarse_rejected", st.coarse_rejected},
+            {"window_periods", st.window_periods},
+            {"settled", fr.unsettled == 0},
+            {"unsettled_runs", fr.unsettled},
+            {"stderr_basis", stderr_basis(nrep)},
+            {"reproduce", repro}};
+  json seeds = json::array(), energy = json::array(), runs = json::array();
+  for (const RunResult& r : fr.replicates) {
+    seeds.push_back(r.seed);
+    // Per seed: the spread over seeds is part of the answer (docs/model.md section 3), and the batch
+    // sigmas show whether the within-run error sees the fluctuations the seeds do.
+    runs.push_back({{"seed", r.seed},
+                    {"sigma_x", r.sigma_x},
+                    {"sigma_x_stderr", r.sigma_x_stderr},
+                    {"window_periods", r.window_periods},
+                    {"settled", r.settled},
+                    {"settle_periods", r.settle_periods},
+                    {"flown_steps", r.flown_steps},
+                    {"coarse_steps", r.coarse_steps},
+                    {"batch_sigma", r.batch_sigma}});
+    energy.push_back({{"base_work", r.energy.base_work},
+                      {"structure_damping", r.energy.structure_damping},
+                      {"contact_damping", r.energy.contact_damping},
+                      {"friction", r.energy.friction},
+                      {"stored_change", r.energy.stored_change},
+                      {"closing_error", r.energy.closing_error()}});
+  }
+  j["seeds"] = seeds;
+  j["energy"] = energy;
+  j["runs"] = runs;
+  j.update(design_facts(d, peak.sigma));
+  return j;
+}
+
+json sweep_json(const Design& d, const SweepResult& s, const std::string& repro) {
+  int unsettled = 0;
+  for (const FrequencyResult& p : s.points) unsettled += p.unsettled;
+  json pts = json::array();
+  for (const FrequencyResult& p : s.points)
+    pts.push_back({{"frequency_hz", p.frequency},
+                   {"sigma_x", p.sigma_x},
+                   {"sigma_x_stderr", p.sigma_x_stderr},
+                   {"sigma_x0", p.sigma_x0},
+                   {"ratio", ratio_json(p.sigma_x, p.sigma_x0)},
+                   {"eme", p.eme},
+                   {"impacts", impacts_json(p.impacts)},
+                   {"energy_balance_error", p.energy_balance_error},
+                   {"settled", p.unsettled == 0}});
+  json j = {{"design", d.name},
+            {"ratio", s.sigma_x0_max > 0 ? json(s.ratio) : json(nullptr)},
+            {"ratio_stderr", s.sigma_x0_max > 0 ? json(s.ratio_stderr) : json(nullptr)},
+            {"peak_frequency_hz", s.peak_frequency},
+            {"settled", unsettled == 0},
+            {"sigma_x0_max", s.sigma_x0_max},
+            {"sigma_x0_peak_frequency_hz", s.sigma_x0_peak_frequency},
+            {"points", pts},
+            {"replicates", d.simulation.replicates},
+            {"stderr_basis", stderr_basis(d.simulation.replicates)},
+            {"seed", d.simulation.seed},
+            {"wall_seconds", s.wall_seconds},
+            {"reproduce", repro}};
+  j.update(design_facts(d, s.sigma_x0_max));
+  return j;
+}
 
 void add_sim_commands(CLI::App& app, std::vector<std::function<int()>>& runners,
                       const RunnerFactory& runner_factory) {

@@ -36,15 +36,6 @@ using nlohmann::json;
 using namespace pdamp::opt;
 namespace fs = std::filesystem;
 
-struct StudyArgs {
-  Common common;
-  std::vector<std::string> vary;
-  std::string mass_by;
-  std::string csv;
-  bool resume = false;
-  std::string plot, plot_eme, plot_impacts, plot_filling, plot_min, plot_x;
-};
-
 // What a study file says; the design path resolved against the file's folder.
 struct StudyFile {
   std::string design;
@@ -96,58 +87,6 @@ std::optional<StudyFile> read_study_file(const std::string& path) {
   return f;
 }
 
-Study build_study(const StudyArgs& a, std::string& plot_x) {
-  std::string design_path = a.common.design_path;
-  std::vector<std::string> sets, vary = a.vary;
-  std::string mass_by = a.mass_by;
-  if (std::optional<StudyFile> f = read_study_file(a.common.design_path)) {
-    design_path = f->design;
-    sets = f->sets;
-    if (vary.empty()) vary = f->vary;
-    if (mass_by.empty()) mass_by = f->mass_by;
-    if (plot_x.empty()) plot_x = f->plot_x;
-  }
-  sets.insert(sets.end(), a.common.sets.begin(), a.common.sets.end());
-  std::vector<Override> plain;
-  std::vector<FieldValues> fixed;
-  for (const std::string& s : sets) {
-    Override o = parse_override(s);
-    if (derived_of(o.path) == Derived::none) {
-      plain.push_back(o);
-      continue;
-    }
-    if (!o.value.is_number())
-      throw UsageError(fmt::format("--set {}: must be a number (got {})", o.path, o.value.dump()));
-    FieldValues fv;
-    fv.name = o.path;
-    fv.derived = derived_of(o.path);
-    fv.values = {o.value.get<double>()};
-    fixed.push_back(fv);
-  }
-  if (a.common.seed) plain.push_back({"simulation.seed", json(*a.common.seed)});
-  Design base = load_design(design_path, plain);
-  if (vary.empty())
-    throw UsageError("--vary: give one or two fields to vary, NAME=FROM:TO:COUNT or NAME=V1,V2,...");
-  try {
-    std::vector<FieldValues> axes;
-    for (const std::string& v : vary) {
-      const std::string name = v.substr(0, v.find('='));
-      axes.push_back(parse_vary(v, integer_path(base.raw, name)));
-    }
-    return naming_design(base,
-                         [&] { return make_study(base, fixed, axes, parse_mass_by(mass_by, "--mass-by")); });
-  } catch (const StudyError& e) {
-    throw UsageError(e.what());
-  }
-}
-
-std::string extra_flags(const StudyArgs& a) {
-  std::string x;
-  for (const std::string& v : a.vary) x += fmt::format(" --vary '{}'", v);
-  if (!a.mass_by.empty()) x += " --mass-by " + a.mass_by;
-  return x.empty() ? x : x.substr(1);
-}
-
 int run_study_command(StudyArgs& a) {
   std::string plot_x = a.plot_x;
   const Study s = build_study(a, plot_x);
@@ -163,18 +102,7 @@ int run_study_command(StudyArgs& a) {
   if (!a.plot_min.empty() && s.vary.size() < 2)
     throw UsageError("--plot-min: the smallest R over the first field needs a second --vary field");
 
-  // Every point's run, estimated before any runs: one over the limits stops the study here
-  // (unless --force), not after hours of the others.
-  for (const std::vector<double>& values : grid(s)) {
-    Design d;
-    try {
-      d = point_design(s, values);
-    } catch (const DesignError&) {
-      continue;  // refused as a point by the study itself
-    }
-    check_limits(a.common, d,
-                 band_frequencies(d, s.peak.max_points + 2 + s.peak.sharp_budget(d.particles.count)));
-  }
+  check_study_limits(a.common, s);
   const double time_limit = time_limit_seconds(a.common);
 
   StudyOptions o;
@@ -219,7 +147,7 @@ int run_study_command(StudyArgs& a) {
                                            one_line(checkpoint)));
     return 130;
   }
-  const std::string repro = reproduce_line("study", a.common, extra_flags(a));
+  const std::string repro = reproduce_line("study", a.common, study_flags(a));
   if (a.common.json)
     print_json(study_json(s, r, repro));
   else
@@ -239,6 +167,72 @@ int run_study_command(StudyArgs& a) {
 }
 
 }  // namespace
+
+void check_study_limits(const Common& c, const Study& s) {
+  for (const std::vector<double>& values : grid(s)) {
+    Design d;
+    try {
+      d = point_design(s, values);
+    } catch (const DesignError&) {
+      continue;  // refused as a point by the study itself
+    }
+    check_limits(c, d, band_frequencies(d, s.peak.max_points + 2 + s.peak.sharp_budget(d.particles.count)));
+  }
+}
+
+Study build_study(const StudyArgs& a, std::string& plot_x, const nlohmann::json* design) {
+  std::string design_path = a.common.design_path;
+  std::vector<std::string> sets, vary = a.vary;
+  std::string mass_by = a.mass_by;
+  std::optional<StudyFile> f;
+  if (!design) f = read_study_file(a.common.design_path);
+  if (f) {
+    design_path = f->design;
+    sets = f->sets;
+    if (vary.empty()) vary = f->vary;
+    if (mass_by.empty()) mass_by = f->mass_by;
+    if (plot_x.empty()) plot_x = f->plot_x;
+  }
+  sets.insert(sets.end(), a.common.sets.begin(), a.common.sets.end());
+  std::vector<Override> plain;
+  std::vector<FieldValues> fixed;
+  for (const std::string& s : sets) {
+    Override o = parse_override(s);
+    if (derived_of(o.path) == Derived::none) {
+      plain.push_back(o);
+      continue;
+    }
+    if (!o.value.is_number())
+      throw UsageError(fmt::format("--set {}: must be a number (got {})", o.path, o.value.dump()));
+    FieldValues fv;
+    fv.name = o.path;
+    fv.derived = derived_of(o.path);
+    fv.values = {o.value.get<double>()};
+    fixed.push_back(fv);
+  }
+  if (a.common.seed) plain.push_back({"simulation.seed", json(*a.common.seed)});
+  Design base = design ? load_design_json(*design, design_path, plain) : load_design(design_path, plain);
+  if (vary.empty())
+    throw UsageError("--vary: give one or two fields to vary, NAME=FROM:TO:COUNT or NAME=V1,V2,...");
+  try {
+    std::vector<FieldValues> axes;
+    for (const std::string& v : vary) {
+      const std::string name = v.substr(0, v.find('='));
+      axes.push_back(parse_vary(v, integer_path(base.raw, name)));
+    }
+    return naming_design(base,
+                         [&] { return make_study(base, fixed, axes, parse_mass_by(mass_by, "--mass-by")); });
+  } catch (const StudyError& e) {
+    throw UsageError(e.what());
+  }
+}
+
+std::string study_flags(const StudyArgs& a) {
+  std::string x;
+  for (const std::string& v : a.vary) x += fmt::format(" --vary '{}'", v);
+  if (!a.mass_by.empty()) x += " --mass-by " + a.mass_by;
+  return x.empty() ? x : x.substr(1);
+}
 
 void add_study_commands(CLI::App& app, std::vector<std::function<int()>>& runners,
                         const RunnerFactory& runner_factory) {

@@ -548,10 +548,13 @@ Design load_design(const std::string& path, const std::vector<Override>& overrid
     throw DesignError(fmt::format("{}: is a directory, not a design file", path));
   std::ifstream in(path, std::ios::binary);
   if (!in) throw DesignError(fmt::format("{}: cannot open design file (not readable)", path));
-  json j = parse_strict(in, path);
+  return load_design_json(parse_strict(in, path), path, overrides);
+}
+
+Design load_design_json(nlohmann::json j, const std::string& source, const std::vector<Override>& overrides) {
   try {
-    apply_overrides(j, overrides, path);
-    return design_from_json(j, path);
+    apply_overrides(j, overrides, source);
+    return design_from_json(j, source);
   } catch (const DesignError& e) {
     // Name the override that put the bad value there, the last one that touched the path.
     for (auto it = overrides.rbegin(); it != overrides.rend(); ++it)

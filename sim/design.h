@@ -178,6 +178,9 @@ nlohmann::json design_to_json(const Design& d);
 // key inside one object is rejected (JSON parsers would silently keep the last one). An error
 // at a path an override wrote says so: "... (got 9) [set by --set particles.cout]".
 Design load_design(const std::string& path, const std::vector<Override>& overrides = {});
+// The same for a design given as JSON (a Python dict), `source` naming it in messages.
+Design load_design_json(nlohmann::json j, const std::string& source,
+                        const std::vector<Override>& overrides = {});
 
 // Derived quantities used by several commands.
 double particle_mass(const Design& d);        // one particle [kg]
