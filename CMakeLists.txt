@@ -47,6 +47,44 @@ find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(NLOPT REQUIRED IMPORTED_TARGET nlopt)
 
+# The Python module (python/, `import pdamp`): on by default where Python 3's headers, numpy and
+# pybind11 are found (Debian: python3-dev, python3-numpy, pybind11-dev), off in the sanitizer and
+# fuzz builds, whose instrumented code a plain python3 cannot load. pybind11 is looked for only
+# after Python: without it, pybind11's own fallback search fails the configure.
+set(pdamp_python_default OFF)
+set(pdamp_python_why "")
+if(PDAMP_SANITIZE OR PDAMP_FUZZ)
+  set(pdamp_python_why "a sanitizer or fuzz build")
+else()
+  find_package(Python3 COMPONENTS Interpreter Development.Module NumPy QUIET)
+  if(NOT Python3_FOUND)
+    set(pdamp_python_why "no python3 with headers and numpy at ${Python3_EXECUTABLE} (-DPython3_EXECUTABLE=/usr/bin/python3 names Debian's)")
+  else()
+    find_package(pybind11 2.6 CONFIG QUIET)
+    if(pybind11_FOUND)
+      set(pdamp_python_default ON)
+    else()
+      set(pdamp_python_why "pybind11 not found (Debian: pybind11-dev)")
+    endif()
+  endif()
+endif()
+option(PDAMP_PYTHON "Build the Python module (python/, pybind11)" ${pdamp_python_default})
+if(PDAMP_PYTHON)
+  if(NOT Python3_FOUND OR NOT pybind11_FOUND)
+    message(FATAL_ERROR "PDAMP_PYTHON is on, but ${pdamp_python_why}")
+  endif()
+  message(STATUS "PDAMP_PYTHON ON: the module for ${Python3_EXECUTABLE} ${Python3_VERSION}")
+  # A Python extension is a shared object: the static libraries it links need position-independent
+  # code. -fno-semantic-interposition spares the simulator's loops what -fPIC alone costs: a file's
+  # global functions stay inlinable within it, as nothing interposes them.
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+  add_compile_options(-fno-semantic-interposition)
+elseif(pdamp_python_why)
+  message(STATUS "PDAMP_PYTHON OFF: ${pdamp_python_why}")
+else()
+  message(STATUS "PDAMP_PYTHON OFF")
+endif()
+
 add_library(pdamp_warnings INTERFACE)
 target_compile_options(pdamp_warnings INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${PDAMP_WERROR}>:-Werror>)
 
@@ -58,6 +96,9 @@ add_subdirectory(optimize)
 add_subdirectory(report)
 add_subdirectory(bench)
 add_subdirectory(app)
+if(PDAMP_PYTHON)
+  add_subdirectory(python)
+endif()
 
 # Installed: the binary, and under share/pdamp the designs, the studies and the bench's scenes,
 # references and peer inputs, which an installed pdamp finds beside its bin/ folder.

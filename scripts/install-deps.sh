@@ -3,10 +3,11 @@
 # --mpi also installs Open MPI for the MPI build (cmake -DPDAMP_MPI=ON; .ci/run's MPI stage).
 set -euo pipefail
 # clang-14 and libclang-rt-14-dev: the libFuzzer targets (tests/fuzz, CMakePresets.json "fuzz");
-# the sanitizer builds use GCC's own runtimes, which build-essential brings.
+# the sanitizer builds use GCC's own runtimes, which build-essential brings. pybind11-dev,
+# python3-dev and python3-numpy: the Python module (python/, docs/python.md).
 pkgs=(build-essential cmake pkg-config libeigen3-dev nlohmann-json3-dev libgtest-dev libgmock-dev
       libcli11-dev libfmt-dev libnlopt-cxx-dev libbenchmark-dev gnuplot-nox clang-14 libclang-rt-14-dev
-      clang-format-14)
+      clang-format-14 pybind11-dev python3-dev python3-numpy)
 # libopenmpi-dev brings mpirun (openmpi-bin); named too, because the tests run it.
 [ "${1:-}" = "--mpi" ] && pkgs+=(libopenmpi-dev openmpi-bin)
 missing=()

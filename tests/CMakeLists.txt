@@ -63,6 +63,14 @@ if(NOT PDAMP_TEST_FILES)
   set_tests_properties(Install.TheInstalledBinaryFindsItsDataFromAnotherFolder PROPERTIES LABELS unit TIMEOUT 300)
 endif()
 
+# The Python module (python/) from the python3 it was built for, beside the command line it must
+# agree with.
+if(PDAMP_PYTHON AND NOT PDAMP_TEST_FILES)
+  add_test(NAME Python.TheModuleDrivesTheLibrariesAsTheCliDoes COMMAND ${Python3_EXECUTABLE} -B ${CMAKE_CURRENT_SOURCE_DIR}/python/test_module.py)
+  set_tests_properties(Python.TheModuleDrivesTheLibrariesAsTheCliDoes PROPERTIES LABELS unit TIMEOUT 300
+                       ENVIRONMENT "PYTHONPATH=$<TARGET_FILE_DIR:pdamp_python>;PDAMP_BINARY=$<TARGET_FILE:pdamp>")
+endif()
+
 if(PDAMP_FUZZ_REPLAY)
   add_subdirectory(fuzz)
 endif()
