@@ -62,19 +62,25 @@ if(NOT PDAMP_TEST_FILES)
            COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/app/install_test.sh ${PROJECT_BINARY_DIR})
   set_tests_properties(Install.TheInstalledBinaryFindsItsDataFromAnotherFolder PROPERTIES LABELS unit TIMEOUT 300)
 
-  # simulate --vtk read back with VTK's own reader, as ParaView reads it: needs a python3 that
-  # imports vtk (Debian's python3-vtk9). The first python3 on PATH may be another one (pyenv).
-  set(PDAMP_VTK_PYTHON "" CACHE FILEPATH "python3 with the vtk module, for the --vtk test (empty: search)")
-  if(NOT PDAMP_VTK_PYTHON)
+  # Tests in Python need a python3 with their modules (Debian's python3-vtk9, python3-jsonschema);
+  # the first python3 on PATH may be another one (pyenv), so /usr/bin/python3 is tried too.
+  # pdamp_python_with(VAR "import ...") caches in VAR the first that runs the import.
+  function(pdamp_python_with var import)
+    if(${var})
+      return()
+    endif()
     find_program(pdamp_python3 python3)
     foreach(candidate ${pdamp_python3} /usr/bin/python3)
-      execute_process(COMMAND ${candidate} -c "import vtk, numpy" RESULT_VARIABLE pdamp_vtk_rc OUTPUT_QUIET ERROR_QUIET)
-      if(pdamp_vtk_rc EQUAL 0)
-        set(PDAMP_VTK_PYTHON ${candidate} CACHE FILEPATH "python3 with the vtk module, for the --vtk test" FORCE)
-        break()
+      execute_process(COMMAND ${candidate} -c "${import}" RESULT_VARIABLE rc OUTPUT_QUIET ERROR_QUIET)
+      if(rc EQUAL 0)
+        set(${var} ${candidate} CACHE FILEPATH "python3 that runs '${import}', for a test" FORCE)
+        return()
       endif()
     endforeach()
-  endif()
+  endfunction()
+
+  # simulate --vtk read back with VTK's own reader, as ParaView reads it.
+  pdamp_python_with(PDAMP_VTK_PYTHON "import vtk, numpy")
   if(PDAMP_VTK_PYTHON)
     add_test(NAME Vtk.SimulateFramesReadBackWithVtk
              COMMAND ${PDAMP_VTK_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/app/vtk_test.py $<TARGET_FILE:pdamp>
@@ -82,6 +88,17 @@ if(NOT PDAMP_TEST_FILES)
     set_tests_properties(Vtk.SimulateFramesReadBackWithVtk PROPERTIES LABELS unit TIMEOUT 120)
   else()
     message(STATUS "No python3 with the vtk module (python3-vtk9): the --vtk read-back test is not registered")
+  endif()
+
+  # docs/design.schema.json against its page, the shipped designs and pdamp's reader.
+  pdamp_python_with(PDAMP_JSONSCHEMA_PYTHON "import jsonschema; jsonschema.Draft202012Validator")
+  if(PDAMP_JSONSCHEMA_PYTHON)
+    add_test(NAME Schema.TheDesignSchemaAgreesWithThePageAndTheReader
+             COMMAND ${PDAMP_JSONSCHEMA_PYTHON} -B ${CMAKE_CURRENT_SOURCE_DIR}/app/schema_test.py $<TARGET_FILE:pdamp>
+                     ${PROJECT_SOURCE_DIR})
+    set_tests_properties(Schema.TheDesignSchemaAgreesWithThePageAndTheReader PROPERTIES LABELS unit TIMEOUT 120)
+  else()
+    message(STATUS "No python3 with jsonschema (python3-jsonschema): the design-schema test is not registered")
   endif()
 endif()
 
