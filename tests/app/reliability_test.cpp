@@ -353,10 +353,9 @@ TEST(LimitsThreads, ForceRunsPastTheLimitAndTheTimeLimitStopsIt) {
   EXPECT_LT(took, 60) << "the stop came late";
   EXPECT_EQ(scratch_files(), before);
   // simulate stops the same way: 10^4 replicates of 10^5 periods.
-  const std::vector<std::string> sim = {"simulate",  design("quickstart.json"),
-                                        "--set",     "simulation.replicates=10000",
-                                        "--set",     "simulation.periods=1e5",
-                                        "--threads", "2"};
+  const std::vector<std::string> sim = {
+      "simulate", design("quickstart.json"), "--set",     "simulation.replicates=10000",
+      "--set",    "simulation.periods=1e5",  "--threads", "2"};
   expect_refused(sim, "too long to run");
   std::vector<std::string> forced = sim;
   forced.insert(forced.end(), {"--force", "--time-limit", "0.5"});
