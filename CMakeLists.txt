@@ -108,6 +108,28 @@ install(DIRECTORY designs studies DESTINATION ${CMAKE_INSTALL_DATADIR}/pdamp)
 install(DIRECTORY bench/scenes bench/reference bench/peers DESTINATION ${CMAKE_INSTALL_DATADIR}/pdamp/bench
         PATTERN "*.checkpoint" EXCLUDE)
 install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+
+# The bash completion and (with help2man) the man page pdamp(1), both made from pdamp's own help
+# after each link, so they cannot go stale. Not in the MPI build, whose binary runs under mpirun.
+if(NOT PDAMP_MPI)
+  add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/pdamp.bash
+                     COMMAND sh -c "'$<TARGET_FILE:pdamp>' completion bash > '${PROJECT_BINARY_DIR}/pdamp.bash'"
+                     DEPENDS pdamp VERBATIM)
+  set(pdamp_help_outputs ${PROJECT_BINARY_DIR}/pdamp.bash)
+  install(FILES ${PROJECT_BINARY_DIR}/pdamp.bash DESTINATION ${CMAKE_INSTALL_DATADIR}/bash-completion/completions
+          RENAME pdamp)
+  find_program(PDAMP_HELP2MAN help2man)
+  if(PDAMP_HELP2MAN)
+    add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/pdamp.1
+                       COMMAND sh ${PROJECT_SOURCE_DIR}/scripts/man-page.sh $<TARGET_FILE:pdamp> ${PROJECT_BINARY_DIR}/pdamp.1
+                       DEPENDS pdamp ${PROJECT_SOURCE_DIR}/scripts/man-page.sh VERBATIM)
+    list(APPEND pdamp_help_outputs ${PROJECT_BINARY_DIR}/pdamp.1)
+    install(FILES ${PROJECT_BINARY_DIR}/pdamp.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
+  else()
+    message(STATUS "No help2man: the man page pdamp(1) is not built (Debian: help2man)")
+  endif()
+  add_custom_target(pdamp_help ALL DEPENDS ${pdamp_help_outputs})
+endif()
 install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR})
 
 # `cpack -G DEB` in the build folder: a Debian package with its library dependencies found by

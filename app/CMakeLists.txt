@@ -1,6 +1,6 @@
 # app/: the command line. The command drivers parse arguments and call the libraries below;
 # this is the only folder that links CLI11.
-add_library(pdamp_cli STATIC cli_bench.cpp cli_common.cpp cli_init.cpp cli_optimize.cpp cli_sim.cpp cli_study.cpp)
+add_library(pdamp_cli STATIC cli_bench.cpp cli_common.cpp cli_help.cpp cli_init.cpp cli_optimize.cpp cli_sim.cpp cli_study.cpp)
 target_link_libraries(pdamp_cli PUBLIC pdamp_bench CLI11::CLI11 PRIVATE pdamp_warnings)
 
 add_executable(pdamp main.cpp)

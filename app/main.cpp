@@ -9,6 +9,7 @@
 
 #include "app/cli_bench.h"
 #include "app/cli_common.h"
+#include "app/cli_help.h"
 #include "app/cli_init.h"
 #include "app/cli_optimize.h"
 #include "app/cli_sim.h"
@@ -32,9 +33,11 @@ int run_command(int argc, char** argv, const pdamp::cli::RunnerFactory& runner_f
   pdamp::cli::add_optimize_commands(app, runners, runner_factory);
   pdamp::cli::add_study_commands(app, runners, runner_factory);
   pdamp::cli::add_init_command(app, runners);
+  pdamp::cli::add_completion_command(app, runners);
   std::string help_on;
   CLI::App* help = app.add_subcommand("help", "Help on pdamp, or on one command: pdamp help COMMAND");
   help->add_option("command", help_on, "The command");
+  pdamp::cli::add_examples(app);
 
   // A first argument that is neither an option nor a command is named, with the commands.
   std::vector<std::string> names;
@@ -66,7 +69,7 @@ int run_command(int argc, char** argv, const pdamp::cli::RunnerFactory& runner_f
       return 0;
     }
     for (CLI::App* sub : app.get_subcommands({}))
-      if (sub->get_name() == help_on && sub != help) {
+      if (sub->get_name() == help_on) {
         std::cout << sub->help();
         return 0;
       }

@@ -62,6 +62,13 @@ if(NOT PDAMP_TEST_FILES)
            COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/app/install_test.sh ${PROJECT_BINARY_DIR})
   set_tests_properties(Install.TheInstalledBinaryFindsItsDataFromAnotherFolder PROPERTIES LABELS unit TIMEOUT 300)
 
+  # The completion script and man page made from the help (CMakeLists.txt, scripts/man-page.sh).
+  if(NOT PDAMP_MPI)
+    add_test(NAME Help.CompletionAndManPageFollowTheHelp COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/app/help_test.sh
+                                                                 ${PROJECT_BINARY_DIR})
+    set_tests_properties(Help.CompletionAndManPageFollowTheHelp PROPERTIES LABELS unit TIMEOUT 60)
+  endif()
+
   # Tests in Python need a python3 with their modules (Debian's python3-vtk9, python3-jsonschema);
   # the first python3 on PATH may be another one (pyenv), so /usr/bin/python3 is tried too.
   # pdamp_python_with(VAR "import ...") caches in VAR the first that runs the import.

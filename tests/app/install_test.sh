@@ -20,4 +20,6 @@ grep -q 'single-nograv' list.txt
 for f in studies/fig17-restitution.json bench/peers/lammps/in.damper bench/reference/single-nograv.json; do
   test -f "$prefix/share/pdamp/$f"
 done
+test -f "$prefix/share/bash-completion/completions/pdamp"
+if [ -f "$build/pdamp.1" ]; then test -f "$prefix/share/man/man1/pdamp.1"; fi
 echo "installed pdamp runs from $elsewhere on $prefix/share/pdamp"
