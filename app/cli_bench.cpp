@@ -407,20 +407,19 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
   b->add_option("--solver", a->solvers, "Solver configuration (repeatable; default: all; --list shows them)");
   b->add_option("--seeds", a->seeds,
                 "Evaluations per configuration, each on its own seed (default 3; --quick 2)")
-      ->check(CLI::Range(1, 1000));
-  b->add_option("--seed-base", a->seed_base, "First seed (default 1)")
-      ->check(CLI::Range(std::int64_t{0}, std::int64_t{1} << 40));
+      ->check(in_range(1, 1000));
+  b->add_option("--seed-base", a->seed_base, "First seed (default 1)")->check(in_range(0, 0x1p40));
   b->add_option("--threads", a->threads,
                 "Worker threads (default: all cores); with --pool, the count whose wall times the rows "
                 "take (default: the first file's)")
-      ->check(CLI::Range(0, 4096));
+      ->check(in_range(0, 4096));
   b->add_option(
        "--max-seconds", a->max_seconds,
        "Longest estimated evaluation run in full; beyond it a fixed-work configuration is scaled, another "
        "skipped (default 600; --quick 60)")
-      ->check(CLI::Range(1.0, 1e7));
+      ->check(in_range(1.0, 1e7));
   b->add_option("--target", a->target, "Accuracy target in R, relative (default 0.01)")
-      ->check(CLI::Range(1e-6, 1.0));
+      ->check(in_range(1e-6, 1.0));
   b->add_option("--set", a->sets, "Override a field of every scene, PATH=VALUE (repeatable)");
   b->add_option("--scenes", a->scene_dir,
                 "Scene folder (default: ./bench, else bench/ beside the build folder)");
@@ -438,9 +437,9 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
   b->add_option("--lmp", a->lmp, "The LAMMPS binary (default lmp)");
   b->add_option("--peer-duration", a->peer_duration,
                 "Simulated seconds per peer run (default 2; --quick 0.5)")
-      ->check(CLI::Range(1e-3, 100.0));
+      ->check(in_range(1e-3, 100.0));
   b->add_option("--peer-repeats", a->peer_repeats, "Peer runs per code, best taken (default 2; --quick 1)")
-      ->check(CLI::Range(1, 100));
+      ->check(in_range(1, 100));
   b->add_flag(
       "--stress", a->stress,
       "Run the numerical-stability stress sweep (wider grids and longer runs than the test suite; --quick: "
@@ -459,7 +458,7 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
        "--extend-reference", a->extend_reference,
        "Add N seeds at every measured frequency of each scene's reference, with the integrator, step "
        "and window it names, and pool them in (resumable: a journal beside the reference)")
-      ->check(CLI::Range(1, 100000));
+      ->check(in_range(1, 100000));
   b->add_option("--extend-at", a->extend_at,
                 "With --extend-reference: add the seeds at these of the reference's frequencies [Hz] only "
                 "(where they can still move R_ref)")
@@ -470,36 +469,36 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
                 "measured, to bracket the maximum)")
       ->expected(1, 99);
   b->add_option("--ref-seeds", a->plan.seeds, "Reference: seeds per measured frequency")
-      ->check(CLI::Range(2, 10000));
-  b->add_option("--ref-periods", a->plan.periods, "Reference: periods per run")->check(CLI::Range(2.0, 1e6));
+      ->check(in_range(2, 10000));
+  b->add_option("--ref-periods", a->plan.periods, "Reference: periods per run")->check(in_range(2.0, 1e6));
   b->add_option("--ref-transient", a->plan.transient_periods, "Reference: transient periods")
-      ->check(CLI::Range(0.0, 1e6));
+      ->check(in_range(0.0, 1e6));
   b->add_option("--ref-fine-points", a->plan.fine_points,
                 "Reference: measured frequencies around the maximum (odd)")
-      ->check(CLI::Range(1, 99));
+      ->check(in_range(1, 99));
   b->add_option("--ref-locate-points", a->plan.locate_points, "Reference: coarse sweep points")
-      ->check(CLI::Range(3, 1000));
+      ->check(in_range(3, 1000));
   b->add_option("--ref-locate-periods", a->plan.locate_periods,
                 "Reference: coarse sweep periods (50 transient)")
-      ->check(CLI::Range(60.0, 1e6));
+      ->check(in_range(60.0, 1e6));
   b->add_option("--ref-check-periods", a->plan.check_periods,
                 "Reference: step-check horizon (default: automatic)")
-      ->check(CLI::Range(0.0, 1e4));
+      ->check(in_range(0.0, 1e4));
   b->add_option("--ref-resolutions", a->plan.check_resolutions,
                 "Reference: steps per contact of the step check, RK4 (default 50 100 200 400)")
-      ->check(CLI::Range(4.0, 1e5))
+      ->check(in_range(4.0, 1e5))
       ->expected(2, 16);
   b->add_flag("!--ref-no-half-step", a->plan.stat_check, "Reference: skip the resonance at half the step");
   b->add_option("--ref-locate-seeds", a->plan.locate_seeds, "Reference: seeds of the coarse sweep")
-      ->check(CLI::Range(1, 1000));
+      ->check(in_range(1, 1000));
   b->add_option("--ref-integrator", a->plan.integrator, "Reference: rk4, verlet or auto")
       ->check(CLI::IsMember({"rk4", "verlet", "auto"}));
   b->add_option("--ref-budget", a->plan.budget_seconds,
                 "Reference: CPU seconds RK4 may take before auto picks Verlet")
-      ->check(CLI::Range(1.0, 1e8));
+      ->check(in_range(1.0, 1e8));
   b->add_option("--ref-frequencies", a->plan.frequencies,
                 "Reference: measure exactly these frequencies [Hz] (no coarse sweep, no refinement)")
-      ->check(CLI::Range(1e-3, 1e6))
+      ->check(in_range(1e-3, 1e6))
       ->expected(1, 99);
   runners.push_back([b, a] {
     if (!b->parsed()) return -1;

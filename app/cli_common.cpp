@@ -28,10 +28,10 @@ void add_common(CLI::App* sub, Common& c) {
   // The check reads the text as a signed number, so "-1" is refused rather than wrapped to 2^64 - 1.
   sub->add_option("--seed", c.seed, "Seed of the initial positions (simulation.seed)")
       ->check(nonempty)
-      ->check(CLI::Range(std::int64_t{0}, std::int64_t{1} << 53));
+      ->check(in_range(0, 0x1p53));
   sub->add_option("--threads", c.threads, "Worker threads (default: all cores)")
       ->check(nonempty)
-      ->check(CLI::Range(0, 4096));
+      ->check(in_range(0, 4096));
   sub->add_flag("--json", c.json, "Print one JSON object on stdout");
 }
 
@@ -163,12 +163,39 @@ void check_output_folder(const std::string& option, const std::string& path,
   }
 }
 
+namespace {
+// 4096, 1e-06, 9007199254740992: integers as integers, the rest in the shortest form.
+std::string bound_text(double v) {
+  if (v == std::floor(v) && std::fabs(v) < 1e16) return fmt::format("{}", static_cast<long long>(v));
+  return fmt::format("{}", v);
+}
+}  // namespace
+
+CLI::Validator in_range(double lo, double hi) {
+  const std::string range = fmt::format("[{}, {}]", bound_text(lo), bound_text(hi));
+  return CLI::Validator(
+      [lo, hi, range](std::string& s) -> std::string {
+        double v = 0;
+        if (!CLI::detail::lexical_cast(s, v) || !(v >= lo && v <= hi))
+          return fmt::format("must be in {} (got {})", range, one_line(s));
+        return {};
+      },
+      "in " + range);
+}
+
+std::string output_flags(const std::vector<std::pair<std::string, std::string>>& outputs) {
+  std::string s;
+  for (const auto& [option, value] : outputs)
+    if (!value.empty()) s += fmt::format(" {} '{}'", option, value);
+  return s;
+}
+
 std::string reproduce_line(const std::string& command, const Common& c, const std::string& extra) {
   std::string s = fmt::format("pdamp {} {}", command, c.design_path);
   for (const std::string& o : c.sets) s += fmt::format(" --set '{}'", o);
   if (c.seed) s += fmt::format(" --seed {}", *c.seed);
   if (c.force) s += " --force";
-  if (!extra.empty()) s += " " + extra;
+  if (!extra.empty()) s += (extra.front() == ' ' ? "" : " ") + extra;
   return s;
 }
 

@@ -109,6 +109,13 @@ void check_output_folder(const std::string& option, const std::string& path,
                          const std::vector<std::pair<std::string, std::string>>& files);
 
 // The command line that reproduces a run, for reports.
+// " --csv 'FILE' --report 'FILE.md'": the output options a user gave, for a reproduce line (the
+// outputs shape what a command writes, not its numbers, so they are not in any checkpoint identity).
+// CLI11's range check in the tool's own wording: "--threads: must be in [0, 4096] (got 5000)",
+// as the design reader words its ranges.
+CLI::Validator in_range(double lo, double hi);
+
+std::string output_flags(const std::vector<std::pair<std::string, std::string>>& outputs);
 std::string reproduce_line(const std::string& command, const Common& c, const std::string& extra = "");
 
 bool stderr_is_terminal();

@@ -123,22 +123,22 @@ void add_init_command(CLI::App& app, std::vector<std::function<int()>>& runners)
   s->add_option("design", a->output, "The design file to write (JSON)")->required()->check(nonempty);
   s->add_option("--frequency", a->frequency, "Natural frequency fn [Hz]")
       ->required()
-      ->check(CLI::Range(1e-3, 1e4));
-  s->add_option("--mass", a->mass, "Modal mass M [kg]")->required()->check(CLI::Range(1e-6, 1e9));
-  s->add_option("--damping", a->damping, "Damping ratio zeta")->required()->check(CLI::Range(1e-4, 0.5));
+      ->check(in_range(1e-3, 1e4));
+  s->add_option("--mass", a->mass, "Modal mass M [kg]")->required()->check(in_range(1e-6, 1e9));
+  s->add_option("--damping", a->damping, "Damping ratio zeta")->required()->check(in_range(1e-4, 0.5));
   s->add_option("--amplitude", a->amplitude, "Excitation amplitude a [m] (base motion; docs/model.md)")
       ->required()
-      ->check(CLI::Range(1e-9, 1.0));
+      ->check(in_range(1e-9, 1.0));
   s->add_option("--mass-ratio", a->mass_ratio, "Particle mass over modal mass (default 0.02)")
-      ->check(CLI::Range(1e-4, 1.0));
+      ->check(in_range(1e-4, 1.0));
   s->add_option("--material", a->material,
                 "Ball material: steel (default), lead, tungsten, glass, acrylic, "
                 "rubber, aluminium");
-  s->add_option("--count", a->count, "Balls in the cavity (default 4)")->check(CLI::Range(1, 100000));
+  s->add_option("--count", a->count, "Balls in the cavity (default 4)")->check(in_range(1, 100000));
   s->add_option("--restitution", a->restitution, "Coefficient of restitution (default 0.75)")
-      ->check(CLI::Range(0.01, 1.0));
+      ->check(in_range(0.01, 1.0));
   s->add_option("--friction", a->friction, "Coefficient of friction (default 0.05)")
-      ->check(CLI::Range(0.0, 2.0));
+      ->check(in_range(0.0, 2.0));
   s->add_flag("--force", a->force, "Replace the file if it exists");
   runners.push_back([s, a] { return s->parsed() ? run_init(*a) : -1; });
 }

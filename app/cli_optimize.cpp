@@ -145,7 +145,7 @@ int run_optimize(SearchArgs& a) {
   ro.on_eval = progress_printer(s, "optimize: ");
   const OptimizeResult r = optimize_design(d, s, ro);
   end_progress();
-  const std::string repro = reproduce_line("optimize", a.common, search_flags(a));
+  const std::string repro = reproduce_line("optimize", a.common, search_flags(a) + report_flags(a));
   if (a.common.json)
     print_json(result_json(r, repro));
   else
@@ -200,7 +200,9 @@ int run_trade(TradeArgs& t) {
   end_progress();
   const std::string ex = search_flags(a);
   const std::string repro =
-      reproduce_line("trade", a.common, fmt::format("--mass-ratios {}{}{}", list, ex.empty() ? "" : " ", ex));
+      reproduce_line("trade", a.common,
+                     fmt::format("--mass-ratios {}{}{}{}{}", list, ex.empty() ? "" : " ", ex, report_flags(a),
+                                 output_flags({{"--csv", t.csv}})));
   if (a.common.json)
     print_json(trade_json(tr, repro));
   else
@@ -261,9 +263,11 @@ int run_scan(ScanArgs& a) {
       fmt::format("{}{}--replicates {} --coarse-points {}",
                   a.counts.empty() ? "" : fmt::format("--counts {} ", fmt::join(a.counts, ",")),
                   a.lengths.empty() ? "" : fmt::format("--lengths {} ", a.lengths), a.replicates,
-                  a.coarse_points));
+                  a.coarse_points) +
+          output_flags({{"--csv", a.csv}}));
   if (!a.csv.empty()) {
-    std::string out = "count,length,diameter,clearance,ratio,ratio_stderr,peak_frequency_hz,frequencies\n";
+    std::string out =
+        "count,length_m,diameter_m,clearance_m,ratio,ratio_stderr,peak_frequency_hz,frequencies\n";
     for (const DenseScanPoint& p : r.points)
       if (p.refused.empty())
         out += fmt::format("{},{},{},{},{},{},{},{}\n", p.count, p.length, p.diameter, p.clearance, p.ratio,
@@ -358,6 +362,12 @@ SearchSpec spec_of(const Design& d, const SearchArgs& a) {
   return s;
 }
 
+// The report options, for the reproduce line: " --report 'FILE.md' --pictures png".
+std::string report_flags(const SearchArgs& a) {
+  if (a.report.empty()) return "";
+  return output_flags({{"--report", a.report}}) + (a.pictures == "svg" ? "" : " --pictures " + a.pictures);
+}
+
 std::string search_flags(const SearchArgs& a) {
   std::string x;
   if (!a.algorithm.empty()) x += fmt::format(" --algorithm {}", a.algorithm);
@@ -401,10 +411,10 @@ void add_optimize_commands(CLI::App& app, std::vector<std::function<int()>>& run
                  "Container lengths [m], FROM:TO:COUNT or V1,V2,... (default: 16 over search.length)")
       ->check(nonempty);
   sc->add_option("--replicates", sa->replicates, "Seeds at every frequency (default 4)")
-      ->check(CLI::Range(1, 10000));
+      ->check(in_range(1, 10000));
   sc->add_option("--coarse-points", sa->coarse_points,
                  "Frequencies of the coarse grid over the band (default 17)")
-      ->check(CLI::Range(3, 10000));
+      ->check(in_range(3, 10000));
   sc->add_option("--csv", sa->csv, "Write the scan as CSV");
   runners.push_back([sc, sa] { return sc->parsed() ? run_scan(*sa) : -1; });
 }

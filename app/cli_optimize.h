@@ -32,6 +32,8 @@ struct SearchArgs {
 opt::SearchSpec spec_of(const Design& d, const SearchArgs& a);
 // Those arguments as the command line's flags, for the reproduce line.
 std::string search_flags(const SearchArgs& a);
+// The report options as given, for the reproduce line (not part of a checkpoint's identity).
+std::string report_flags(const SearchArgs& a);
 // Refuses a search estimated over the resource limits, unless --force (check_limits).
 void check_search_limits(const Common& c, const Design& d, const opt::SearchSpec& s);
 }  // namespace pdamp::cli

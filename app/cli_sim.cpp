@@ -195,7 +195,11 @@ int run_simulate(SimArgs& a) {
   const std::int64_t steps_run = st.run, steps_flown = st.flown, steps_coarse = st.coarse,
                      coarse_rejected = st.coarse_rejected;
   const double s0 = sigma_x0(f, fn, d.structure.damping_ratio, d.excitation.amplitude);
-  const std::string repro = reproduce_line("simulate", a.common, fmt::format("--frequency {}", f));
+  std::string outputs = output_flags({{"--trace", a.trace}, {"--dump", a.dump}, {"--vtk", a.vtk}});
+  if (a.trace_every > 0 && !a.trace.empty()) outputs += fmt::format(" --trace-every {}", a.trace_every);
+  if (a.dump_every > 0 && !a.dump.empty()) outputs += fmt::format(" --dump-every {}", a.dump_every);
+  if (a.vtk_every > 0 && !a.vtk.empty()) outputs += fmt::format(" --vtk-every {}", a.vtk_every);
+  const std::string repro = reproduce_line("simulate", a.common, fmt::format("--frequency {}{}", f, outputs));
   if (a.common.json) {
     print_json(simulate_json(d, m, fr, repro));
   } else {
@@ -227,6 +231,8 @@ int run_simulate(SimArgs& a) {
                filling_ratio(d), 1e3 * (d.container.length - d.particles.diameter));
     fmt::print("  reproduce: {}\n", repro);
   }
+  for (const std::string& f : {a.trace, a.dump, a.vtk})
+    if (!f.empty()) fmt::print(a.common.json ? stderr : stdout, "  wrote {}\n", f);
   return 0;
 }
 
@@ -324,9 +330,10 @@ int run_sweep(SweepArgs& a) {
   for (auto& p : done) results.push_back(std::move(*p));
   SweepResult s = summarize(d, std::move(results));
   s.wall_seconds = wall;
-  const std::string repro = reproduce_line("sweep", a.common, fmt::format("--points {}", points));
+  const std::string repro = reproduce_line(
+      "sweep", a.common, fmt::format("--points {}{}", points, output_flags({{"--csv", a.csv}})));
   if (!a.csv.empty()) {
-    std::string out = "frequency_hz,sigma_x,sigma_x_stderr,sigma_x0,ratio,eme,useful,harmful,total\n";
+    std::string out = "frequency_hz,sigma_x_m,sigma_x_stderr_m,sigma_x0_m,ratio,eme,useful,harmful,total\n";
     for (const FrequencyResult& p : s.points)
       out += fmt::format("{:.9g},{:.9g},{:.9g},{:.9g},{},{:.9g},{},{},{}\n", p.frequency, p.sigma_x,
                          p.sigma_x_stderr, p.sigma_x0,
@@ -362,6 +369,7 @@ int run_sweep(SweepArgs& a) {
           unsettled);
     fmt::print("  wall time {:.2f} s; reproduce: {}\n", s.wall_seconds, repro);
   }
+  if (!a.csv.empty()) fmt::print(a.common.json ? stderr : stdout, "  wrote {}\n", a.csv);
   return 0;
 }
 
@@ -488,18 +496,18 @@ void add_sim_commands(CLI::App& app, std::vector<std::function<int()>>& runners,
   s->add_option("--trace", sim->trace, "CSV time history of t, x, u, F_x")->check(nonempty);
   s->add_option("--trace-every", sim->trace_every, "Steps between trace rows (default: 100 per period)")
       ->check(nonempty)
-      ->check(CLI::Range(1L, 1000000000L));
+      ->check(in_range(1, 1000000000));
   s->add_option("--dump", sim->dump, "Particle trajectories, LAMMPS text dump format")->check(nonempty);
   s->add_option("--dump-every", sim->dump_every, "Steps between dump frames (default: 20 per period)")
       ->check(nonempty)
-      ->check(CLI::Range(1L, 1000000000L));
+      ->check(in_range(1, 1000000000));
   s->add_option("--vtk", sim->vtk,
                 "Particle frames for ParaView: a folder (absent or empty) of VTK .vtp files and .pvd "
                 "collections")
       ->check(nonempty);
   s->add_option("--vtk-every", sim->vtk_every, "Steps between VTK frames (default: 20 per period)")
       ->check(nonempty)
-      ->check(CLI::Range(1L, 1000000000L));
+      ->check(in_range(1, 1000000000));
   runners.push_back([s, sim] { return s->parsed() ? run_simulate(*sim) : -1; });
 
   auto sw = std::make_shared<SweepArgs>();

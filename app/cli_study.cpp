@@ -147,11 +147,22 @@ int run_study_command(StudyArgs& a) {
                                            one_line(checkpoint)));
     return 130;
   }
-  const std::string repro = reproduce_line("study", a.common, study_flags(a));
+  const std::string repro =
+      reproduce_line("study", a.common,
+                     study_flags(a) +
+                         output_flags({{"--csv", a.csv},
+                                       {"--plot", a.plot},
+                                       {"--plot-eme", a.plot_eme},
+                                       {"--plot-impacts", a.plot_impacts},
+                                       {"--plot-filling", a.plot_filling},
+                                       {"--plot-min", a.plot_min}}) +
+                         (a.plot_x.empty() ? "" : fmt::format(" --plot-x {}", a.plot_x)));
   if (a.common.json)
     print_json(study_json(s, r, repro));
   else
     fmt::print("{}  wall time {:.1f} s; reproduce: {}\n", study_table(s, r), r.wall_seconds, repro);
+  std::FILE* said = a.common.json ? stderr : stdout;  // what was written, beside the answer
+  if (!a.csv.empty()) fmt::print(said, "  wrote {}\n", a.csv);
 
   const std::vector<std::pair<std::string, std::string>> pics = {{a.plot, "ratio"},
                                                                  {a.plot_eme, "eme"},
@@ -161,7 +172,10 @@ int run_study_command(StudyArgs& a) {
   for (const auto& [file, y] : pics) {
     if (file.empty()) continue;
     const std::string why = plot_study(s, r, y, plot_x, file);
-    if (!why.empty()) fmt::print(stderr, "pdamp: {}: picture not drawn: {}\n", file, why);
+    if (!why.empty())
+      fmt::print(stderr, "pdamp: {}: picture not drawn: {}\n", file, why);
+    else
+      fmt::print(said, "  wrote {}\n", file);
   }
   return 0;
 }

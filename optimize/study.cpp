@@ -61,6 +61,7 @@ bool is_cylinder(const json& j) {
 // The result columns, in CSV order. Each reads and writes one PointResult member.
 struct Column {
   const char* name;
+  const char* unit = "";  // SI unit suffix of the CSV header ("m": "length_m"); JSON keys stay bare
   double PointResult::*real = nullptr;
   int PointResult::*whole = nullptr;
   bool PointResult::*flag = nullptr;
@@ -80,14 +81,14 @@ struct Column {
   bool integer() const { return real == nullptr; }
 };
 
-Column R(const char* n, double PointResult::*m) {
-  return {n, m, nullptr, nullptr};
+Column R(const char* n, double PointResult::*m, const char* unit = "") {
+  return {n, unit, m, nullptr, nullptr};
 }
 Column I(const char* n, int PointResult::*m) {
-  return {n, nullptr, m, nullptr};
+  return {n, "", nullptr, m, nullptr};
 }
 Column B(const char* n, bool PointResult::*m) {
-  return {n, nullptr, nullptr, m};
+  return {n, "", nullptr, nullptr, m};
 }
 
 const std::vector<Column>& result_columns() {
@@ -102,13 +103,13 @@ const std::vector<Column>& result_columns() {
       R("clearance_normalized", &PointResult::clearance_normalized),
       R("length_normalized", &PointResult::length_normalized),
       R("diameter_normalized", &PointResult::diameter_normalized),
-      R("length", &PointResult::length),
-      R("width", &PointResult::width),
+      R("length", &PointResult::length, "m"),
+      R("width", &PointResult::width, "m"),
       I("count", &PointResult::count),
-      R("diameter", &PointResult::diameter),
-      R("density", &PointResult::density),
-      R("amplitude", &PointResult::amplitude),
-      R("sigma_x0_max", &PointResult::sigma_x0_max),
+      R("diameter", &PointResult::diameter, "m"),
+      R("density", &PointResult::density, "kg_m3"),
+      R("amplitude", &PointResult::amplitude, "m"),
+      R("sigma_x0_max", &PointResult::sigma_x0_max, "m"),
       R("peak_frequency_hz", &PointResult::peak_frequency),
       I("replicates", &PointResult::replicates),
       I("frequencies", &PointResult::frequencies),
@@ -487,7 +488,10 @@ std::string study_hash(const Study& s) {
 std::vector<std::string> csv_columns(const Study& s) {
   std::vector<std::string> c;
   for (const FieldValues& f : s.vary) c.push_back(f.name);
-  for (const Column& r : result_columns()) c.push_back(result_name(s, r));
+  // The axes by their design path (its unit is the key's, docs/design-files.md); the results with
+  // their SI unit appended where they have one.
+  for (const Column& r : result_columns())
+    c.push_back(*r.unit ? fmt::format("{}_{}", result_name(s, r), r.unit) : result_name(s, r));
   c.push_back("design_hash");
   return c;
 }

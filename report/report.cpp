@@ -687,11 +687,9 @@ nlohmann::json trade_json(const TradeResult& t, const std::string& reproduce) {
 
 std::string trade_csv(const TradeResult& t) {
   std::string s =
-      "mass_ratio,found,ratio,ratio_stderr,count,diameter,density,length,gap_clearance,gap_clearance_"
-      "normalized,"
-      "filling_ratio,peak_frequency_hz,margin_low,margin_high,margin,margin_normalized,low_end,high_end,"
-      "evaluations,"
-      "simulations,gain_per_mass,diminishing\n";
+      "mass_ratio,found,ratio,ratio_stderr,count,diameter_m,density_kg_m3,length_m,gap_clearance_m,"
+      "gap_clearance_normalized,filling_ratio,peak_frequency_hz,margin_low_m,margin_high_m,margin_m,"
+      "margin_normalized,low_end,high_end,evaluations,simulations,gain_per_mass,diminishing\n";
   for (const TradeRow& r : t.rows) {
     const OptimizeResult& o = r.result;
     const Evaluation& e = o.best.eval;

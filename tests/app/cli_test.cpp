@@ -227,7 +227,7 @@ TEST(Cli, SweepJsonAndCsv) {
   }
   const auto rows = lines(slurp(csv));
   ASSERT_EQ(rows.size(), 4u);
-  EXPECT_EQ(rows[0], "frequency_hz,sigma_x,sigma_x_stderr,sigma_x0,ratio,eme,useful,harmful,total");
+  EXPECT_EQ(rows[0], "frequency_hz,sigma_x_m,sigma_x_stderr_m,sigma_x0_m,ratio,eme,useful,harmful,total");
   for (size_t i = 1; i < rows.size(); ++i) {
     const auto f = split(rows[i], ',');
     ASSERT_EQ(f.size(), 9u) << rows[i];
@@ -463,5 +463,42 @@ INSTANTIATE_TEST_SUITE_P(Designs, ShippedDesign, ::testing::ValuesIn(shipped_des
                                [](char c) { return !std::isalnum(static_cast<unsigned char>(c)); }, '_');
                            return n;
                          });
+
+}  // namespace
+
+namespace {
+
+TEST(Cli, OutputConventions) {
+  const std::string qs = (fs::path(PDAMP_SOURCE_DIR) / "designs" / "quickstart.json").string();
+  // A range error of an option in the reader's wording, and nothing else on stderr.
+  const Result bad = pdamp({"sweep", qs, "--threads", "5000"});
+  EXPECT_EQ(bad.rc, 2);
+  EXPECT_EQ(bad.err, "pdamp: --threads: must be in [0, 4096] (got 5000)\n");
+  // A sweep with --csv: the reproduce line names the CSV, the output says it was written, and
+  // the header carries units.
+  const std::string csv = (scratch() / "conventions.csv").string();
+  const std::vector<std::string> shortrun = {"--set", "simulation.periods=6",
+                                             "--set", "simulation.transient_periods=2",
+                                             "--set", "simulation.settle_periods=0"};
+  std::vector<std::string> sweep = {"sweep", qs, "--points", "2", "--csv", csv};
+  sweep.insert(sweep.end(), shortrun.begin(), shortrun.end());
+  const Result s = pdamp(sweep);
+  ASSERT_EQ(s.rc, 0) << s.err;
+  EXPECT_NE(s.out.find(fmt::format("--points 2 --csv '{}'", csv)), std::string::npos) << s.out;
+  EXPECT_NE(s.out.find(fmt::format("  wrote {}\n", csv)), std::string::npos) << s.out;
+  EXPECT_EQ(lines(slurp(csv))[0].rfind("frequency_hz,sigma_x_m,", 0), 0u);
+  fs::remove(csv);
+  // A study says what it wrote, and its length, diameter and density columns carry units.
+  std::vector<std::string> study = {"study", qs, "--vary", "particles.count=1:2:2", "--csv", csv};
+  study.insert(study.end(), shortrun.begin(), shortrun.end());
+  const Result st = pdamp(study);
+  ASSERT_EQ(st.rc, 0) << st.err;
+  EXPECT_NE(st.out.find(fmt::format("  wrote {}\n", csv)), std::string::npos) << st.out;
+  EXPECT_NE(st.out.find(fmt::format("--csv '{}'", csv)), std::string::npos) << st.out;
+  const std::string header = lines(slurp(csv))[0];
+  for (const char* c : {",length_m,", ",diameter_m,", ",density_kg_m3,", ",sigma_x0_max_m,"})
+    EXPECT_NE(header.find(c), std::string::npos) << c << " in " << header;
+  fs::remove(csv);
+}
 
 }  // namespace

@@ -372,7 +372,8 @@ TEST(LimitsThreads, ForceRunsPastTheLimitAndTheTimeLimitStopsIt) {
 TEST(SweepThreads, SweepIsByteIdenticalAcrossThreadCounts) {
   std::string json_ref, csv_ref;
   for (const char* threads : {"1", "2", "4", "2"}) {
-    const std::string csv = csv_in_scratch(fmt::format("det-{}.csv", threads));
+    // One file name for every run: the reproduce line names it.
+    const std::string csv = csv_in_scratch("det.csv");
     const Result r = pdamp({"sweep", design("quickstart.json"), "--set", "simulation.periods=6", "--set",
                             "simulation.transient_periods=2", "--set", "simulation.replicates=2", "--points",
                             "5", "--json", "--threads", threads, "--csv", csv});
