@@ -3,10 +3,12 @@
 #include <fmt/format.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <csignal>
 #include <filesystem>
 #include <iostream>
+#include <mutex>
 
 #include "exec/limits.h"
 #include "exec/output.h"
@@ -201,6 +203,39 @@ std::string reproduce_line(const std::string& command, const Common& c, const st
 
 bool stderr_is_terminal() {
   return isatty(STDERR_FILENO) == 1;
+}
+
+namespace {
+struct ProgressLine {
+  std::mutex mu;
+  bool dirty = false;  // a terminal line is showing
+  std::chrono::steady_clock::time_point next = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+};
+ProgressLine& progress_state() {
+  static ProgressLine p;  // the one stderr this process has
+  return p;
+}
+}  // namespace
+
+void progress(const std::string& text) {
+  ProgressLine& p = progress_state();
+  const std::lock_guard<std::mutex> lock(p.mu);
+  if (stderr_is_terminal()) {
+    fmt::print(stderr, "\r\033[K{}", text);
+    p.dirty = true;
+    return;
+  }
+  const auto now = std::chrono::steady_clock::now();
+  if (now < p.next) return;
+  p.next = now + std::chrono::seconds(10);
+  fmt::print(stderr, "pdamp: {}\n", text);
+}
+
+void end_progress() {
+  ProgressLine& p = progress_state();
+  const std::lock_guard<std::mutex> lock(p.mu);
+  if (p.dirty) fmt::print(stderr, "\r\033[K");
+  p.dirty = false;
 }
 
 std::atomic<bool>& stop_flag() {

@@ -120,6 +120,13 @@ std::string reproduce_line(const std::string& command, const Common& c, const st
 
 bool stderr_is_terminal();
 
+// The progress line on stderr. On a terminal, one line rewritten in place; elsewhere (a log, a
+// batch job) the same text as a line of its own every 10 s at most, the first after 10 s, so a
+// long command shows it is alive and a short one prints nothing. Safe from any thread.
+void progress(const std::string& text);
+// Clears the terminal's progress line, before an answer or an error is printed.
+void end_progress();
+
 // Set by SIGINT/SIGTERM; long commands poll it and stop cleanly.
 std::atomic<bool>& stop_flag();
 void install_signal_handlers();

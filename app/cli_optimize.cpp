@@ -109,7 +109,6 @@ void finish_runs(Runs& r, bool stopped) {
 // One status line on stderr, rewritten in place; only when stderr is a terminal.
 std::function<void(const HistoryEntry&, const OptimizeResult&)> progress_printer(const SearchSpec& s,
                                                                                  std::string prefix) {
-  if (!stderr_is_terminal()) return {};
   const int expected = s.max_evals + expected_scan_evaluations(s.robustness.max_evals) +
                        (s.robustness.amplitude ? expected_scan_evaluations(s.robustness.amplitude_evals) : 0);
   return [s, expected, prefix](const HistoryEntry& h, const OptimizeResult&) {
@@ -119,16 +118,11 @@ std::function<void(const HistoryEntry&, const OptimizeResult&)> progress_printer
       left = std::max(0.0, s.time_limit - h.seconds);
     else
       left = std::max(0, expected - done) * h.seconds / done;
-    fmt::print(stderr,
-               "\r\033[K{}{} evaluation{} [{}] N={} dx={:.3f} mm R={:.4f}+-{:.4f} | best {:.4f} | {:.0f} s, "
-               "{}{:.0f} s left",
-               prefix, done, done > 1 ? "s" : "", h.phase, h.point.count, 1e3 * h.point.length, h.ratio,
-               h.ratio_stderr, h.best_so_far, h.seconds, s.time_limit > 0 ? "" : "~", left);
+    progress(fmt::format(
+        "{}{} evaluation{} [{}] N={} dx={:.3f} mm R={:.4f}+-{:.4f} | best {:.4f} | {:.0f} s, {}{:.0f} s left",
+        prefix, done, done > 1 ? "s" : "", h.phase, h.point.count, 1e3 * h.point.length, h.ratio,
+        h.ratio_stderr, h.best_so_far, h.seconds, s.time_limit > 0 ? "" : "~", left));
   };
-}
-
-void end_progress() {
-  if (stderr_is_terminal()) fmt::print(stderr, "\r\033[K");
 }
 
 int run_optimize(SearchArgs& a) {

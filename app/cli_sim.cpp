@@ -96,9 +96,7 @@ Stopped stop_reason(const Deadline& deadline) {
 }
 
 void progress_line(double fraction, const char* what) {
-  if (!stderr_is_terminal()) return;
-  fmt::print(stderr, "\r{} {:5.1f} %", what, 100 * fraction);
-  if (fraction >= 1) fmt::print(stderr, "\n");
+  progress(fmt::format("{} {:5.1f} %", what, 100 * fraction));
 }
 
 // The steps of a frequency's runs, summed over its replicates.
@@ -163,7 +161,7 @@ int run_simulate(SimArgs& a) {
     const long every = a.vtk_every > 0 ? a.vtk_every : std::max<long>(1, m.steps_per_period / 20);
     ctl.watchers.push_back({every, [&v = *vtk](const Model& mm, const State& s) { v.frame(mm, s); }});
   }
-  if (stderr_is_terminal()) ctl.progress = [](double x) { progress_line(x, "simulate"); };
+  ctl.progress = [](double x) { progress_line(x, "simulate"); };
 
   const int nrep = d.simulation.replicates;
   ParallelOptions po;
@@ -179,6 +177,7 @@ int run_simulate(SimArgs& a) {
   } catch (const SimulationError&) {
     if (!stop_flag().load()) throw;
   }
+  end_progress();
   if (!result) {
     // The trace and dump temporaries go with their AtomicFiles, the VTK frames with their
     // folder: nothing is written.
@@ -277,7 +276,6 @@ int run_sweep(SweepArgs& a) {
     for (int r = 0; r < reps; ++r) tasks.push_back({&d, freqs[i], r});
   std::vector<std::vector<RunResult>> runs(points, std::vector<RunResult>(reps));
   std::vector<int> have(points, 0);
-  const bool show = stderr_is_terminal();
   const auto t0 = std::chrono::steady_clock::now();
   const Deadline deadline(time_limit, stop_flag());
   std::unique_ptr<opt::Runner> runner = make_runner(a.common);
@@ -300,7 +298,7 @@ int run_sweep(SweepArgs& a) {
         if (++have[i] < reps) return;
         done[i] = frequency_result(d, freqs[i], std::move(runs[i]));
         ++finished;
-        if (show) progress_line(double(finished) / points, "sweep");
+        progress_line(double(finished) / points, "sweep");
       });
     });
   } catch (const SimulationError&) {
@@ -309,12 +307,13 @@ int run_sweep(SweepArgs& a) {
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   runner.reset();  // closes the checkpoint
+  end_progress();
   const bool kept = info.reused + info.appended > 0;
   if (!ckpt.empty() && !kept) std::remove(ckpt.c_str());  // it holds no run
 
   if (finished < points) {
     const Stopped st = stop_reason(deadline);
-    if (show) fmt::print(stderr, "\n");
+    end_progress();
     fmt::print(stderr, "pdamp: sweep {} after {:.1f} s: {} of {} frequencies finished; {}\n", st.why, wall,
                finished, points,
                ckpt.empty() ? std::string("nothing written (give --csv FILE to keep a checkpoint)")

@@ -118,18 +118,15 @@ int run_study_command(StudyArgs& a) {
   if (a.resume && !std::filesystem::exists(checkpoint))
     fmt::print(stderr, "pdamp: --resume: no checkpoint {}; the study starts from the beginning\n",
                one_line(checkpoint));
-  if (stderr_is_terminal())
-    o.progress = [](const StudyProgress& p) {
-      const int fresh = p.done - p.refused;
-      const int left = p.total - p.done;
-      const double eta = fresh > 0 ? p.seconds / fresh * left : 0;
-      fmt::print(stderr,
-                 "\r\033[Kstudy: {}/{} points ({} refused) | last R = {:.4f} +- {:.4f} | "
-                 "{:.0f} s, ~{:.0f} s left",
-                 p.done, p.total, p.refused, p.last ? p.last->ratio : 0.0,
-                 p.last ? p.last->ratio_stderr : 0.0, p.seconds, eta);
-      if (left == 0) fmt::print(stderr, "\n");
-    };
+  o.progress = [](const StudyProgress& p) {
+    const int fresh = p.done - p.refused;
+    const int left = p.total - p.done;
+    const double eta = fresh > 0 ? p.seconds / fresh * left : 0;
+    progress(
+        fmt::format("study: {}/{} points ({} refused) | last R = {:.4f} +- {:.4f} | {:.0f} s, ~{:.0f} s left",
+                    p.done, p.total, p.refused, p.last ? p.last->ratio : 0.0,
+                    p.last ? p.last->ratio_stderr : 0.0, p.seconds, eta));
+  };
   StudyResult r;
   const Deadline deadline(time_limit, stop_flag());
   try {
@@ -137,8 +134,9 @@ int run_study_command(StudyArgs& a) {
   } catch (const StudyError& e) {
     throw UsageError(e.what());
   }
+  end_progress();
   if (r.stopped) {
-    if (stderr_is_terminal()) fmt::print(stderr, "\n");
+    end_progress();
     fmt::print(stderr, "pdamp: study stopped{}: {} of {} points done{}\n",
                deadline.reached() ? fmt::format(" at the time limit of {} s", time_limit) : "",
                r.computed + r.refused, grid(s).size(),

@@ -84,12 +84,15 @@ int run_command(int argc, char** argv, const pdamp::cli::RunnerFactory& runner_f
       if (rc >= 0) return rc;
     }
   } catch (const pdamp::DesignError& e) {
+    pdamp::cli::end_progress();  // an error starts its own line
     fmt::print(stderr, "pdamp: {}\n", e.what());
     return 2;
   } catch (const pdamp::cli::UsageError& e) {
+    pdamp::cli::end_progress();
     fmt::print(stderr, "pdamp: {}\n", e.what());
     return 2;
   } catch (const pdamp::SimulationError& e) {
+    pdamp::cli::end_progress();
     // A command without its own stop handling (bench, its reference and stress sweep) ends here
     // when a signal stops its runs: that is a stop, not a failed simulation.
     if (pdamp::cli::stop_flag().load()) {
@@ -99,6 +102,7 @@ int run_command(int argc, char** argv, const pdamp::cli::RunnerFactory& runner_f
     fmt::print(stderr, "pdamp: simulation failed: {}\n", e.what());
     return 3;
   } catch (const std::exception& e) {
+    pdamp::cli::end_progress();
     fmt::print(stderr, "pdamp: {}\n", e.what());
     return 2;
   }

@@ -267,6 +267,17 @@ TEST(Limits, RunsOfDaysAreRefusedWithTheEstimate) {
                  "too long to run");
 }
 
+TEST(Limits, ALongRunShowsItsProgressInALogEveryTenSeconds) {
+  // stderr is a file here, not a terminal: no progress in the first 10 s, then a line of its own.
+  const Result r = pdamp({"simulate", design("quickstart.json"), "--set", "particles.count=0", "--set",
+                          "simulation.periods=1e7", "--threads", "1", "--set", "simulation.replicates=1",
+                          "--time-limit", "11.5"});
+  EXPECT_EQ(r.rc, 124) << r.err;
+  EXPECT_NE(r.err.find("\npdamp: simulate "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(" %\n"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find('\r'), std::string::npos) << "a terminal's carriage return in a log";
+}
+
 TEST(Limits, RunsOfMinutesGoThroughWithTheEstimatePrinted) {
   // A minute or so of bare-structure steps (2 x 1e9, the structure alone): over the size that
   // is timed, under the day. Stopped by --time-limit once it has started.
