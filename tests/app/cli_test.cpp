@@ -487,6 +487,9 @@ TEST(Cli, OutputConventions) {
   EXPECT_NE(s.out.find(fmt::format("--points 2 --csv '{}'", csv)), std::string::npos) << s.out;
   EXPECT_NE(s.out.find(fmt::format("  wrote {}\n", csv)), std::string::npos) << s.out;
   EXPECT_EQ(lines(slurp(csv))[0].rfind("frequency_hz,sigma_x_m,", 0), 0u);
+  // quickstart's two replicates and a moving bare structure: R is defined, and said so only.
+  EXPECT_NE(s.out.find("R = max sigma_x / max sigma_x0 ="), std::string::npos) << s.out;
+  EXPECT_EQ(s.out.find("R undefined"), std::string::npos) << s.out;
   fs::remove(csv);
   // A study says what it wrote, and its length, diameter and density columns carry units.
   std::vector<std::string> study = {"study", qs, "--vary", "particles.count=1:2:2", "--csv", csv};
