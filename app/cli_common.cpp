@@ -244,7 +244,14 @@ std::atomic<bool>& stop_flag() {
 }
 
 namespace {
+// The first SIGINT or SIGTERM asks the command to stop cleanly (it finishes or abandons the runs
+// in flight and says what it kept); a second one exits at once with 130. Either way the
+// checkpoint on disk stays valid: its records are appended whole and synced, and a reader drops
+// a torn last line. Only async-signal-safe calls here: a lock-free atomic and _exit.
+std::atomic<int> signals_seen{0};
+static_assert(std::atomic<int>::is_always_lock_free);
 extern "C" void on_signal(int) {
+  if (signals_seen.fetch_add(1) > 0) _exit(exit_signal);
   stop_flag().store(true);
 }
 }  // namespace

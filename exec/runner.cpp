@@ -1,8 +1,11 @@
 #include "exec/runner.h"
 
+#include <fcntl.h>
 #include <fmt/format.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <fstream>
 #include <map>
 #include <mutex>
@@ -10,6 +13,7 @@
 #include <thread>
 
 #include "exec/hash.h"
+#include "exec/output.h"
 
 namespace pdamp::opt {
 namespace {
@@ -66,16 +70,19 @@ class JournalRunner final : public Runner {
       : inner_(std::move(inner)), path_(std::move(path)), info_(info) {
     const json header = {{"pdamp_checkpoint", 1}, {"version", PDAMP_VERSION}, {"identity", identity}};
     if (resume) read(header);
-    // Rewritten whole (header and every run kept), so a torn last line of a killed run goes.
-    std::ofstream out(path_ + ".tmp", std::ios::trunc);
-    out << header.dump() << '\n';
-    for (const auto& [key, line] : lines_) out << line << '\n';
-    out.close();
-    if (!out || std::rename((path_ + ".tmp").c_str(), path_.c_str()) != 0)
-      throw std::runtime_error(fmt::format("{}: cannot write the checkpoint", path_));
-    out_.open(path_, std::ios::app);
-    if (!out_) throw std::runtime_error(fmt::format("{}: cannot write the checkpoint", path_));
+    // Rewritten whole (header and every run kept), so a torn last line of a killed run goes;
+    // written durably, then appended to, each run's line synced before it counts as kept.
+    std::string text = header.dump() + '\n';
+    for (const auto& [key, line] : lines_) text += line + '\n';
+    write_file_atomic(path_, text);
+    fd_ = ::open(path_.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
+    if (fd_ < 0) throw std::runtime_error(fmt::format("{}: cannot write the checkpoint", path_));
   }
+  ~JournalRunner() override {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  JournalRunner(const JournalRunner&) = delete;
+  JournalRunner& operator=(const JournalRunner&) = delete;
 
   std::vector<RunResult> run(const std::vector<RunTask>& tasks, const std::atomic<bool>* stop,
                              const std::function<void(size_t, const RunResult&)>& done) override {
@@ -102,8 +109,7 @@ class JournalRunner final : public Runner {
     auto record = [&](size_t k, const RunResult& r) {
       const json line = {{"key", keys[k]}, {"result", result_to_json(r)}};
       std::lock_guard<std::mutex> lock(mu_);
-      out_ << line.dump() << '\n';
-      out_.flush();
+      append(line.dump() + '\n');
       found_[keys[k]] = r;
       if (info_) ++info_->appended;
       if (done) done(where[k], r);
@@ -142,11 +148,23 @@ class JournalRunner final : public Runner {
     }
   }
 
+  // One record, written whole and fdatasync'ed: a run is kept once this returns, even across a
+  // power cut. A failed write throws (the run is not counted as kept).
+  void append(const std::string& text) {
+    for (size_t done = 0; done < text.size();) {
+      const ssize_t n = ::write(fd_, text.data() + done, text.size() - done);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) throw std::runtime_error(fmt::format("{}: cannot append to the checkpoint", path_));
+      done += static_cast<size_t>(n);
+    }
+    if (::fdatasync(fd_) != 0) throw std::runtime_error(fmt::format("{}: cannot sync the checkpoint", path_));
+  }
+
   std::unique_ptr<Runner> inner_;
   std::string path_;
   JournalInfo* info_;
   std::mutex mu_;
-  std::ofstream out_;
+  int fd_ = -1;
   std::map<std::string, RunResult> found_;
   std::vector<std::pair<std::string, std::string>> lines_;
 };

@@ -60,10 +60,11 @@ std::string run_gnuplot(const std::string& body, const std::string& out, Picture
     return fmt::format("gnuplot failed (status {}){}{}", status, first_error.empty() ? "" : ": ",
                        first_error);
   }
-  fs::rename(tmp, out, ec);
-  if (ec) {
+  try {
+    durable_rename(tmp, out);
+  } catch (const std::exception& e) {
     fs::remove(tmp, ec);
-    return fmt::format("{}: cannot be renamed into place", out);
+    return e.what();
   }
   return {};
 }

@@ -48,7 +48,7 @@ pdamp_add_tests(pdamp_sim_unit_tests unit sim/design_test.cpp sim/determinism_te
 pdamp_add_tests(pdamp_sim_validation_tests validation sim/contact_test.cpp sim/event_driven_test.cpp
                 sim/free_flight_test.cpp sim/ledger_test.cpp sim/rest_steps_test.cpp sim/special_cases_test.cpp
                 sim/structure_test.cpp)
-pdamp_add_tests(pdamp_exec_unit_tests unit exec/checkpoint_test.cpp)
+pdamp_add_tests(pdamp_exec_unit_tests unit exec/checkpoint_test.cpp exec/output_test.cpp)
 pdamp_add_tests(pdamp_optimize_unit_tests unit optimize/optimize_test.cpp optimize/peak_fit_test.cpp
                 optimize/study_test.cpp)
 pdamp_add_tests(pdamp_optimize_validation_tests validation optimize/trust_test.cpp

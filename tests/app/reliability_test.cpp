@@ -419,8 +419,8 @@ std::vector<std::string> resumable(const std::string& csv, const std::string& th
           "--csv",     csv};
 }
 
-// Starts pdamp in the background; returns its pid.
-pid_t spawn(const std::vector<std::string>& args) {
+// Starts pdamp in the background, its stderr to `err` (empty: discarded); returns its pid.
+pid_t spawn(const std::vector<std::string>& args, const std::string& err = "") {
   std::vector<std::string> argv_s = {PDAMP_BINARY};
   argv_s.insert(argv_s.end(), args.begin(), args.end());
   std::vector<char*> argv;
@@ -429,7 +429,8 @@ pid_t spawn(const std::vector<std::string>& args) {
   posix_spawn_file_actions_t fa;
   posix_spawn_file_actions_init(&fa);
   posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
-  posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 2, err.empty() ? "/dev/null" : err.c_str(),
+                                   O_WRONLY | O_CREAT | O_TRUNC, 0644);
   pid_t pid = -1;
   posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ);
   posix_spawn_file_actions_destroy(&fa);
@@ -448,6 +449,71 @@ TEST(Signals, ABenchStoppedBySigtermExitsWith130NotAsAFailedSimulation) {
   waitpid(pid, &status, 0);
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 130);
+}
+
+TEST(SweepResumeThreads, ASecondSigintExitsAtOnceAndTheCheckpointStillResumes) {
+  const std::string ref = csv_in_scratch("twice-ref.csv"), csv = csv_in_scratch("twice.csv");
+  const std::string ckpt = csv + ".checkpoint", err = csv_in_scratch("twice.err");
+  const Result full = pdamp(resumable(ref, "2", "8"));
+  ASSERT_EQ(full.rc, 0) << full.err;
+  auto lines_in = [&] {
+    const std::string text = slurp(ckpt);
+    return std::count(text.begin(), text.end(), '\n');
+  };
+  const pid_t pid = spawn(resumable(csv, "2", "8"), err);
+  ASSERT_GT(pid, 0);
+  int status = 0;
+  for (int k = 0; k < 6000 && (!fs::exists(ckpt) || lines_in() < 2); ++k) {
+    ASSERT_NE(waitpid(pid, &status, WNOHANG), pid) << "the sweep ended before a run was in its checkpoint";
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  // Two in a row (the second may come before or during the clean stop): whichever way it ends,
+  // the checkpoint holds whole records only, and resumes to the uninterrupted CSV.
+  kill(pid, SIGINT);
+  kill(pid, SIGINT);
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  if (WEXITSTATUS(status) == 0) GTEST_SKIP() << "the sweep finished before SIGINT arrived";
+  EXPECT_EQ(WEXITSTATUS(status), 130);
+  EXPECT_FALSE(fs::exists(csv));
+  std::vector<std::string> again = resumable(csv, "1", "8");
+  again.push_back("--resume");
+  const Result res = pdamp(again);
+  ASSERT_EQ(res.rc, 0) << res.err;
+  EXPECT_EQ(slurp(csv), slurp(ref));
+  for (const std::string& f : {csv, ref, err}) fs::remove(f);
+}
+
+TEST(Signals, ASecondSigintExitsAtOnce) {
+  // Placing 30000 balls at random takes seconds and looks at no stop flag: the first SIGINT asks
+  // for a stop that can only come after it, the second exits at once.
+  const std::string err = csv_in_scratch("placing.err");
+  const pid_t pid = spawn({"simulate",  design("quickstart.json"),
+                           "--set",     "particles.count=30000",
+                           "--set",     "particles.diameter=0.001",
+                           "--set",     "container.length=0.1",
+                           "--set",     "container.width=0.1",
+                           "--set",     "container.height=0.1",
+                           "--set",     "simulation.periods=0.01",
+                           "--set",     "simulation.transient_periods=0",
+                           "--set",     "simulation.settle_periods=0",
+                           "--set",     "simulation.replicates=1",
+                           "--threads", "1"},
+                          err);
+  ASSERT_GT(pid, 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));  // past start-up, into the placement
+  kill(pid, SIGINT);
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  const auto t0 = std::chrono::steady_clock::now();
+  kill(pid, SIGINT);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 130);
+  EXPECT_LT(took, 0.5) << "the second SIGINT did not end it at once";
+  EXPECT_EQ(slurp(err).find("finished"), std::string::npos) << "it stopped cleanly instead:\n" << slurp(err);
+  fs::remove(err);
 }
 
 TEST(SweepResumeThreads, SigintKeepsACheckpointAndResumeEndsWithTheSameCsv) {
