@@ -45,6 +45,7 @@ Margin scan(Objective& obj, const Evaluation& opt, const Line& line, double tole
       // The nearest point outside the tolerance on this side; the farthest inside nearer than it.
       bool have_out = false;
       double inside = u0, inside_r = opt.ratio, outside = 0, outside_r = 0;
+      double inside_se = opt.ratio_stderr, outside_se = 0;
       std::vector<std::pair<double, const Evaluation*>> side_pts;
       for (const auto& [u, e] : pts)
         if ((u - u0) * dir > 0) side_pts.push_back({u, e});
@@ -56,10 +57,12 @@ Margin scan(Objective& obj, const Evaluation& opt, const Line& line, double tole
           have_out = true;
           outside = u;
           outside_r = e->ratio;
+          outside_se = e->ratio_stderr;
           break;
         }
         inside = u;
         inside_r = e->ratio;
+        inside_se = e->ratio_stderr;
       }
       // Ends this side: the crossing interpolated when bracketed, else the last point inside.
       auto close = [&](const char* why) {
@@ -75,7 +78,11 @@ Margin scan(Objective& obj, const Evaluation& opt, const Line& line, double tole
       };
       double next = 0;
       if (have_out) {
-        if (std::fabs(outside - inside) <= res_u) {
+        // Bisected far enough: to the resolution, or until the bracket's two readings differ by
+        // no more than two standard errors of their difference, where a reading between them
+        // would fall inside or outside by the seeds' noise and not by the design.
+        const double resolved = 2 * std::hypot(inside_se, outside_se);
+        if (std::fabs(outside - inside) <= res_u || outside_r - inside_r <= resolved) {
           close("bracketed");
           break;
         }
