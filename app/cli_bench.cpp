@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -12,6 +13,8 @@
 
 #include "app/cli_common.h"
 #include "bench/bench.h"
+#include "bench/memory.h"
+#include "bench/soak.h"
 #include "bench/stress.h"
 #include "exec/output.h"
 #include "exec/runner.h"
@@ -32,6 +35,9 @@ struct BenchArgs {
   double max_seconds = 0;  // 0: 600, or 60 with --quick
   double target = 0.01;
   bool json = false, quick = false, list = false, make_reference = false, stress = false;
+  int soak = 0;                 // random designs of the soak (bench/soak.h)
+  std::uint64_t soak_seed = 1;  // --seed
+  bool seed_given = false, memory = false;
   int extend_reference = 0;        // seeds to add at every point of each scene's reference
   std::vector<double> extend_at;   // ... or at these of its points only
   std::vector<double> add_points;  // ... or at these new points (their first seeds)
@@ -168,6 +174,48 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
   return 0;
 }
 
+// --soak N: N random valid designs, each a few periods under the stress watcher.
+int run_soak(const BenchArgs& a) {
+  const std::vector<stress::Case> cases = soak::designs(a.soak_seed, a.soak);
+  progress(fmt::format("soak: {} random designs, seed {}, {} thread(s)", cases.size(), a.soak_seed,
+                       a.threads > 0 ? a.threads : default_threads()));
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<stress::Outcome> out = stress::run_all(cases, a.threads, &stop_flag());
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (stop_flag().load()) throw SimulationError("stopped before the soak finished");
+  const soak::Summary s = soak::summarise(cases, out, seconds);
+  if (a.json)
+    print_json(soak::to_json(cases, out, a.soak_seed, seconds));
+  else
+    fmt::print("{}", soak::table(cases, out, a.soak_seed, seconds));
+  if (s.failures > 0)
+    fmt::print(stderr, "pdamp: bench --soak: {} of {} designs unsound\n", s.failures, s.designs);
+  return s.failures > 0 ? 1 : 0;
+}
+
+// --memory: peak resident memory of `pdamp simulate` children against the estimate.
+int run_memory(const BenchArgs& a) {
+  std::error_code ec;
+  const std::string exe = fs::read_symlink("/proc/self/exe", ec).string();
+  if (ec)
+    throw UsageError("--memory: the binary's own path (/proc/self/exe) cannot be read: " + ec.message());
+  const std::vector<memory::Case> cases = memory::cases();
+  const memory::Child fl = memory::floor(exe);
+  std::vector<memory::Outcome> out;
+  for (const memory::Case& c : cases) {
+    progress(fmt::format("memory: {}", c.name));
+    out.push_back(memory::measure(c, exe));
+    if (stop_flag().load()) throw SimulationError("stopped before the memory runs finished");
+  }
+  if (a.json)
+    print_json(memory::to_json(cases, out, fl));
+  else
+    fmt::print("{}", memory::table(cases, out, fl));
+  const bool bad =
+      std::any_of(out.begin(), out.end(), [](const memory::Outcome& o) { return !o.error.empty(); });
+  return bad ? 1 : 0;
+}
+
 int run_bench(BenchArgs& a) {
   const std::string dir = a.scene_dir.empty() ? bench::default_scene_dir() : a.scene_dir;
   if (a.pool.empty() && !a.pool_as.empty())
@@ -189,6 +237,18 @@ int run_bench(BenchArgs& a) {
   check_outputs("", {{"--csv", a.csv}, {"--plot", a.plot}});
   if (!a.plot.empty() && !a.plot.ends_with(".svg") && !a.plot.ends_with(".png"))
     throw UsageError(fmt::format("--plot: {}: must end in .svg or .png", a.plot));
+
+  if (a.soak > 0 || a.memory) {
+    const char* mode = a.soak > 0 ? "--soak" : "--memory";
+    if (!a.scenes.empty() || !a.solvers.empty() || !a.peer.empty() || a.make_reference || !a.plot.empty() ||
+        !a.csv.empty() || a.stress || (a.soak > 0 && a.memory))
+      throw UsageError(fmt::format(
+          "{}: runs alone (no --scene, --solver, --peer, --make-reference, --plot, --csv, --stress{})", mode,
+          a.soak > 0 ? ", --memory" : ""));
+    if (a.soak > 0) return run_soak(a);
+    return run_memory(a);
+  }
+  if (a.seed_given) throw UsageError("--seed: the soak's seed, only with --soak N");
 
   if (a.stress) {
     if (!a.scenes.empty() || !a.solvers.empty() || !a.peer.empty() || a.make_reference || !a.plot.empty())
@@ -444,6 +504,18 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
       "--stress", a->stress,
       "Run the numerical-stability stress sweep (wider grids and longer runs than the test suite; --quick: "
       "the suite's cases); exit 1 if a case is unsound");
+  b->add_option(
+       "--soak", a->soak,
+       "Run N random valid designs (bench/soak.h), each a few periods watched as the stress cases are; "
+       "exit 1 if one is unsound")
+      ->check(in_range(1, 1000000));
+  b->add_option("--seed", a->soak_seed, "With --soak: the seed the designs are drawn from (default 1)")
+      ->check(in_range(0, 0x1p53))
+      ->each([a](const std::string&) { a->seed_given = true; });
+  b->add_flag(
+      "--memory", a->memory,
+      "Measure the peak resident memory of the largest shipped design and a 2000-ball bed (short runs "
+      "of `pdamp simulate` as child processes) beside the resource estimate");
   b->add_flag("--make-reference", a->make_reference,
               "Compute and write the converged reference of each scene");
   b->add_option(
@@ -502,8 +574,8 @@ void add_bench_commands(CLI::App& app, std::vector<std::function<int()>>& runner
       ->expected(1, 99);
   runners.push_back([b, a] {
     if (!b->parsed()) return -1;
-    if (a->extend_reference > 0 &&
-        (a->make_reference || a->stress || !a->peer.empty() || !a->solvers.empty()))
+    if (a->extend_reference > 0 && (a->make_reference || a->stress || a->soak > 0 || a->memory ||
+                                    !a->peer.empty() || !a->solvers.empty()))
       throw UsageError(
           "--extend-reference: runs alone (no --make-reference, --stress, --peer or --solver; --scene picks "
           "the "

@@ -77,8 +77,11 @@ Outcome run_case(const Case& c, const std::atomic<bool>* stop) {
   Outcome out;
   const auto t0 = std::chrono::steady_clock::now();
   try {
-    json j = base_scene();
-    j.merge_patch(c.patch);
+    json j = c.design;
+    if (j.is_null()) {
+      j = base_scene();
+      j.merge_patch(c.patch);
+    }
     const Design d = design_from_json(j, c.name);
     Model m = compile_model(d, c.frequency);
     if (c.steps > 0) {

@@ -25,6 +25,7 @@ struct Case {
   std::string name;
   std::string family;       // stiffness, restitution-friction, count, geometry, amplitude, rest, long, edge
   nlohmann::json patch;     // RFC 7386 merge patch on base_scene()
+  nlohmann::json design;    // not null: the whole design, read as it is (patch unused; bench/soak.h)
   double frequency = 11.4;  // [Hz]
   std::int64_t steps = 0;   // > 0: run this many steps; 0: the patch's periods
   double v0 = 0;            // > 0: random initial particle velocities of this r.m.s. per axis [m/s]
