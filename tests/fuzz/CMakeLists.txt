@@ -11,6 +11,8 @@ if(PDAMP_FUZZ)
   add_library(pdamp_fuzz_common STATIC fuzz_common.cpp ${PROJECT_SOURCE_DIR}/app/cli_common.cpp
                                        ${PROJECT_SOURCE_DIR}/exec/limits.cpp ${PROJECT_SOURCE_DIR}/exec/output.cpp)
   target_link_libraries(pdamp_fuzz_common PUBLIC pdamp_sim CLI11::CLI11 PRIVATE pdamp_warnings)
+  # pdamp_exec's definition, which the CLI's files read.
+  target_compile_definitions(pdamp_fuzz_common PUBLIC PDAMP_VERSION="${PROJECT_VERSION}")
 else()
   add_library(pdamp_fuzz_common STATIC fuzz_common.cpp)
   target_link_libraries(pdamp_fuzz_common PUBLIC pdamp_cli PRIVATE pdamp_warnings)
