@@ -126,9 +126,7 @@ int extend_references(const BenchArgs& a, const std::vector<bench::Scene>& scene
                             true, &info);
     } catch (const std::runtime_error& e) {
       throw UsageError(
-          fmt::format("--extend-reference: the checkpoint {} is for other runs (another version or "
-                      "design); remove it to start the extension again ({})",
-                      journal, one_line(e.what())));
+          fmt::format("--extend-reference: {}; remove it to start the extension again", one_line(e.what())));
     }
     progress(
         fmt::format("{}: {} more seed(s) at each of {} point(s): {} runs of {} periods ({} at {} steps per "

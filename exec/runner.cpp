@@ -3,9 +3,14 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cmath>
+#include <filesystem>
 #include <fstream>
+#include <initializer_list>
 #include <map>
 #include <mutex>
+#include <set>
+#include <sstream>
 #include <stdexcept>
 #include <thread>
 
@@ -15,6 +20,43 @@ namespace pdamp::opt {
 namespace {
 
 using nlohmann::json;
+
+// The checkpoint's format, in its header: a file of another format is refused, not misread.
+// 2: results with the steps flown and coarse and the settling (format 1 lacked them).
+constexpr int kJournalFormat = 2;
+
+// Readers of a result's JSON that refuse what a run cannot produce, naming the key: a checkpoint
+// is a file a user can edit, and a number read from it is taken as a simulation's answer.
+void expect_keys(const json& j, const std::string& what, std::initializer_list<const char*> keys) {
+  if (!j.is_object()) throw std::invalid_argument(fmt::format("{} is not a JSON object", what));
+  for (const char* k : keys)
+    if (!j.contains(k)) throw std::invalid_argument(fmt::format("{} has no \"{}\"", what, k));
+  for (auto it = j.begin(); it != j.end(); ++it)
+    if (std::find_if(keys.begin(), keys.end(), [&](const char* x) { return it.key() == x; }) == keys.end())
+      throw std::invalid_argument(fmt::format("{} has an unknown key {}", what, json(it.key()).dump()));
+}
+
+enum class Range { any, at_least_0, above_0 };
+
+double real(const json& j, const char* key, Range range) {
+  const json& x = j.at(key);
+  const double v = x.is_number() ? x.get<double>() : NAN;
+  const bool ok = std::isfinite(v) && (range == Range::any || (range == Range::at_least_0 ? v >= 0 : v > 0));
+  if (!ok)
+    throw std::invalid_argument(fmt::format("\"{}\" is {}, not a finite number{}", key, x.dump(),
+                                            range == Range::any          ? ""
+                                            : range == Range::at_least_0 ? " >= 0"
+                                                                         : " > 0"));
+  return v;
+}
+
+std::int64_t count(const json& j, const char* key, std::int64_t lo = 0) {
+  const json& x = j.at(key);
+  if (!x.is_number_integer() || (x.is_number_unsigned() && x.get<std::uint64_t>() > INT64_MAX) ||
+      x.get<std::int64_t>() < lo)
+    throw std::invalid_argument(fmt::format("\"{}\" is {}, not a whole number >= {}", key, x.dump(), lo));
+  return x.get<std::int64_t>();
+}
 
 class LocalRunner final : public Runner {
  public:
@@ -63,12 +105,11 @@ class JournalRunner final : public Runner {
  public:
   JournalRunner(std::unique_ptr<Runner> inner, std::string path, const std::string& identity, bool resume,
                 JournalInfo* info)
-      : inner_(std::move(inner)), path_(std::move(path)), info_(info) {
-    const json header = {{"pdamp_checkpoint", 1}, {"version", PDAMP_VERSION}, {"identity", identity}};
-    if (resume) read(header);
+      : inner_(std::move(inner)), path_(std::move(path)), identity_(identity), info_(info) {
+    if (resume) read();
     // Rewritten whole (header and every run kept), so a torn last line of a killed run goes.
     std::ofstream out(path_ + ".tmp", std::ios::trunc);
-    out << header.dump() << '\n';
+    out << journal_header(PDAMP_VERSION, identity_) << '\n';
     for (const auto& [key, line] : lines_) out << line << '\n';
     out.close();
     if (!out || std::rename((path_ + ".tmp").c_str(), path_.c_str()) != 0)
@@ -88,6 +129,13 @@ class JournalRunner final : public Runner {
       for (size_t i = 0; i < tasks.size(); ++i) {
         const std::string key = task_key(tasks[i]);
         if (auto it = found_.find(key); it != found_.end()) {
+          // The key is a hash of the task; a record under it for another frequency or seed is
+          // an edited file, whose other records cannot be trusted either.
+          if (it->second.frequency != tasks[i].frequency || it->second.seed != tasks[i].seed())
+            throw std::runtime_error(fmt::format(
+                "{}: --resume: the run under key {} is at {} Hz with seed {}, its task at {} Hz with "
+                "seed {}: the checkpoint was edited; delete it to start over",
+                path_, key, it->second.frequency, it->second.seed, tasks[i].frequency, tasks[i].seed()));
           results[i] = it->second;
           if (info_) ++info_->reused;
           if (done) done(i, results[i]);
@@ -115,35 +163,29 @@ class JournalRunner final : public Runner {
   int slots() const override { return inner_->slots(); }
 
  private:
-  void read(const json& header) {
-    std::ifstream in(path_);
-    if (!in) return;  // nothing to resume from: start afresh
-    std::string line;
-    if (!std::getline(in, line)) return;
-    json h = json::parse(line, nullptr, false);
-    if (h.is_discarded() || !h.is_object() || !h.contains("pdamp_checkpoint"))
-      throw std::runtime_error(fmt::format("{}: --resume: not a pdamp checkpoint", path_));
-    if (h.value("version", std::string()) != header["version"].get<std::string>())
-      throw std::runtime_error(
-          fmt::format("{}: --resume: the checkpoint was written by pdamp {} (this is {})", path_,
-                      h.value("version", std::string("?")), header["version"].get<std::string>()));
-    if (h.value("identity", std::string()) != header["identity"].get<std::string>())
-      throw std::runtime_error(
-          fmt::format("{}: --resume: the checkpoint is from another design or other settings", path_));
-    while (std::getline(in, line)) {
-      json j = json::parse(line, nullptr, false);
-      // A line cut short by a kill is the run that was being written: run it again.
-      if (j.is_discarded() || !j.contains("key") || !j.contains("result")) continue;
-      const std::string key = j["key"].get<std::string>();
-      if (found_.count(key)) continue;
-      found_[key] = result_from_json(j["result"]);
-      lines_.emplace_back(key, line);
-      if (info_) ++info_->held;
+  void read() {
+    if (!std::filesystem::exists(path_)) return;  // nothing to resume from: start afresh
+    std::ifstream in(path_, std::ios::binary);
+    std::ostringstream text;
+    text << in.rdbuf();
+    if (!in || in.bad())
+      throw std::runtime_error(fmt::format("{}: --resume: cannot read the checkpoint", path_));
+    const JournalContents got = read_journal(text.str(), path_, PDAMP_VERSION, identity_);
+    if (got.torn)
+      fmt::print(stderr,
+                 "pdamp: {}: --resume: its last line is cut short (a run stopped while writing it): "
+                 "dropped, that simulation runs again\n",
+                 path_);
+    for (const JournalRecord& r : got.records) {
+      found_[r.key] = r.result;
+      lines_.emplace_back(r.key, r.line);
     }
+    if (info_) info_->held = static_cast<int>(lines_.size());
   }
 
   std::unique_ptr<Runner> inner_;
   std::string path_;
+  std::string identity_;
   JournalInfo* info_;
   std::mutex mu_;
   std::ofstream out_;
@@ -206,38 +248,142 @@ json result_to_json(const RunResult& r) {
           {"max_overlap", r.max_overlap},
           {"dt", r.dt},
           {"steps", r.steps},
+          {"flown_steps", r.flown_steps},
+          {"coarse_steps", r.coarse_steps},
+          {"coarse_rejected", r.coarse_rejected},
           {"window_periods", r.window_periods},
+          {"settled", r.settled},
+          {"settle_periods", r.settle_periods},
           {"wall_seconds", r.wall_seconds}};
 }
 
 RunResult result_from_json(const json& j) {
+  expect_keys(j, "the result",
+              {"frequency", "seed", "sigma_x", "sigma_x_stderr", "batch_sigma", "eme", "impacts",
+               "excitation_momentum", "energy", "max_overlap", "dt", "steps", "flown_steps", "coarse_steps",
+               "coarse_rejected", "window_periods", "settled", "settle_periods", "wall_seconds"});
   RunResult r;
-  r.frequency = j.at("frequency").get<double>();
+  r.frequency = real(j, "frequency", Range::above_0);
+  if (!j.at("seed").is_number_unsigned())
+    throw std::invalid_argument(fmt::format("\"seed\" is {}, not a whole number >= 0", j.at("seed").dump()));
   r.seed = j.at("seed").get<std::uint64_t>();
-  r.sigma_x = j.at("sigma_x").get<double>();
-  r.sigma_x_stderr = j.at("sigma_x_stderr").get<double>();
-  r.batch_sigma = j.at("batch_sigma").get<std::vector<double>>();
-  r.eme = j.at("eme").get<double>();
+  r.sigma_x = real(j, "sigma_x", Range::at_least_0);
+  r.sigma_x_stderr = real(j, "sigma_x_stderr", Range::at_least_0);
+  const json& batches = j.at("batch_sigma");
+  if (!batches.is_array()) throw std::invalid_argument("\"batch_sigma\" is not an array");
+  for (const json& b : batches) {
+    if (!b.is_number() || !std::isfinite(b.get<double>()) || b.get<double>() < 0)
+      throw std::invalid_argument(
+          fmt::format("\"batch_sigma\" holds {}, not a finite number >= 0", b.dump()));
+    r.batch_sigma.push_back(b.get<double>());
+  }
+  r.eme = real(j, "eme", Range::any);
   const json& t = j.at("impacts");
-  r.impacts.useful = t.at("useful").get<std::int64_t>();
-  r.impacts.harmful = t.at("harmful").get<std::int64_t>();
-  r.impacts.other_wall = t.at("other_wall").get<std::int64_t>();
-  r.impacts.particle = t.at("particle").get<std::int64_t>();
-  r.impacts.j_useful = t.at("j_useful").get<double>();
-  r.impacts.j_harmful = t.at("j_harmful").get<double>();
-  r.excitation_momentum = j.at("excitation_momentum").get<double>();
+  expect_keys(t, "\"impacts\"", {"useful", "harmful", "other_wall", "particle", "j_useful", "j_harmful"});
+  r.impacts.useful = count(t, "useful");
+  r.impacts.harmful = count(t, "harmful");
+  r.impacts.other_wall = count(t, "other_wall");
+  r.impacts.particle = count(t, "particle");
+  r.impacts.j_useful = real(t, "j_useful", Range::at_least_0);
+  r.impacts.j_harmful = real(t, "j_harmful", Range::at_least_0);
+  r.excitation_momentum = real(j, "excitation_momentum", Range::at_least_0);
   const json& e = j.at("energy");
-  r.energy.base_work = e.at("base_work").get<double>();
-  r.energy.structure_damping = e.at("structure_damping").get<double>();
-  r.energy.contact_damping = e.at("contact_damping").get<double>();
-  r.energy.friction = e.at("friction").get<double>();
-  r.energy.stored_change = e.at("stored_change").get<double>();
-  r.max_overlap = j.at("max_overlap").get<double>();
-  r.dt = j.at("dt").get<double>();
-  r.steps = j.at("steps").get<std::int64_t>();
-  r.window_periods = j.at("window_periods").get<double>();
-  r.wall_seconds = j.at("wall_seconds").get<double>();
+  expect_keys(e, "\"energy\"",
+              {"base_work", "structure_damping", "contact_damping", "friction", "stored_change"});
+  r.energy.base_work = real(e, "base_work", Range::any);
+  r.energy.structure_damping = real(e, "structure_damping", Range::any);
+  r.energy.contact_damping = real(e, "contact_damping", Range::any);
+  r.energy.friction = real(e, "friction", Range::any);
+  r.energy.stored_change = real(e, "stored_change", Range::any);
+  r.max_overlap = real(j, "max_overlap", Range::at_least_0);
+  r.dt = real(j, "dt", Range::above_0);
+  // A run measures at least one step over a window longer than 0 (else sigma_x = 0 would read
+  // as a perfect damper).
+  r.steps = count(j, "steps", 1);
+  r.flown_steps = count(j, "flown_steps");
+  r.coarse_steps = count(j, "coarse_steps");
+  if (r.flown_steps > r.steps || r.coarse_steps > r.steps)
+    throw std::invalid_argument(
+        fmt::format("\"flown_steps\" {} or \"coarse_steps\" {} is more than \"steps\" {}", r.flown_steps,
+                    r.coarse_steps, r.steps));
+  r.coarse_rejected = count(j, "coarse_rejected");
+  r.window_periods = real(j, "window_periods", Range::above_0);
+  if (!j.at("settled").is_boolean())
+    throw std::invalid_argument(fmt::format("\"settled\" is {}, not true or false", j.at("settled").dump()));
+  r.settled = j.at("settled").get<bool>();
+  r.settle_periods = real(j, "settle_periods", Range::at_least_0);
+  r.wall_seconds = real(j, "wall_seconds", Range::at_least_0);
   return r;
+}
+
+std::string journal_header(const std::string& version, const std::string& identity) {
+  return json{{"pdamp_checkpoint", kJournalFormat}, {"version", version}, {"identity", identity}}.dump();
+}
+
+JournalContents read_journal(const std::string& text, const std::string& path, const std::string& version,
+                             const std::string& identity) {
+  const auto refuse = [&](const std::string& why) {
+    return std::runtime_error(fmt::format("{}: --resume: {}", path, why));
+  };
+  JournalContents out;
+  if (text.empty()) return out;
+  // Lines as the journal writes them: each ends in '\n', except a last one cut short by a kill.
+  std::vector<std::string_view> lines;
+  for (size_t at = 0; at < text.size();) {
+    const size_t end = std::min(text.find('\n', at), text.size());
+    lines.emplace_back(text.data() + at, end - at);
+    at = end + 1;
+  }
+  const bool last_ends = text.back() == '\n';
+  std::set<std::string> keys;
+  const json h = json::parse(lines[0], nullptr, false);
+  if (h.is_discarded() || !h.is_object() || !h.contains("pdamp_checkpoint"))
+    throw refuse("not a pdamp checkpoint (its first line is not a checkpoint's header)");
+  const json no;
+  const json& v = h.contains("version") ? h["version"] : no;
+  if (!v.is_string() || v.get<std::string>() != version)
+    throw refuse(fmt::format("the checkpoint was written by pdamp {} (this is {})",
+                             v.is_string() && v.get<std::string>().find_first_of("\n\r") == std::string::npos
+                                 ? v.get<std::string>()
+                                 : v.dump(),
+                             version));
+  if (h["pdamp_checkpoint"] != kJournalFormat)
+    throw refuse(fmt::format("the checkpoint is in format {}, this pdamp reads format {}",
+                             h["pdamp_checkpoint"].dump(), kJournalFormat));
+  const json& id = h.contains("identity") ? h["identity"] : no;
+  if (!id.is_string() || id.get<std::string>() != identity)
+    throw refuse("the checkpoint is from another design or other settings");
+  try {
+    expect_keys(h, "its header", {"pdamp_checkpoint", "version", "identity"});
+  } catch (const std::invalid_argument& e) {
+    throw refuse(e.what());
+  }
+  for (size_t n = 1; n < lines.size(); ++n) {
+    const std::string_view line = lines[n];
+    if (line.find_first_not_of(" \t\r") == std::string_view::npos) continue;
+    const json j = json::parse(line, nullptr, false);
+    if (j.is_discarded()) {
+      // The run that was being written when the command was killed: dropped, run again.
+      if (n + 1 == lines.size() && !last_ends) {
+        out.torn = true;
+        break;
+      }
+      throw refuse(fmt::format("line {} is not JSON: the checkpoint is damaged or was edited", n + 1));
+    }
+    try {
+      expect_keys(j, "the line", {"key", "result"});
+      const json& k = j["key"];
+      if (!k.is_string() || k.get<std::string>().size() != 16 ||
+          k.get<std::string>().find_first_not_of("0123456789abcdef") != std::string::npos)
+        throw std::invalid_argument(fmt::format("\"key\" is {}, not a task key of 16 hex digits", k.dump()));
+      JournalRecord r{k.get<std::string>(), result_from_json(j["result"]), std::string(line)};
+      // A task listed twice in one run is written twice, the same run: the first one stands.
+      if (keys.insert(r.key).second) out.records.push_back(std::move(r));
+    } catch (const std::exception& e) {
+      throw refuse(fmt::format("line {}: {}: the checkpoint is damaged or was edited", n + 1, e.what()));
+    }
+  }
+  return out;
 }
 
 std::unique_ptr<Runner> with_journal(std::unique_ptr<Runner> inner, const std::string& path,

@@ -63,6 +63,9 @@ std::string task_key(const RunTask& t);
 nlohmann::json result_to_json(const RunResult& r);
 // An impact tally's counts and impulses, as result_to_json writes them.
 nlohmann::json tally_json(const ImpactTally& t);
+// Every key read and checked: one missing, unknown, of the wrong kind or out of what a run can
+// give (a non-finite number, a negative count or sigma_x, no steps) is refused with
+// std::invalid_argument naming it.
 RunResult result_from_json(const nlohmann::json& j);
 
 // The checkpoint every resumable command keeps (sweep, optimize, trade, study, the bench's
@@ -73,7 +76,10 @@ RunResult result_from_json(const nlohmann::json& j);
 // reduces the same runs in the same order gives the same answer resumed or not. `resume` false
 // starts a new file (an existing one is replaced); true reads it first and refuses
 // (std::runtime_error naming the file) one written for another identity or version. A last
-// line cut short by a kill is dropped and its run is run again.
+// line cut short by a kill is dropped, said on stderr, and its run is run again; any other line
+// that is not a finished run (not JSON, a result result_from_json refuses, a malformed key) is
+// damage or an edit, and the file is refused, as it is when a task finds a run of another
+// frequency or seed under its key.
 struct JournalInfo {
   int held = 0;      // finished runs the file held when it was opened
   int reused = 0;    // tasks answered from the file
@@ -81,5 +87,24 @@ struct JournalInfo {
 };
 std::unique_ptr<Runner> with_journal(std::unique_ptr<Runner> inner, const std::string& path,
                                      const std::string& identity, bool resume, JournalInfo* info = nullptr);
+
+// The journal's reader and header, which with_journal uses with the version PDAMP_VERSION (a
+// fuzz target, tests/fuzz/fuzz_journal.cpp, with its own).
+struct JournalRecord {
+  std::string key;  // the task_key
+  RunResult result;
+  std::string line;  // as the file holds it, to be written back unchanged
+};
+struct JournalContents {
+  std::vector<JournalRecord> records;  // in file order, one per key (the first)
+  bool torn = false;                   // a last line cut short was dropped
+};
+// The records of a checkpoint's whole text; an empty text holds none. Throws std::runtime_error
+// of one line, starting "PATH: ", for a file that is not a checkpoint of this version, format and
+// identity, or is damaged or edited.
+JournalContents read_journal(const std::string& text, const std::string& path, const std::string& version,
+                             const std::string& identity);
+// The header line (no newline) of a checkpoint for `version` and `identity`.
+std::string journal_header(const std::string& version, const std::string& identity);
 
 }  // namespace pdamp::opt

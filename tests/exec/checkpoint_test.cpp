@@ -9,6 +9,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -144,6 +145,126 @@ TEST(JournalThreads, AnotherIdentityOrAForeignFileIsRefused) {
     ADD_FAILURE() << "a CSV was taken for a checkpoint";
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+  }
+}
+
+RunResult made_up() {
+  RunResult r;
+  r.frequency = 11.4;
+  r.seed = 7;
+  r.sigma_x = 1e-3;
+  r.sigma_x_stderr = 1e-5;
+  r.batch_sigma = {1e-3, 1.1e-3};
+  r.impacts.useful = 3;
+  r.excitation_momentum = 0.5;
+  r.dt = 1e-5;
+  r.steps = 1000;
+  r.flown_steps = 400;
+  r.coarse_steps = 100;
+  r.coarse_rejected = 2;
+  r.window_periods = 20;
+  r.settled = false;
+  r.settle_periods = 5;
+  return r;
+}
+
+TEST(ResultJson, ReadsBackEveryField) {
+  const RunResult r = made_up();
+  const RunResult back = result_from_json(result_to_json(r));
+  EXPECT_EQ(result_to_json(back).dump(), result_to_json(r).dump());
+  EXPECT_FALSE(back.settled);
+  EXPECT_EQ(back.flown_steps, 400);
+  EXPECT_EQ(back.coarse_rejected, 2);
+}
+
+// A checkpoint is a file a user can edit: every line that is not a finished run, other than a
+// torn last line, refuses the file with one line naming it and the line; nothing is misread.
+TEST(Journal, DamagedOrEditedFilesAreRefusedNamingTheLine) {
+  const std::string header = journal_header("v", "id") + "\n";
+  const json good = {{"key", "0123456789abcdef"}, {"result", result_to_json(made_up())}};
+  const auto file = [&](const std::function<void(json&)>& edit) {
+    json j = good;
+    edit(j);
+    return header + good.dump() + "\n" + j.dump() + "\n";
+  };
+  const JournalContents ok =
+      read_journal(file([](json& j) { j["key"] = "fedcba9876543210"; }), "f", "v", "id");
+  EXPECT_EQ(ok.records.size(), 2u);
+  EXPECT_FALSE(ok.torn);
+  // A task written twice (listed twice in one run): one record.
+  EXPECT_EQ(read_journal(file([](json&) {}), "f", "v", "id").records.size(), 1u);
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {file([](json& j) { j["result"]["sigma_x"] = -1e-3; }), "\"sigma_x\""},
+      {file([](json& j) { j["result"]["impacts"]["harmful"] = -2; }), "\"harmful\""},
+      {file([](json& j) { j["result"]["steps"] = 1.5; }), "\"steps\""},
+      {file([](json& j) { j["result"]["steps"] = 0; }), "\"steps\""},
+      {file([](json& j) { j["result"]["flown_steps"] = 5000; }), "\"flown_steps\""},
+      {file([](json& j) { j["result"]["dt"] = nullptr; }), "\"dt\""},  // NaN as nlohmann writes it
+      {file([](json& j) { j["result"]["seed"] = -7; }), "\"seed\""},
+      {file([](json& j) { j["result"]["batch_sigma"][1] = "x"; }), "\"batch_sigma\""},
+      {file([](json& j) { j["result"]["settled"] = 1; }), "\"settled\""},
+      {file([](json& j) { j["result"].erase("eme"); }), "\"eme\""},
+      {file([](json& j) { j["result"]["energy"]["extra"] = 1; }), "\"extra\""},
+      {file([](json& j) { j["key"] = 12; }), "\"key\""},
+      {file([](json& j) { j["key"] = "0123"; }), "\"key\""},
+      {file([](json& j) { j["note"] = "x"; }), "\"note\""},
+      {file([](json& j) { j = json::array(); }), "line 3"},
+      {header + good.dump().substr(0, 50) + "\n" + good.dump() + "\n", "line 2 is not JSON"},
+      {header + R"({"key":"0123456789abcdef","result":{"sigma_x":NaN}})" + "\n", "line 2 is not JSON"},
+      {journal_header("w", "id") + "\n", "pdamp w (this is v)"},
+      {journal_header("v", "other") + "\n", "another design"},
+      {R"({"identity":"id","pdamp_checkpoint":1,"version":"v"})"
+       "\n",
+       "format 1"},
+      {R"({"identity":"id","pdamp_checkpoint":2,"version":"v","x":0})"
+       "\n",
+       "\"x\""},
+      {R"({"identity":"id","pdamp_checkpoint":2,"version":3})"
+       "\n",
+       "pdamp 3"},
+      {"f [Hz],sigma_x [m]\n", "not a pdamp checkpoint"},
+      {std::string("\0\xff\x01", 3), "not a pdamp checkpoint"},
+  };
+  for (const auto& [text, says] : bad) {
+    try {
+      read_journal(text, "dir/x.checkpoint", "v", "id");
+      ADD_FAILURE() << "read: " << text;
+    } catch (const std::runtime_error& e) {
+      const std::string m = e.what();
+      EXPECT_EQ(m.rfind("dir/x.checkpoint: ", 0), 0u) << m;
+      EXPECT_NE(m.find(says), std::string::npos) << m;
+      EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+    }
+  }
+  // A last line cut short (no newline after it) is the run a kill interrupted: dropped.
+  const JournalContents torn =
+      read_journal(header + good.dump() + "\n" + good.dump().substr(0, 80), "f", "v", "id");
+  EXPECT_TRUE(torn.torn);
+  EXPECT_EQ(torn.records.size(), 1u);
+  EXPECT_TRUE(read_journal("", "f", "v", "id").records.empty());
+}
+
+TEST(Journal, ARunUnderAnotherTasksKeyIsRefused) {
+  const Design d = ball({{"simulation.periods", 4}, {"simulation.transient_periods", 1}});
+  const std::string path = (scratch() / "journal-swapped").string();
+  const std::vector<RunTask> tasks = {{&d, 11.0, 0}, {&d, 12.0, 0}};
+  with_journal(local_runner(1), path, "id", false)->run(tasks, nullptr);
+  std::ifstream in(path);
+  std::string header, a, b;
+  std::getline(in, header);
+  std::getline(in, a);
+  std::getline(in, b);
+  in.close();
+  json ja = json::parse(a), jb = json::parse(b);
+  std::swap(ja["key"], jb["key"]);
+  std::ofstream(path) << header << '\n' << ja.dump() << '\n' << jb.dump() << '\n';
+  auto j = with_journal(local_runner(1), path, "id", true);
+  try {
+    j->run(tasks, nullptr);
+    ADD_FAILURE() << "a run was answered by another task's result";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("edited"), std::string::npos) << e.what();
   }
 }
 
