@@ -428,7 +428,8 @@ RunResult run_from(const Model& m, State s, std::uint64_t seed, const RunControl
   if (r.max_overlap > 0.5)
     throw SimulationError(
         fmt::format("a particle left the container or sank into another (overlap {:.2f} of its "
-                    "radius) at f = {} Hz: the time step is too large for these contacts",
+                    "radius) at f = {} Hz: the contacts are too soft for the motion, or the time step "
+                    "too large for them",
                     r.max_overlap, m.frequency));
   r.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return r;

@@ -1,6 +1,8 @@
 // Durable output (exec/output.h): the content is synced while it is still the temporary file, the
 // rename follows, and the directory is synced after it, so a result a command has reported
 // survives a power cut; a commit that fails leaves neither the target nor a temporary.
+#include "exec/output.h"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -8,7 +10,6 @@
 #include <string>
 #include <vector>
 
-#include "exec/output.h"
 #include "tests/cli_run.h"
 
 namespace pdamp {
@@ -42,7 +43,8 @@ TEST(DurableOutput, TheFileIsSyncedBeforeTheRenameAndItsDirectoryAfter) {
       steps.emplace_back(step);
       if (step == "fsync") {
         EXPECT_NE(p, path) << "the temporary is synced, not the target";
-        EXPECT_EQ(fs::path(p).parent_path(), dir) << "beside the target, so the rename stays on its file system";
+        EXPECT_EQ(fs::path(p).parent_path(), dir)
+            << "beside the target, so the rename stays on its file system";
         EXPECT_EQ(pdamp::testing::slurp_file(p), content) << "synced whole";
       }
       if (step == "fsync" || step == "rename") {

@@ -42,9 +42,9 @@ inline void check_message(const std::string& m) {
     finding("a refusal message of more than one line: " + m);
 }
 
-// Runs f() and accepts what the CLI turns into exit code 2 with one line; a SimulationError
-// (exit code 3: the run went non-finite) counts as a finding, because validation should have
-// refused the design. Every other exception is a finding too.
+// Runs f() and accepts what the CLI turns into exit code 2 with one line, and the simulator's
+// overlap guard (exit code 3, below); a SimulationError of a non-finite run counts as a finding,
+// because validation should have refused the design. Every other exception is a finding too.
 template <class F>
 void expect_clean(F&& f) {
   try {
@@ -54,7 +54,15 @@ void expect_clean(F&& f) {
   } catch (const cli::UsageError& e) {
     check_message(e.what());
   } catch (const SimulationError& e) {
-    finding(std::string("SimulationError (exit code 3) for a validated design: ") + e.what());
+    // The simulator's own guard: a run whose balls sink more than half a radius into a wall or
+    // each other is stopped with that cause (exit code 3). Whether a design trips it depends on
+    // the motion it reaches, which validation cannot bound without refusing sound designs (the
+    // bare structure's resonance overstates a damped one's speed many times), so it is a stated
+    // outcome. Any other SimulationError (a non-finite state) is a finding.
+    const std::string what = e.what();
+    if (what.find("sank into another (overlap") == std::string::npos)
+      finding(std::string("SimulationError (exit code 3) for a validated design: ") + what);
+    check_message(what);
   } catch (const std::exception& e) {
     finding(std::string("unexpected exception: ") + e.what());
   } catch (...) {

@@ -2,8 +2,8 @@
 // the bare structure's band peak (simulate's default frequency) when the run is short: at
 // most 100 particles, 2 replicates and 5e4 particle-steps (inputs beyond that budget stop after
 // validation, so the fuzzer spends its time in runs, not in waiting). The outputs the CLI
-// prints must all be finite; a SimulationError is a finding (validation let a design through
-// that cannot run).
+// prints must all be finite; a SimulationError other than the overlap guard is a finding
+// (validation let a design through that cannot run).
 #include "exec/limits.h"
 #include "sim/model.h"
 #include "sim/response.h"
