@@ -118,10 +118,13 @@ TEST(MemoryCli, MeasuresBothCasesBesideTheirEstimates) {
     EXPECT_EQ(c.at("error"), "");
     EXPECT_GT(c.at("estimate_bytes").get<double>(), 0);
     // The run holds more than the bare binary, and the estimate is within a small factor of
-    // what it adds (docs/benchmarks.md, "Memory").
+    // what it adds (docs/benchmarks.md, "Memory"). Under AddressSanitizer every allocation has
+    // red zones and a quarantine, so the factor is the sanitizer's, not the simulator's.
     const double added = c.at("peak_bytes").get<double>() - floor;
     EXPECT_GT(added, 0);
+#ifndef __SANITIZE_ADDRESS__
     EXPECT_LT(added, 4 * c.at("estimate_bytes").get<double>());
+#endif
   }
 }
 
