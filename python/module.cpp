@@ -175,6 +175,17 @@ void check_threads(int threads) {
     throw py::value_error(fmt::format("threads: must be in [0, 4096], 0 for all cores (got {})", threads));
 }
 
+// A design to run: threads checked, then loaded with its overrides, the run's threads and
+// --force in its command-line origin (the limits and the reproduce line read them there).
+LoadedDesign load_for_run(const py::object& design, const std::vector<std::string>& set,
+                          std::optional<std::uint64_t> seed, int threads, bool force) {
+  check_threads(threads);
+  LoadedDesign ld = load(design, set, seed);
+  ld.origin.threads = threads;
+  ld.origin.force = force;
+  return ld;
+}
+
 // Runs work(stop) on a thread of its own with the GIL released. This thread waits in slices of
 // 50 ms, each time taking the GIL to run Python's signal handlers: when one raises (Ctrl-C's
 // KeyboardInterrupt), the stop flag is set, the run is waited for and the exception raised here.
@@ -216,12 +227,9 @@ auto interruptible(F&& work) -> decltype(work(static_cast<const std::atomic<bool
 py::object simulate(const py::object& design, std::optional<double> frequency,
                     const std::vector<std::string>& set, std::optional<std::uint64_t> seed, int threads,
                     bool force) {
-  check_threads(threads);
-  const LoadedDesign ld = load(design, set, seed);
+  const LoadedDesign ld = load_for_run(design, set, seed, threads, force);
   const Design& d = ld.design;
-  cli::Common c = ld.origin;
-  c.threads = threads;
-  c.force = force;
+  const cli::Common& c = ld.origin;
   const double f = cli::simulate_frequency(d, frequency);
   cli::check_limits(c, d, {f});
   const Model m = cli::naming_design(d, [&] { return compile_model(d, f); });
@@ -242,12 +250,9 @@ py::object simulate(const py::object& design, std::optional<double> frequency,
 
 py::object sweep(const py::object& design, std::optional<int> points, const std::vector<std::string>& set,
                  std::optional<std::uint64_t> seed, int threads, bool force) {
-  check_threads(threads);
-  const LoadedDesign ld = load(design, set, seed);
+  const LoadedDesign ld = load_for_run(design, set, seed, threads, force);
   const Design& d = ld.design;
-  cli::Common c = ld.origin;
-  c.threads = threads;
-  c.force = force;
+  const cli::Common& c = ld.origin;
   const int n = cli::sweep_points(d, points);
   cli::check_limits(c, d, band_frequencies(d, n));
   const SweepResult s = interruptible([&](const std::atomic<bool>* stop) {
@@ -267,13 +272,10 @@ py::object sweep(const py::object& design, std::optional<int> points, const std:
 py::object optimize(const py::object& design, const std::string& algorithm, std::optional<int> max_evals,
                     std::optional<double> time_limit, bool amplitude, const std::vector<std::string>& set,
                     std::optional<std::uint64_t> seed, int threads, bool force) {
-  check_threads(threads);
-  const LoadedDesign ld = load(design, set, seed);
+  const LoadedDesign ld = load_for_run(design, set, seed, threads, force);
   const Design& d = ld.design;
   cli::SearchArgs a;
   a.common = ld.origin;
-  a.common.threads = threads;
-  a.common.force = force;
   a.algorithm = algorithm;
   a.max_evals = max_evals;
   a.time_limit = time_limit;
