@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <numbers>
 #include <sstream>
 #include <stdexcept>
 
@@ -63,8 +64,10 @@ std::string default_peer_dir() {
 std::string peer_unavailable(const PeerOptions& o) {
   std::error_code ec;
   if (!fs::is_regular_file(fs::path(o.peer_dir) / "in.damper", ec) ||
+      !fs::is_regular_file(fs::path(o.peer_dir) / "in.impact", ec) ||
       !fs::is_regular_file(fs::path(o.peer_dir) / "gen_scene.py", ec))
-    return fmt::format("the LAMMPS peer's files (in.damper, gen_scene.py) are not in {}", o.peer_dir);
+    return fmt::format("the LAMMPS peer's files (in.damper, in.impact, gen_scene.py) are not in {}",
+                       o.peer_dir);
   if (shell(fmt::format("command -v {} > /dev/null 2>&1", quote(o.lmp))) != 0)
     return fmt::format("{} is not installed (apt-get install -y --no-install-recommends lammps)", o.lmp);
   if (shell(fmt::format("command -v {} > /dev/null 2>&1", quote(o.python))) != 0)
@@ -83,7 +86,7 @@ bool parse_loop_time(const std::string& log, double& seconds, std::int64_t& step
   return static_cast<bool>(in) && on == "on" && for_word == "for" && with_word == "with";
 }
 
-Design peer_design(const PeerCase& c, const PeerOptions& o) {
+Design peer_design(const PeerCase& c, const PeerOptions& o, double dt) {
   // LAMMPS moves the walls as prescribed motion, x_w = -A cos(w t), A = 5 mm at 11.4 Hz; pdamp's
   // container hangs on a structure. A heavy, stiff structure (M = 100 kg, fn = 1000 Hz, zeta =
   // 0.1) driven at 11.4 Hz with a = 5 mm follows the base within 0.02 % and is not moved by the
@@ -103,10 +106,48 @@ Design peer_design(const PeerCase& c, const PeerOptions& o) {
        {{"periods", o.duration * f},
         {"transient_periods", 0},
         {"integrator", "verlet"},
-        {"time_step", o.dt},
+        {"time_step", dt},
         {"seed", 12345},
         {"replicates", 1}}}};
   return design_from_json(j, "<lammps peer>");
+}
+
+ImpactError lammps_impact_error(const PeerOptions& o, ImpactKind kind, double d) {
+  TempDir tmp;
+  const fs::path in = fs::path(o.peer_dir) / "in.impact", out = tmp.path / "out.txt";
+  ImpactError e;
+  for (double ph : impact_phases()) {
+    const std::string cmd = fmt::format(
+        "cd {} && {} -in {} -var MODE {} -var D {} -var DT {} -var PHASE {} -log none -echo none > {} 2>&1",
+        quote(tmp.path.string()), quote(o.lmp), quote(in.string()), name(kind), d, o.dt, ph,
+        quote(out.string()));
+    if (shell(cmd) != 0)
+      throw std::runtime_error("lmp failed on in.impact: " + read_text(out).substr(0, 400));
+    const std::string text = read_text(out);
+    const size_t p = text.rfind("RESTITUTION ");
+    if (p == std::string::npos) throw std::runtime_error("in.impact printed no RESTITUTION line");
+    const double got = std::stod(text.substr(p + 12));
+    const double err = got / 0.75 - 1;  // in.impact's COR
+    if (std::fabs(err) > std::fabs(e.worst)) e.worst = err;
+    e.mean += err / static_cast<double>(impact_phases().size());
+  }
+  return e;
+}
+
+double matched_time_step(const Design& d, const ImpactError& wall, const ImpactError& pair) {
+  Design probe = d;
+  probe.simulation.time_step = 0;
+  probe.simulation.steps_per_contact = 0;
+  const double n0 = resolved_steps_per_contact(probe), dt0 = base_time_step(probe);
+  double best = dt0;
+  // Coarser steps until one is less accurate than LAMMPS on either kind (n >= pi: omega dt <= 1).
+  for (double n = n0 - 0.25; n >= std::numbers::pi; n -= 0.25) {
+    probe.simulation.time_step = dt0 * n0 / n;
+    const ImpactError w = impact_error(probe, ImpactKind::wall), p = impact_error(probe, ImpactKind::pair);
+    if (std::fabs(w.worst) > std::fabs(wall.worst) || std::fabs(p.worst) > std::fabs(pair.worst)) break;
+    best = probe.simulation.time_step;
+  }
+  return best;
 }
 
 std::vector<PeerResult> run_lammps_peer(const PeerOptions& o) {
@@ -127,30 +168,54 @@ std::vector<PeerResult> run_lammps_peer(const PeerOptions& o) {
       out.push_back(r);
       continue;
     }
-    // pdamp's side: the same spheres, read from positions.csv, at rest.
-    const Design d = peer_design(c, o);
-    const Model m = compile_model(d, 11.4);
-    State s0 = initial_state(m, d.simulation.seed);
+    // pdamp's side: the same spheres, read from positions.csv, at rest, at three steps.
+    std::vector<Vec3> spheres;
     {
       std::istringstream csv(read_text(dir / "positions.csv"));
       std::string line;
       std::getline(csv, line);  // id,x,y,z,d
-      int i = 0;
-      while (std::getline(csv, line) && i < m.n) {
+      while (std::getline(csv, line)) {
         std::replace(line.begin(), line.end(), ',', ' ');
         std::istringstream ls(line);
         int id;
         double x, y, z, dd;
-        if (ls >> id >> x >> y >> z >> dd) s0.p[i++] = Vec3(x, y, z);
-      }
-      if (i != m.n) {
-        r.note = fmt::format("positions.csv holds {} spheres, expected {}", i, m.n);
-        out.push_back(r);
-        continue;
+        if (ls >> id >> x >> y >> z >> dd) spheres.emplace_back(x, y, z);
       }
     }
-    r.pdamp_dt = m.dt;
-    r.pdamp_steps = m.total_steps;
+    if (static_cast<int>(spheres.size()) != c.n) {
+      r.note = fmt::format("positions.csv holds {} spheres, expected {}", spheres.size(), c.n);
+      out.push_back(r);
+      continue;
+    }
+    try {
+      r.lmp_wall = lammps_impact_error(o, ImpactKind::wall, c.d);
+      r.lmp_pair = lammps_impact_error(o, ImpactKind::pair, c.d);
+    } catch (const std::runtime_error& e) {
+      r.note = e.what();
+      out.push_back(r);
+      continue;
+    }
+    const Design base = peer_design(c, o, 0);
+    r.same.dt = o.dt;
+    r.fine.dt = base_time_step(base);
+    r.matched.dt = matched_time_step(base, r.lmp_wall, r.lmp_pair);
+    struct Prepared {
+      PeerRun* run;
+      Design d;
+      Model m;
+      State s0;
+    };
+    std::vector<Prepared> runs;
+    for (PeerRun* pr : {&r.same, &r.fine, &r.matched}) {
+      Design d = peer_design(c, o, pr->dt);
+      pr->wall = impact_error(d, ImpactKind::wall);
+      pr->pair = impact_error(d, ImpactKind::pair);
+      Model m = compile_model(d, 11.4);
+      State s0 = initial_state(m, d.simulation.seed);
+      for (int i = 0; i < m.n; ++i) s0.p[i] = spheres[i];
+      pr->steps = m.total_steps;
+      runs.push_back({pr, std::move(d), std::move(m), std::move(s0)});
+    }
     const std::string lmp_cmd = fmt::format(
         "cd {} && {} -in {} -var POSFILE {} -var D {} -var DX {} -var DY {} -var DZ {} -var DT {} -var T {} "
         "-var SKIN {} "
@@ -175,20 +240,26 @@ std::vector<PeerResult> run_lammps_peer(const PeerOptions& o) {
       if (atoms != c.n) r.note = fmt::format("LAMMPS ended with {} of {} atoms (some lost)", atoms, c.n);
       r.steps = steps;
       if (!std::isfinite(r.lmp_seconds) || secs < r.lmp_seconds) r.lmp_seconds = secs;
-      // pdamp, one thread.
-      RunControl ctl;
-      ctl.stop = o.log.stop;
-      const RunResult rr = run_from(m, s0, d.simulation.seed, ctl);
-      if (!std::isfinite(r.pdamp_seconds) || rr.wall_seconds < r.pdamp_seconds)
-        r.pdamp_seconds = rr.wall_seconds;
-      r.pdamp_steps = rr.steps;
-      say(o.log, fmt::format("peer {} particles, try {}: LAMMPS {:.2f} s, pdamp {:.2f} s", c.n, k + 1, secs,
-                             rr.wall_seconds));
+      // pdamp, one thread, at each step.
+      std::string times;
+      for (Prepared& p : runs) {
+        RunControl ctl;
+        ctl.stop = o.log.stop;
+        const RunResult rr = run_from(p.m, p.s0, p.d.simulation.seed, ctl);
+        if (!std::isfinite(p.run->seconds) || rr.wall_seconds < p.run->seconds)
+          p.run->seconds = rr.wall_seconds;
+        p.run->steps = rr.steps;
+        times += fmt::format(", pdamp {:.2f} s at dt {:.3g} s", rr.wall_seconds, p.run->dt);
+      }
+      say(o.log, fmt::format("peer {} particles, try {}: LAMMPS {:.2f} s{}", c.n, k + 1, secs, times));
     }
-    if (std::isfinite(r.lmp_seconds) && r.lmp_seconds > 0)
+    if (std::isfinite(r.lmp_seconds) && r.lmp_seconds > 0) {
       r.lmp_rate = static_cast<double>(c.n) * r.steps / r.lmp_seconds;
-    if (std::isfinite(r.pdamp_seconds) && r.pdamp_seconds > 0)
-      r.pdamp_rate = static_cast<double>(c.n) * r.pdamp_steps / r.pdamp_seconds;
+      r.per_second_default = r.lmp_seconds / r.fine.seconds;
+      r.per_second_matched = r.lmp_seconds / r.matched.seconds;
+    }
+    if (std::isfinite(r.same.seconds) && r.same.seconds > 0)
+      r.pdamp_rate = static_cast<double>(c.n) * r.same.steps / r.same.seconds;
     if (std::isfinite(r.lmp_rate) && std::isfinite(r.pdamp_rate)) r.ratio = r.pdamp_rate / r.lmp_rate;
     out.push_back(r);
   }
@@ -196,19 +267,41 @@ std::vector<PeerResult> run_lammps_peer(const PeerOptions& o) {
 }
 
 std::string peer_table(const std::vector<PeerResult>& r) {
-  std::string out = fmt::format("  {:>6} {:>9} {:>11} {:>9} {:>11} {:>12} {:>12} {:>7}\n", "N", "steps",
-                                "LAMMPS [s]", "pdamp [s]", "pdamp dt", "LAMMPS ps/s", "pdamp ps/s", "ratio");
+  auto err = [](const ImpactError& w, const ImpactError& p) {
+    return fmt::format("{:+.2f}/{:+.2f}", 100 * w.worst, 100 * p.worst);
+  };
+  std::string out = fmt::format("  {:>5} {:>10} {:>13} {:>8} {:>9} {:>9} {:>13} {:>8} {:>9} {:>13} {:>8}\n",
+                                "N", "LAMMPS [s]", "e err % w/p", "ratio/ps", "dt", "pdamp [s]",
+                                "e err % w/p", "ratio/s", "dt", "e err % w/p", "ratio/s");
+  out += fmt::format("  {:>5} {:>10} {:>13} {:>8} {:>33} {:>32}\n", "", "", "(its step)", "(same dt)",
+                     "--- pdamp's default step ---", "--- as accurate as LAMMPS ---");
   for (const PeerResult& p : r) {
-    out +=
-        fmt::format("  {:>6} {:>9} {:>11} {:>9} {:>11} {:>12} {:>12} {:>7}\n", p.c.n, p.steps,
-                    num(p.lmp_seconds, "{:.3f}"), num(p.pdamp_seconds, "{:.3f}"), num(p.pdamp_dt, "{:.4g}"),
-                    num(p.lmp_rate, "{:.3g}"), num(p.pdamp_rate, "{:.3g}"), num(p.ratio, "{:.2f}"));
+    out += fmt::format("  {:>5} {:>10} {:>13} {:>8} {:>9} {:>9} {:>13} {:>8} {:>9} {:>13} {:>8}\n", p.c.n,
+                       num(p.lmp_seconds, "{:.3f}"), err(p.lmp_wall, p.lmp_pair), num(p.ratio, "{:.2f}"),
+                       num(p.fine.dt, "{:.3g}"), num(p.fine.seconds, "{:.3f}"), err(p.fine.wall, p.fine.pair),
+                       num(p.per_second_default, "{:.2f}"), num(p.matched.dt, "{:.3g}"),
+                       err(p.matched.wall, p.matched.pair), num(p.per_second_matched, "{:.2f}"));
     if (!p.note.empty()) out += fmt::format("         note: {}\n", p.note);
   }
+  out +=
+      "  e err: the worst of 8 onset phases of a head-on wall / pair impact, returned e against the "
+      "request;\n"
+      "  ratio/ps: pdamp's particle-steps per second over LAMMPS's at LAMMPS's step; ratio/s: LAMMPS's time\n"
+      "  over pdamp's for the same simulated time.\n";
   return out;
 }
 
 json to_json(const std::vector<PeerResult>& r, const PeerOptions& o) {
+  auto impact = [](const ImpactError& w, const ImpactError& p) {
+    return json{{"wall", {{"worst", w.worst}, {"mean", w.mean}}},
+                {"pair", {{"worst", p.worst}, {"mean", p.mean}}}};
+  };
+  auto run = [&](const PeerRun& pr) {
+    return json{{"dt", pr.dt},
+                {"steps", pr.steps},
+                {"seconds", number_or_null(pr.seconds)},
+                {"restitution_error", impact(pr.wall, pr.pair)}};
+  };
   json rows = json::array();
   for (const PeerResult& p : r)
     rows.push_back({{"particles", p.c.n},
@@ -217,11 +310,14 @@ json to_json(const std::vector<PeerResult>& r, const PeerOptions& o) {
                     {"steps", p.steps},
                     {"lammps_seconds", number_or_null(p.lmp_seconds)},
                     {"lammps_particle_steps_per_second", number_or_null(p.lmp_rate)},
-                    {"pdamp_seconds", number_or_null(p.pdamp_seconds)},
+                    {"lammps_restitution_error", impact(p.lmp_wall, p.lmp_pair)},
+                    {"pdamp_same_step", run(p.same)},
                     {"pdamp_particle_steps_per_second", number_or_null(p.pdamp_rate)},
-                    {"pdamp_dt", p.pdamp_dt},
-                    {"pdamp_steps", p.pdamp_steps},
-                    {"ratio", number_or_null(p.ratio)},
+                    {"ratio_per_particle_step", number_or_null(p.ratio)},
+                    {"pdamp_default_step", run(p.fine)},
+                    {"ratio_per_simulated_second_default", number_or_null(p.per_second_default)},
+                    {"pdamp_matched_step", run(p.matched)},
+                    {"ratio_per_simulated_second_matched", number_or_null(p.per_second_matched)},
                     {"note", p.note}});
   return {{"peer", "lammps"},
           {"dt", o.dt},

@@ -57,21 +57,6 @@ double cgroup_limit() {
   return 0;
 }
 
-// The time step as compile_model chooses it (sim/model.cpp), in doubles.
-double time_step(const Design& d) {
-  const double per_unit = d.particles.count, n = per_unit * d.container.units;
-  const double mp = particle_mass(d);
-  const double omega_n = 2 * std::numbers::pi * d.structure.natural_frequency;
-  double w2 = 0;
-  if (n > 0) {
-    w2 = d.contact.wall_stiffness / mp;
-    if (per_unit > 1) w2 = std::max(w2, d.contact.particle_stiffness / (0.5 * mp));
-  }
-  const double w_max = std::sqrt(std::max(w2, omega_n * omega_n));
-  return d.simulation.time_step > 0 ? d.simulation.time_step
-                                    : std::numbers::pi / w_max / d.simulation.steps_per_contact;
-}
-
 double steps_per_period(double f, double dt) {
   return std::max(1.0, std::ceil(1 / (f * dt) - 1e-9));
 }
@@ -94,7 +79,7 @@ RunEstimate estimate_run(const Design& d, const std::vector<double>& frequencies
   const double reps = d.simulation.replicates;
   e.runs = static_cast<double>(frequencies.size()) * reps;
 
-  const double dt = time_step(d);
+  const double dt = base_time_step(d);
   for (double f : frequencies) {
     const double steps = std::round(d.simulation.periods * steps_per_period(f, dt));
     e.steps += reps * steps;
@@ -244,7 +229,7 @@ void check_time(const RunEstimate& e, double rate, const ResourceLimits& limits,
 }
 
 void check_meaningful(const Design& d, const std::vector<double>& frequencies) {
-  const double dt = time_step(d);
+  const double dt = base_time_step(d);
   for (double f : frequencies) {
     const double per_period = steps_per_period(f, dt);
     const double window = std::round(d.simulation.periods * per_period) -

@@ -186,7 +186,7 @@ Design guard_design(const Design& d) {
 Design screen_design(const Design& d, const PeakSpec& ps) {
   Design g = guard_design(d);
   if (is_bed(d, ps) && ps.screen_steps_per_contact > 0 && d.simulation.time_step == 0)
-    g.simulation.steps_per_contact = std::min(d.simulation.steps_per_contact, ps.screen_steps_per_contact);
+    g.simulation.steps_per_contact = std::min(resolved_steps_per_contact(d), ps.screen_steps_per_contact);
   return g;
 }
 

@@ -329,7 +329,7 @@ nlohmann::json result_json(const OptimizeResult& r, const std::string& reproduce
   j["simulation"] = {{"periods", r.design.simulation.periods},
                      {"transient_periods", r.design.simulation.transient_periods},
                      {"replicates", r.design.simulation.replicates},
-                     {"steps_per_contact", r.design.simulation.steps_per_contact},
+                     {"steps_per_contact", resolved_steps_per_contact(r.design)},
                      {"seed", r.design.simulation.seed}};
   j["settings"] = to_json(r.spec);
   j["wall_seconds"] = r.wall_seconds;

@@ -359,9 +359,13 @@ Design design_from_json(const json& j, const std::string& source, std::set<std::
       s.fail(s.at("orbit_damping_ratio"), "needs simulation.start = \"orbit\" (a run from rest has no orbit)",
              s.written("orbit_damping_ratio", json(d.simulation.orbit_damping_ratio)));
     d.simulation.time_step = s.non_negative("time_step", false, 0);
-    // Fewer than pi steps per contact is omega dt > 1, which compile_model refuses anyway.
+    // 0: the step rule (sim/model.h, base_time_step). Fewer than pi steps per contact is
+    // omega dt > 1, which compile_model refuses anyway.
     d.simulation.steps_per_contact =
-        s.in_range("steps_per_contact", false, 50, std::numbers::pi, 1e6, false, "must be in [pi, 1e6]");
+        s.in_range("steps_per_contact", false, 0, 0, 1e6, false, "must be 0 (the rule) or in [pi, 1e6]");
+    if (d.simulation.steps_per_contact > 0 && d.simulation.steps_per_contact < std::numbers::pi)
+      s.fail(s.at("steps_per_contact"), "must be 0 (the rule) or in [pi, 1e6]",
+             s.written("steps_per_contact", json(d.simulation.steps_per_contact)));
     d.simulation.batches = static_cast<int>(s.integer("batches", false, 10, 2, 10000));
     d.simulation.points = static_cast<int>(s.integer("points", false, 21, 1, 10000));
     d.simulation.target_stderr = s.in_range("target_stderr", false, 0, 0, 1, false, "must be in [0, 1]");

@@ -96,9 +96,9 @@ struct SimulationSpec {
   // With start = orbit: the orbit of the structure with this damping ratio instead of its own (0),
   // the damped steady state of an equivalent linear structure (zeta / R puts it at the peak).
   double orbit_damping_ratio = 0;
-  double time_step = 0;           // [s]; 0: contact duration / steps_per_contact
-  double steps_per_contact = 50;  // resolution of the stiffest contact when time_step is 0
-  int batches = 10;               // batch means for the standard error of sigma_x
+  double time_step = 0;          // [s]; 0: contact duration / steps_per_contact
+  double steps_per_contact = 0;  // resolution of the stiffest contact; 0: the step rule (sim/model.h)
+  int batches = 10;              // batch means for the standard error of sigma_x
   // Settling: a window whose batch means still trend (a slope beyond 3 standard errors that
   // moves sigma_x by more than 0.1 % across the window) has not settled; its first half becomes
   // transient and the run goes on, by at most settle_periods in all. A run still trending then

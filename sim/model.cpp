@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "sim/response.h"
@@ -16,6 +17,61 @@ double damping_ratio_from_restitution(double e) {
   if (e >= 1) return 0;
   const double l = std::log(e);
   return -l / std::sqrt(std::numbers::pi * std::numbers::pi + l * l);
+}
+
+namespace {
+
+// The accuracy the default step keeps on every impact: restitution and contact duration.
+constexpr double kImpactTolerance = 0.005;
+
+// Angular frequencies of the design's contacts (0 when a kind is absent) and of the structure.
+struct Stiffest {
+  double wall = 0, pair = 0, structure = 0;
+  double max() const { return std::max({wall, pair, structure}); }
+};
+Stiffest contact_frequencies(const Design& d) {
+  Stiffest w;
+  const int per_unit = d.particles.count;
+  const double mp = particle_mass(d);
+  w.structure = 2 * std::numbers::pi * d.structure.natural_frequency;
+  if (per_unit * d.container.units > 0 && mp > 0) {
+    w.wall = std::sqrt(d.contact.wall_stiffness / mp);
+    if (per_unit > 1) w.pair = std::sqrt(d.contact.particle_stiffness / (0.5 * mp));
+  }
+  return w;
+}
+
+}  // namespace
+
+double rule_steps_per_contact(double zeta) {
+  // Velocity Verlet with the onset and end correction returns e low by at most
+  // (0.14 + 2.4 zeta) (pi / n)^2 at n steps per contact, over the onset phases: second order,
+  // the zeta term from the dashpot and the constant from the spring's kink at zero overlap
+  // (the envelope over e = 0.05 to 0.99 and n = 8 to 60, bench/restitution.h, with 5 % to
+  // spare; Contact.TheDefaultStepKeepsEveryImpactWithinHalfAPercent holds the rule to it). The
+  // contact's duration, lengthened by Verlet's period error (pi / n)^2 / 24, is then within
+  // 0.1 %.
+  constexpr double pi = std::numbers::pi;
+  return pi * std::sqrt((0.14 + 2.4 * zeta) / kImpactTolerance);
+}
+
+double base_time_step(const Design& d) {
+  if (d.simulation.time_step > 0) return d.simulation.time_step;
+  const Stiffest w = contact_frequencies(d);
+  constexpr double pi = std::numbers::pi;
+  if (d.simulation.steps_per_contact > 0) return pi / w.max() / d.simulation.steps_per_contact;
+  // Each contact kind at its own rule; the structure (also the only clock with no particles)
+  // at 50 steps a half period, a frequency error of 2e-4 that leaves its resonance in place.
+  double dt = w.structure > 0 ? pi / w.structure / 50 : std::numeric_limits<double>::infinity();
+  const double zeta_wall = damping_ratio_from_restitution(d.contact.wall_restitution);
+  const double zeta_pair = damping_ratio_from_restitution(d.contact.particle_restitution);
+  if (w.wall > 0) dt = std::min(dt, pi / w.wall / rule_steps_per_contact(zeta_wall));
+  if (w.pair > 0) dt = std::min(dt, pi / w.pair / rule_steps_per_contact(zeta_pair));
+  return dt;
+}
+
+double resolved_steps_per_contact(const Design& d) {
+  return std::numbers::pi / contact_frequencies(d).max() / base_time_step(d);
 }
 
 Model compile_model(const Design& d, double frequency_hz) {
@@ -141,8 +197,7 @@ Model compile_model(const Design& d, double frequency_hz) {
   m.onset_correction = m.integrator == Integrator::verlet;
   m.free_flight = d.simulation.free_flight && m.integrator == Integrator::verlet &&
                   m.shape == ContainerShape::box && m.n > 0;
-  double dt = d.simulation.time_step > 0 ? d.simulation.time_step
-                                         : m.contact_duration / d.simulation.steps_per_contact;
+  double dt = base_time_step(d);
   // Stability: velocity Verlet needs w dt < 2 for an undamped spring, RK4 about 2.8; the
   // dashpot lowers both. Refuse anything beyond w dt = 1 (a contact resolved by fewer than
   // pi steps), where the answer would be noise even if it did not blow up.

@@ -99,6 +99,20 @@ struct Model {
 // (contact ends when the overlap returns to zero; no clipping of the tensile force).
 double damping_ratio_from_restitution(double e);
 
+// The step a design asks for, before compile_model shortens it to a whole number of steps per
+// excitation period: simulation.time_step, or T_c / simulation.steps_per_contact of the stiffest
+// contact, or with steps_per_contact 0 (the default) the step rule of docs/model.md section 7:
+// the largest with which every contact kind the design has returns its restitution within
+// 0.5 % and its duration within 0.5 %, and the structure at least 100 steps a natural period.
+double base_time_step(const Design& d);
+
+// Steps per contact of the rule for a contact of damping ratio zeta (docs/model.md section 7).
+double rule_steps_per_contact(double zeta);
+
+// Steps the stiffest contact (or, with no particles, half the structure's natural period) is
+// resolved by at base_time_step(d): simulation.steps_per_contact when it is set.
+double resolved_steps_per_contact(const Design& d);
+
 // Compiles a design for one excitation frequency [Hz]. Throws DesignError when the time step
 // cannot be kept stable.
 Model compile_model(const Design& d, double frequency_hz);

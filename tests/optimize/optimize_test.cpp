@@ -590,7 +590,10 @@ TEST(Objective, WarmStartsAfterTheFirstRoundOnlyForBeds) {
   ASSERT_LT(spec.warm_transient, 30.0);
   // A bed of bed_particles balls, no gravity: the hint's sample (the first round, alone) from rest
   // with the design's 30 periods, every later run warm with warm_transient.
-  const Design bed = single({{"particles.count", spec.bed_particles}, {"particles.diameter", 0.006}});
+  // At 50 steps per contact, so that the screening's 25 is twice the step.
+  const Design bed = single({{"particles.count", spec.bed_particles},
+                             {"particles.diameter", 0.006},
+                             {"simulation.steps_per_contact", 50}});
   Objective obj(bed, one_thread());
   const DesignPoint p = point_at(bed, 0.040);
   const Evaluation& e = obj.evaluate(p);
@@ -716,8 +719,9 @@ TEST(Objective, ALargeBedsVertexRunsFromRestOverTheWholeWindow) {
   const Design bed = single({{"particles.count", spec.bed_particles},
                              {"particles.diameter", 0.006},
                              {"excitation.amplitude", 1e-5},
-                             {"simulation.periods", 80},            // a 50-period window: the early stop's
-                             {"simulation.target_stderr", 0.05}});  // 40-period minimum can end it
+                             {"simulation.periods", 80},              // a 50-period window: the early stop's
+                             {"simulation.target_stderr", 0.05},      // 40-period minimum can end it
+                             {"simulation.steps_per_contact", 50}});  // twice the screening's 25
   const double window = bed.simulation.periods - bed.simulation.transient_periods;
   const auto vertex_runs = [&](int window_particles) {
     ObjectiveOptions o = one_thread();

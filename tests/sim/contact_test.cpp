@@ -183,6 +183,45 @@ TEST(Contact, PairRestitutionVerletAllPhases) {
   }
 }
 
+// docs/model.md section 7: with no step given, every head-on impact a design has returns its e
+// within 0.5 % at every onset phase: a wall impact of a single particle, and with two particles
+// a cavity (the pair the stiffest contact) the pair impact and the wall impact at the pair's
+// step, for e = 0.02 to 0.99. The rule's margin is about 5 % of the tolerance (the worst
+// measured: 0.46 % at e = 0.12), so a change to the contact arithmetic that costs accuracy
+// shows here. The same scenes at half the rule's steps are off by more than 0.5 % somewhere,
+// so the rule is not needlessly fine either.
+TEST(Contact, TheDefaultStepKeepsEveryImpactWithinHalfAPercent) {
+  double worst = 0, worst_e = 0, worst_coarse = 0;
+  for (int k = 2; k <= 99; ++k) {
+    const double e = 0.01 * k;
+    json patch = {{"contact", {{"restitution", e}}}};
+    const Design one = test::scene(patch);
+    ASSERT_EQ(one.simulation.steps_per_contact, 0) << "the rule is the default";
+    Design two = one;
+    two.particles.count = 2;
+    Design wall_at_pair = one;
+    wall_at_pair.simulation.time_step = compile_model(two, 10.0).dt;
+    const Model m_one = compile_model(one, 10.0), m_wall_at_pair = compile_model(wall_at_pair, 10.0);
+    Design coarse = one;
+    coarse.simulation.steps_per_contact = 0.5 * resolved_steps_per_contact(one);
+    const Model m_coarse = compile_model(coarse, 10.0);
+    for (double ph : kPhases) {
+      for (double got :
+           {wall_impact(m_one, ph).e, wall_impact(m_wall_at_pair, ph).e, pair_impact(two, 10.0, ph, 1.0).e}) {
+        EXPECT_NEAR(got / e, 1.0, 0.005) << "e = " << e << ", onset phase " << ph;
+        if (std::fabs(got / e - 1) > worst) {
+          worst = std::fabs(got / e - 1);
+          worst_e = e;
+        }
+      }
+      worst_coarse = std::max(worst_coarse, std::fabs(wall_impact(m_coarse, ph).e / e - 1));
+    }
+  }
+  fmt::print("  worst relative error at the rule's step: {:.3f} % (e = {:.2f}); at half its steps {:.3f} %\n",
+             100 * worst, worst_e, 100 * worst_coarse);
+  EXPECT_GT(worst_coarse, 0.005);
+}
+
 // The remaining error is second order in the step: at 4x the resolution it falls by more than
 // 10x (measured: 0.30 % -> 0.019 % mean over the phases, e = 0.3).
 TEST(Contact, WallRestitutionVerletConvergesAtSecondOrder) {

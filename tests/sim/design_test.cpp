@@ -222,7 +222,7 @@ const BadCase kBadCases[] = {
     {"transient_too_long", "simulation.transient_periods", "20", "simulation.transient_periods", "20",
      "less than simulation.periods"},
     {"steps_per_contact_too_few", "simulation.steps_per_contact", "2", "simulation.steps_per_contact", "2",
-     "must be in [pi, 1e6]"},
+     "must be 0 (the rule) or in [pi, 1e6]"},
     {"time_step_negative", "simulation.time_step", "-1e-6", "simulation.time_step", "-1e-06",
      "must not be negative"},
 };

@@ -4,6 +4,8 @@
 // leapfrog step under gravity alone, exact on the parabola, so there it must give the fixed
 // step's trajectory to rounding; in a resting contact it is velocity Verlet at K times the step,
 // whose error has a closed-form size; on a bed it must keep the response within the seed noise.
+//
+// The scenes run at 50 steps per contact, the resolution the bounds below are written for.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -52,6 +54,7 @@ TEST(RestSteps, BetweenContactsTheCoarseStepsKeepTheFixedStepsTrajectory) {
                             {"contact", {{"restitution", 0.75}, {"friction", 0.05}}},
                             {"simulation", {{"periods", 2}, {"transient_periods", 0}}}});
     d.simulation.rest_steps = rest_steps;
+    d.simulation.steps_per_contact = 50;
     return d;
   };
   const Ending fixed = run_thrown(design(1), 12.0, 0.5);
@@ -89,6 +92,7 @@ TEST(RestSteps, AContactAtRestKeepsItsDampedOscillationToVerletsErrorAtTheLongSt
                             {"contact", {{"restitution", 0.75}}},
                             {"simulation", {{"periods", 0.06}, {"transient_periods", 0}}}});
     d.simulation.rest_steps = rest_steps;
+    d.simulation.steps_per_contact = 50;
     return d;
   };
   for (int K : {1, 4}) {
@@ -144,6 +148,7 @@ TEST(RestSteps, ASlidingBallRollsAtFiveSeventhsOfItsSpeedThroughTheCoarseSteps) 
                             {"contact", {{"restitution", 0.75}, {"friction", 0.3}}},
                             {"simulation", {{"periods", 0.5}, {"transient_periods", 0}}}});
     d.simulation.rest_steps = K;
+    d.simulation.steps_per_contact = 50;
     const Model m = compile_model(d, 10.0);  // 50 ms
     const double r = m.radius[0], v0 = 0.1;
     State s = initial_state(m, 1);
@@ -186,6 +191,7 @@ TEST(RestSteps, ARestingContactThatEndsIsTakenBackAndResolvedAtTheBaseStep) {
                             {"contact", {{"restitution", 0.75}}},
                             {"simulation", {{"periods", 2.5}, {"transient_periods", 0}}}});
     d.simulation.rest_steps = K;
+    d.simulation.steps_per_contact = 50;
     const Model m = compile_model(d, 10.0);
     const double r = m.radius[0];
     State s = initial_state(m, 1);
@@ -227,6 +233,7 @@ TEST(RestSteps, TheBaselineBedKeepsItsResponseWithinTheSeedNoise) {
     d.simulation.settle_periods = 0;  // the same fixed window for both stepping paths
     d.simulation.replicates = 8;
     d.simulation.rest_steps = rest_steps;
+    d.simulation.steps_per_contact = 50;
     ParallelOptions opt;
     opt.threads = 2;
     return run_frequencies(d, {11.4}, opt).front();
@@ -264,6 +271,7 @@ TEST(RestSteps, TheBaselineBedKeepsItsResponseWithinTheSeedNoise) {
 
 TEST(RestSteps, TheLongStepIsBoundedByTheContactsAndOffForRk4) {
   Design d = test::scene(json::object());
+  d.simulation.steps_per_contact = 50;
   d.simulation.rest_steps = 16;  // 50 steps a contact allow 15: omega 15 dt = 0.94
   EXPECT_EQ(compile_model(d, 10.0).rest_steps, 15);
   d.simulation.steps_per_contact = 25;  // a search's screening step: 7

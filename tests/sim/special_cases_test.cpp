@@ -151,9 +151,14 @@ TEST(SpecialCases, Test1ElasticDropReturnsToItsHeightOnFloorAndOnParticle) {
 // one of 10 impacts to elastic_energy_bound (3.3e-4; measured 5.8e-5), without accumulating.
 // Nothing moves off the axis of flight: the other two coordinates stay exactly where they
 // were, and no spin appears.
+//
+// At 50 steps per contact, where Verlet's energy error is the bound's: at the default step rule's
+// 16.6 an elastic impact's own error (within 0.5 % of e, Contact.TheDefaultStepKeepsEveryImpact-
+// WithinHalfAPercent) is larger, and of either sign, so the energy wanders by a few tenths of a
+// percent an impact instead.
 TEST(SpecialCases, Test2HorizontalElasticBounceKeepsEnergyAndItsLine) {
   for (int axis : {0, 1}) {
-    Stepper st(compile_model(test::scene(json::object()), 10.0));
+    Stepper st(compile_model(test::scene({{"simulation", {{"steps_per_contact", 50}}}}), 10.0));
     const double v0 = 0.5;
     const Vec3 p0(0.05, 0.05, 0.05);
     st.s.p[0] = p0;
