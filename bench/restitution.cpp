@@ -16,8 +16,7 @@ const char* name(ImpactKind k) {
 const std::vector<double>& impact_phases() {
   // Exactly 0 is left out: an onset within rounding of a step boundary is a coin toss between
   // the two sides in the onset correction (sim/forces.cpp, dashpot_weight).
-  static const std::vector<double> phases = {0.0625, 0.1875, 0.3125, 0.4375,
-                                             0.5625, 0.6875, 0.8125, 0.9375};
+  static const std::vector<double> phases = {0.0625, 0.1875, 0.3125, 0.4375, 0.5625, 0.6875, 0.8125, 0.9375};
   return phases;
 }
 
@@ -45,9 +44,7 @@ double one_impact(const Design& scene, ImpactKind kind, double phase) {
     s.vel[0] = Vec3(0.5 * v0, 0, 0);
     s.vel[1] = Vec3(-0.5 * v0, 0, 0);
   }
-  auto overlap = [&] {
-    return kind == ImpactKind::wall ? r - s.p[0].x() : 2 * r - (s.p[1] - s.p[0]).norm();
-  };
+  auto overlap = [&] { return kind == ImpactKind::wall ? r - s.p[0].x() : 2 * r - (s.p[1] - s.p[0]).norm(); };
   prepare(m, s, scratch);
   bool touched = false;
   // The impact lasts half a damped period; a hundred contact durations is far beyond it.
