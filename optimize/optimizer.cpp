@@ -341,7 +341,7 @@ class OptimizeRun {
 
   const Evaluation* confirm(const Evaluation* best) {
     // Confirmation: the candidates within the noise of the best get extra replicates on a
-    //    second seed set, and the best is chosen again on the pooled means.
+    //    second seed set, and the best is chosen again on the pooled seeds, by ranking().
     if (s.confirm_replicates > 0 && !stopped()) {
       std::vector<const Evaluation*> cand;
       for (const Evaluation* e : obj.evaluations())
@@ -371,7 +371,9 @@ class OptimizeRun {
       if (confirmed > 0) {
         int chosen = 0;
         for (int i = 1; i < confirmed; ++i)
-          if (cand[i]->ratio < cand[chosen]->ratio) chosen = i;
+          if (ranking(cand[i]->ratio, cand[i]->ratio_stderr) <
+              ranking(cand[chosen]->ratio, cand[chosen]->ratio_stderr))
+            chosen = i;
         best = cand[chosen];
         res.confirmations[chosen].chosen = true;
       }
@@ -445,7 +447,8 @@ class OptimizeRun {
       c.ratio_stderr = ce.ratio_stderr;
       c.peak_frequency = ce.peak_frequency;
       c.replicates = ce.replicates;
-      const bool holds_up = ce.ratio < obj.find(opt_point)->ratio;
+      const Evaluation& now = *obj.find(opt_point);
+      const bool holds_up = ranking(ce.ratio, ce.ratio_stderr) < ranking(now.ratio, now.ratio_stderr);
       c.chosen = holds_up;
       if (holds_up) {
         for (Confirmation& q : res.confirmations) q.chosen = false;

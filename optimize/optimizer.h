@@ -120,6 +120,14 @@ struct RunOptions {
 // Constraint check of a point against the spec (docs/model.md section 5); empty when feasible.
 std::vector<std::string> violations(const Design& d, const SearchSpec& s, const DesignPoint& p);
 
+// How confirmed designs are ranked: R plus its standard error, the upper one-sigma bound of the
+// mean over seeds. Of two designs that read alike, the one whose seeds agree wins, and a design
+// that works only from some starts (its seeds split between states, a large spread) is not
+// chosen for a mean its seeds do not share.
+inline double ranking(double ratio, double ratio_stderr) {
+  return ratio + ratio_stderr;
+}
+
 // Of `all`, the eligible evaluation with the lowest R among those that read lower than `current`
 // by more than the noise (2 noise_factor combined standard errors); null when none does.
 const Evaluation* lower_than(const std::vector<const Evaluation*>& all, const Evaluation& current,

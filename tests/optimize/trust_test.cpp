@@ -115,6 +115,15 @@ TEST(BestKept, AnEvaluationLowerByMoreThanTheNoiseChallengesTheOptimum) {
   EXPECT_EQ(opt::lower_than({&cur, &within}, cur, 1.0, eligible), nullptr);
 }
 
+// Confirmed designs are ranked by R plus its standard error: the quick start's two confirmed
+// candidates at the default step, N = 2 (seeds apart: 0.3665 +- 0.0733 over 4 seeds) and N = 4
+// (0.3845 +- 0.0053), choose N = 4, whose every seed reads about its mean; with equal spreads
+// the lower mean wins.
+TEST(BestKept, ADesignWhoseSeedsDisagreeLosesToOneThatReadsAlikeFromEveryStart) {
+  EXPECT_LT(opt::ranking(0.3845, 0.0053), opt::ranking(0.3665, 0.0733));
+  EXPECT_LT(opt::ranking(0.3665, 0.0053), opt::ranking(0.3845, 0.0053));
+}
+
 // A short optimisation of the quick start, with `extra` --set arguments: a fixed window (these
 // tests are of the search's bookkeeping, not of settling) and few evaluations.
 testing::CliResult optimize_quickstart(const std::string& extra) {
