@@ -7,10 +7,12 @@ set -euo pipefail
 # that reads `simulate --vtk` frames back with VTK (tests/app/vtk_test.py); python3-jsonschema:
 # the test of docs/design.schema.json (tests/app/schema_test.py). pybind11-dev,
 # python3-dev and python3-numpy: the Python module (python/, docs/python.md). help2man: the man
-# page made from pdamp's help (scripts/man-page.sh).
+# page made from pdamp's help (scripts/man-page.sh). lammps: the peer code `pdamp bench --peer
+# lammps` compares against, and the test of its per-impact restitution (tests/bench).
 pkgs=(build-essential cmake pkg-config libeigen3-dev nlohmann-json3-dev libgtest-dev libgmock-dev
       libcli11-dev libfmt-dev libnlopt-cxx-dev libbenchmark-dev gnuplot-nox clang-14 libclang-rt-14-dev
-      clang-format-14 python3-vtk9 python3-jsonschema pybind11-dev python3-dev python3-numpy help2man)
+      clang-format-14 python3-vtk9 python3-jsonschema pybind11-dev python3-dev python3-numpy help2man
+      lammps)
 # libopenmpi-dev brings mpirun (openmpi-bin); named too, because the tests run it.
 [ "${1:-}" = "--mpi" ] && pkgs+=(libopenmpi-dev openmpi-bin)
 missing=()

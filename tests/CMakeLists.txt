@@ -53,7 +53,8 @@ pdamp_add_tests(pdamp_optimize_unit_tests unit optimize/optimize_test.cpp optimi
                 optimize/study_test.cpp)
 pdamp_add_tests(pdamp_optimize_validation_tests validation optimize/trust_test.cpp
                 optimize/vertex_placement_test.cpp)
-pdamp_add_tests(pdamp_bench_unit_tests unit bench/bench_reference_test.cpp bench/soak_test.cpp bench/stress_test.cpp)
+pdamp_add_tests(pdamp_bench_unit_tests unit bench/bench_reference_test.cpp bench/restitution_test.cpp bench/soak_test.cpp
+                bench/stress_test.cpp)
 pdamp_add_tests(pdamp_app_unit_tests unit app/cli_test.cpp app/design_files_test.cpp app/reliability_test.cpp)
 
 # cmake --install into a temporary prefix, then the installed pdamp from another folder.
