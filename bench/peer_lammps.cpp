@@ -114,7 +114,7 @@ Design peer_design(const PeerCase& c, const PeerOptions& o, double dt) {
 
 ImpactError lammps_impact_error(const PeerOptions& o, ImpactKind kind, double d) {
   TempDir tmp;
-  const fs::path in = fs::path(o.peer_dir) / "in.impact", out = tmp.path / "out.txt";
+  const fs::path in = fs::absolute(fs::path(o.peer_dir) / "in.impact"), out = tmp.path / "out.txt";
   ImpactError e;
   for (double ph : impact_phases()) {
     const std::string cmd = fmt::format(
@@ -153,7 +153,9 @@ double matched_time_step(const Design& d, const ImpactError& wall, const ImpactE
 std::vector<PeerResult> run_lammps_peer(const PeerOptions& o) {
   std::vector<PeerResult> out;
   TempDir tmp;
-  const fs::path gen = fs::path(o.peer_dir) / "gen_scene.py", in = fs::path(o.peer_dir) / "in.damper";
+  // Absolute: each lmp runs in a folder of its own.
+  const fs::path gen = fs::absolute(fs::path(o.peer_dir) / "gen_scene.py"),
+                 in = fs::absolute(fs::path(o.peer_dir) / "in.damper");
   for (const PeerCase& c : o.cases) {
     PeerResult r;
     r.c = c;
