@@ -22,6 +22,7 @@
 #include "exec/limits.h"
 #include "exec/output.h"
 #include "exec/runner.h"
+#include "report/states.h"
 #include "report/vtk.h"
 #include "sim/response.h"
 #include "sim/run.h"
@@ -209,6 +210,7 @@ int run_simulate(SimArgs& a) {
     fmt::print("  sigma_x0  {:.4e} m  (bare structure, closed form)\n", s0);
     fmt::print("  ratio     {}\n", ratio_text(fr.sigma_x, s0, "{:.4f}"));
     fmt::print("  EME       {:.4f}\n", fr.eme);
+    if (const std::string st = states_text(seed_states(fr.replicates)); !st.empty()) fmt::print("{}", st);
     if (fr.unsettled > 0)
       fmt::print(
           "  NOT SETTLED: {} of {} runs still trend at the end of the settling budget "
@@ -447,6 +449,7 @@ json simulate_json(const Design& d, const Model& m, const FrequencyResult& fr, c
   j["seeds"] = seeds;
   j["energy"] = energy;
   j["runs"] = runs;
+  j["states"] = states_json(seed_states(fr.replicates));
   j.update(design_facts(d, peak.sigma));
   return j;
 }

@@ -13,6 +13,7 @@
 #include "exec/output.h"
 #include "exec/runner.h"
 #include "report/gnuplot.h"
+#include "report/states.h"
 #include "sim/response.h"
 
 namespace pdamp::opt {
@@ -176,6 +177,15 @@ std::optional<PeakPhysics> peak_physics(const Evaluation& e) {
   return p;
 }
 
+// The seeds' states at the optimum's peak sample (sim/states.h).
+SeedStates peak_states(const Evaluation& e) {
+  const FrequencyResult* at = nullptr;
+  for (const FrequencyResult& f : e.samples)
+    if (!at || std::fabs(f.frequency - e.peak_frequency) < std::fabs(at->frequency - e.peak_frequency))
+      at = &f;
+  return at ? seed_states(at->replicates) : SeedStates{};
+}
+
 std::string percent(double x) {
   if (x > 0 && x < 0.0005) return "< 0.1 %";
   return x > 0 && x < 0.0995 ? fmt::format("{:.1f} %", 100 * x) : fmt::format("{:.0f} %", 100 * x);
@@ -229,7 +239,8 @@ nlohmann::json result_json(const OptimizeResult& r, const std::string& reproduce
       {"fresh_seeds", r.best.fresh_seeds},
       {"fresh_ratio", r.best.fresh_seeds > 0 ? json(r.best.fresh_ratio) : json(nullptr)},
       {"fresh_ratio_stderr", r.best.fresh_seeds > 0 ? json(r.best.fresh_ratio_stderr) : json(nullptr)},
-      {"on_bound", r.best.on_bound}};
+      {"on_bound", r.best.on_bound},
+      {"states", states_json(peak_states(e))}};
   if (const auto pk = peak_physics(e)) {
     const ImpactTally& t = pk->impacts;
     j["best"]["at_peak"] = {{"frequency_hz", pk->frequency},
@@ -355,6 +366,7 @@ std::string text_report(const OptimizeResult& r, const std::string& reproduce) {
   s +=
       fmt::format("  R           {:.4f} +- {:.4f}  (peak at {:.3f} Hz, {} replicates; bare peak {:.3f} mm)\n",
                   e.ratio, e.ratio_stderr, e.peak_frequency, e.replicates, 1e3 * s0);
+  s += states_text(peak_states(e));
   s += fmt::format("  clearance   dx - d = {} mm = {:.2f} sigma_x0\n", fmt_mm(r.best.gap_clearance),
                    r.best.gap_clearance_normalized);
   if (const auto pk = peak_physics(e)) {

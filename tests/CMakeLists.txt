@@ -44,7 +44,8 @@ function(pdamp_add_tests name label)
                        LABELS slow-threads)
 endfunction()
 
-pdamp_add_tests(pdamp_sim_unit_tests unit sim/design_test.cpp sim/determinism_test.cpp sim/skips_test.cpp)
+pdamp_add_tests(pdamp_sim_unit_tests unit sim/design_test.cpp sim/determinism_test.cpp sim/skips_test.cpp
+                sim/states_test.cpp)
 pdamp_add_tests(pdamp_sim_validation_tests validation sim/contact_test.cpp sim/event_driven_test.cpp
                 sim/free_flight_test.cpp sim/ledger_test.cpp sim/rest_steps_test.cpp sim/special_cases_test.cpp
                 sim/structure_test.cpp)

@@ -504,4 +504,37 @@ TEST(Cli, OutputConventions) {
   fs::remove(csv);
 }
 
+// A design whose seeds fall into two states: the quick start with two 9.2 mm balls in a 45 mm
+// container at 11.263 Hz, the N = 2 candidate its optimisation confirmed at R 0.3665 +- 0.0733.
+// Of 8 seeds, 2 settle into a steady high-energy impact regime (sigma_x 4.3 mm, batch errors of
+// a few micrometres) and 6 do not (2.0 to 2.9 mm); simulate gives both states with their shares
+// instead of the mean alone.
+TEST(Cli, SeedsThatFallIntoTwoStatesAreGivenAsStates) {
+  const std::string qs = (fs::path(PDAMP_SOURCE_DIR) / "designs" / "quickstart.json").string();
+  const Result r = pdamp({"simulate", qs, "--frequency", "11.263", "--set", "particles.count=2", "--set",
+                          "particles.diameter=0.009197", "--set", "container.length=0.045", "--set",
+                          "simulation.replicates=8", "--json"});
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  const nlohmann::json& st = j.at("states");
+  ASSERT_TRUE(st.at("split").get<bool>()) << st.dump();
+  ASSERT_EQ(st.at("groups").size(), 2u);
+  const nlohmann::json &lo = st["groups"][0], &hi = st["groups"][1];
+  EXPECT_EQ(lo.at("seeds").size() + hi.at("seeds").size(), 8u);
+  EXPECT_GE(hi.at("seeds").size(), 1u);
+  EXPECT_GT(hi.at("sigma_x").get<double>(), 1.4 * lo.at("sigma_x").get<double>());
+  // The mean lies between the states and describes neither.
+  EXPECT_GT(j.at("sigma_x").get<double>(), lo.at("sigma_x").get<double>());
+  EXPECT_LT(j.at("sigma_x").get<double>(), hi.at("sigma_x").get<double>());
+  // The text says so too.
+  const Result t = pdamp({"simulate", qs, "--frequency", "11.263", "--set", "particles.count=2", "--set",
+                          "particles.diameter=0.009197", "--set", "container.length=0.045", "--set",
+                          "simulation.replicates=8"});
+  EXPECT_NE(t.out.find("STATES    the seeds fall into two states"), std::string::npos) << t.out;
+  // The quick start's own design (4 balls, 2 seeds) is one state.
+  const Result one = pdamp({"simulate", qs, "--json"});
+  ASSERT_EQ(one.rc, 0) << one.err;
+  EXPECT_FALSE(nlohmann::json::parse(one.out).at("states").at("split").get<bool>());
+}
+
 }  // namespace

@@ -1,6 +1,8 @@
 // The per-impact restitution the bench measures (bench/restitution.h) and the LAMMPS peer's
 // side of it (bench/peers/lammps/in.impact): the accuracy pdamp's default step keeps and the step
 // at which pdamp is as accurate as LAMMPS.
+#include "bench/restitution.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -8,7 +10,6 @@
 #include <nlohmann/json.hpp>
 
 #include "bench/peer_lammps.h"
-#include "bench/restitution.h"
 #include "sim/model.h"
 
 namespace pdamp {
