@@ -129,6 +129,23 @@ void pool(FrequencyResult& into, const FrequencyResult& more) {
   set_sigma_from_replicates(into);
 }
 
+double seed_spread(const std::vector<FrequencyResult>& samples) {
+  double ss = 0;
+  int dof = 0;
+  for (const FrequencyResult& s : samples) {
+    const int n = static_cast<int>(s.replicates.size());
+    if (n < 2 || !(s.sigma_x > 0)) continue;
+    for (const RunResult& r : s.replicates) ss += (r.sigma_x / s.sigma_x - 1) * (r.sigma_x / s.sigma_x - 1);
+    dof += n - 1;
+  }
+  return dof > 0 ? std::sqrt(ss / dof) : 0.0;
+}
+
+double seed_se(const FrequencyResult& s, double spread) {
+  const double n = static_cast<double>(std::max<size_t>(1, s.replicates.size()));
+  return std::max(s.sigma_x_stderr, spread * s.sigma_x / std::sqrt(n));
+}
+
 Objective::Objective(Design base, ObjectiveOptions opt) : base_(std::move(base)), opt_(std::move(opt)) {
   if (opt_.runner) {
     runner_ = opt_.runner;
@@ -398,20 +415,21 @@ void Objective::settle(Evaluation& e, const Design& d) {
   }
   for (;;) {
     // The best fully replicated sample; every screened one that could beat it within the noise
-    // gets the rest of the replicates.
+    // (the seeds' spread included: seed_se) gets the rest of the replicates.
+    const double spread = seed_spread(e.samples);
     double top = -1, top_se = 0;
     for (const FrequencyResult& s : e.samples)
       if (static_cast<int>(s.replicates.size()) >= reps && s.sigma_x > top)
-        top = s.sigma_x, top_se = s.sigma_x_stderr;
+        top = s.sigma_x, top_se = seed_se(s, spread);
     if (top < 0) {
       const int i = argmax(e.samples);
       top = e.samples[i].sigma_x;
-      top_se = e.samples[i].sigma_x_stderr;
+      top_se = seed_se(e.samples[i], spread);
     }
     std::vector<Job> jobs;
     for (const FrequencyResult& s : e.samples) {
       const int got = static_cast<int>(s.replicates.size());
-      if (got < reps && s.sigma_x >= top - z * std::hypot(s.sigma_x_stderr, top_se))
+      if (got < reps && s.sigma_x >= top - z * std::hypot(seed_se(s, spread), top_se))
         jobs.push_back({s.frequency, got, reps - got});
     }
     if (jobs.empty()) return;
@@ -749,7 +767,8 @@ void Objective::model_search(Evaluation& e, const Design& d, double hint) {
   };
   while (e.samples.size() < cap) {
     std::vector<ModelSample> ms;
-    for (const FrequencyResult& s : e.samples) ms.push_back({s.frequency, s.sigma_x, s.sigma_x_stderr});
+    const double spread = seed_spread(e.samples);
+    for (const FrequencyResult& s : e.samples) ms.push_back({s.frequency, s.sigma_x, seed_se(s, spread)});
     const PeakModel m(ms, narrowest, broadest);
     const Pick first = pick(m, {});
     if (first.bound - first.best <= kModelAccuracy * first.best) break;

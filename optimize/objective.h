@@ -98,6 +98,15 @@ struct ObjectiveOptions {
   Runner* runner = nullptr;
 };
 
+// The spread of sigma_x over seeds, relative to the mean, pooled over the samples of one point
+// that have two or more replicates (0 when none has). A run's batch error sees only the noise
+// within its window; seeds can differ by more (different impact regimes from different starts),
+// and a one-seed screening sample must not look more certain than the seeds are: the peak
+// model and the top-up of samples that could be the maximum take each sample's error as
+// seed_se, never below what that spread gives its replicates.
+double seed_spread(const std::vector<FrequencyResult>& samples);
+double seed_se(const FrequencyResult& s, double spread);
+
 class Objective {
  public:
   // `base` is the design as the search evaluates it (search_design applied).

@@ -1276,4 +1276,33 @@ TEST(OptimizeCli, BadSearchSettingsExitWithCode2AndOneLine) {
 }
 
 }  // namespace
+// A one-seed sample's error is never below what the point's seeds' spread gives it: floor-5hz's
+// optimum at 200 mm read 0.46 and 0.44 at 4.93 and 4.94 Hz on one seed each (batch errors
+// 0.2 %), left below a top of 0.49 at 4.85 Hz as certain, while 16 seeds read 0.52 at 4.90 Hz.
+TEST(PeakSearch, AOneSeedSampleIsAsUncertainAsTheSeedsAre) {
+  auto sample = [](std::vector<double> sigma, double batch_se) {
+    FrequencyResult f;
+    for (double x : sigma) {
+      RunResult r;
+      r.sigma_x = x;
+      r.sigma_x_stderr = batch_se;
+      f.replicates.push_back(r);
+      f.sigma_x += x / static_cast<double>(sigma.size());
+    }
+    f.sigma_x_stderr = batch_se / std::sqrt(static_cast<double>(sigma.size()));
+    return f;
+  };
+  // Four seeds 10 % apart and two 2 % apart: their relative deviations pooled over 3 + 1 dof.
+  const std::vector<FrequencyResult> s = {sample({0.9, 1.0, 1.0, 1.1}, 1e-3), sample({2.0, 2.04}, 1e-3),
+                                          sample({1.5}, 1e-3)};
+  const double spread = opt::seed_spread(s);
+  const double dev = 0.02 / 2.02;  // each of the two about their mean 2.02
+  EXPECT_NEAR(spread, std::sqrt((0.02 + 2 * dev * dev) / 4), 1e-12);
+  EXPECT_NEAR(opt::seed_se(s[2], spread), 1.5 * spread, 1e-12);  // one seed: the spread, not 1e-3
+  EXPECT_NEAR(opt::seed_se(s[0], spread), std::max(0.5e-3, spread / 2), 1e-12);
+  // No sample of two seeds: nothing to pool, each keeps its own error.
+  EXPECT_EQ(opt::seed_spread({sample({1.5}, 1e-3)}), 0.0);
+  EXPECT_EQ(opt::seed_se(s[2], 0.0), 1e-3);
+}
+
 }  // namespace pdamp::opt
