@@ -60,6 +60,9 @@ double base_time_step(const Design& d) {
   const Stiffest w = contact_frequencies(d);
   constexpr double pi = std::numbers::pi;
   if (d.simulation.steps_per_contact > 0) return pi / w.max() / d.simulation.steps_per_contact;
+  // RK4 has no onset correction, so the rule (made for velocity Verlet's second-order error)
+  // does not hold for it: the reference integrator keeps 50 steps per contact.
+  if (d.simulation.integrator == Integrator::rk4) return pi / w.max() / 50;
   // Each contact kind at its own rule; the structure (also the only clock with no particles)
   // at 50 steps a half period, a frequency error of 2e-4 that leaves its resonance in place.
   double dt = w.structure > 0 ? pi / w.structure / 50 : std::numeric_limits<double>::infinity();

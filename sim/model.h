@@ -101,7 +101,8 @@ double damping_ratio_from_restitution(double e);
 
 // The step a design asks for, before compile_model shortens it to a whole number of steps per
 // excitation period: simulation.time_step, or T_c / simulation.steps_per_contact of the stiffest
-// contact, or with steps_per_contact 0 (the default) the step rule of docs/model.md section 7:
+// contact, or with steps_per_contact 0 (the default) the step rule of docs/model.md section 7
+// (velocity Verlet; RK4 keeps 50 steps per contact of the stiffest contact):
 // the largest with which every contact kind the design has returns its restitution within
 // 0.5 % and its duration within 0.5 %, and the structure at least 100 steps a natural period.
 double base_time_step(const Design& d);
