@@ -115,8 +115,7 @@ Design peer_design(const PeerCase& c, const PeerOptions& o, double dt) {
 ImpactError lammps_impact_error(const PeerOptions& o, ImpactKind kind, double d) {
   TempDir tmp;
   const fs::path in = fs::absolute(fs::path(o.peer_dir) / "in.impact"), out = tmp.path / "out.txt";
-  ImpactError e;
-  for (double ph : impact_phases()) {
+  return over_phases(0.75, [&](double ph) {  // in.impact's COR
     const std::string cmd = fmt::format(
         "cd {} && {} -in {} -var MODE {} -var D {} -var DT {} -var PHASE {} -log none -echo none > {} 2>&1",
         quote(tmp.path.string()), quote(o.lmp), quote(in.string()), name(kind), d, o.dt, ph,
@@ -126,12 +125,8 @@ ImpactError lammps_impact_error(const PeerOptions& o, ImpactKind kind, double d)
     const std::string text = read_text(out);
     const size_t p = text.rfind("RESTITUTION ");
     if (p == std::string::npos) throw std::runtime_error("in.impact printed no RESTITUTION line");
-    const double got = std::stod(text.substr(p + 12));
-    const double err = got / 0.75 - 1;  // in.impact's COR
-    if (std::fabs(err) > std::fabs(e.worst)) e.worst = err;
-    e.mean += err / static_cast<double>(impact_phases().size());
-  }
-  return e;
+    return std::stod(text.substr(p + 12));
+  });
 }
 
 double matched_time_step(const Design& d, const ImpactError& wall, const ImpactError& pair) {

@@ -78,9 +78,13 @@ ImpactError impact_error(const Design& d, ImpactKind kind, double time_step) {
   scene.simulation.free_flight = false;
   scene.simulation.rest_steps = 1;
   const double e = kind == ImpactKind::wall ? d.contact.wall_restitution : d.contact.particle_restitution;
+  return over_phases(e, [&](double ph) { return one_impact(scene, kind, ph); });
+}
+
+ImpactError over_phases(double e, const std::function<double(double phase)>& returned) {
   ImpactError out;
   for (double ph : impact_phases()) {
-    const double err = one_impact(scene, kind, ph) / e - 1;
+    const double err = returned(ph) / e - 1;
     if (std::fabs(err) > std::fabs(out.worst)) out.worst = err;
     out.mean += err / static_cast<double>(impact_phases().size());
   }

@@ -4,7 +4,7 @@
 // comparison are held to.
 #pragma once
 
-#include <string>
+#include <functional>
 #include <vector>
 
 #include "sim/design.h"
@@ -23,6 +23,10 @@ struct ImpactError {
   double worst = 0;  // the phase with the largest |error|, with its sign
   double mean = 0;   // mean over the phases, signed
 };
+
+// The errors of one code's impacts over impact_phases(): returned(phase) is the restitution it
+// returns for an impact whose onset falls at that phase, e the one requested.
+ImpactError over_phases(double e, const std::function<double(double phase)>& returned);
 
 // A head-on impact at 0.5 m/s of one of the design's particles into a still wall, or of two of
 // them against each other (the centre of mass at rest), with the design's contact law and no

@@ -186,12 +186,7 @@ Model compile_model(const Design& d, double frequency_hz) {
   }
 
   // Time step: a fraction of the contact duration pi / omega of the stiffest contact.
-  double w2 = 0;
-  if (m.n > 0) {
-    w2 = m.k_wall / mp;
-    if (per_unit > 1) w2 = std::max(w2, m.k_part / (0.5 * mp));
-  }
-  const double w_max = std::sqrt(std::max(w2, m.omega_n * m.omega_n));
+  const double w_max = contact_frequencies(d).max();
   m.contact_duration = std::numbers::pi / w_max;
   m.integrator = d.simulation.integrator;
   m.start_on_orbit = d.simulation.start == Start::orbit;
