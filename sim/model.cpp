@@ -226,7 +226,10 @@ Model compile_model(const Design& d, double frequency_hz) {
     };
     double longest = half_period(std::sqrt(m.k_wall / mp), m.zeta_wall);
     if (per_unit > 1) longest = std::max(longest, half_period(std::sqrt(m.k_part / (0.5 * mp)), m.zeta_part));
-    m.rest_after = static_cast<std::int64_t>(std::ceil(1.1 * longest / m.dt)) + 2;
+    // In doubles first: a step far below the contacts' (a structure of absurd frequency) would
+    // overflow the count, and no run takes that many steps anyway.
+    const double after = std::ceil(1.1 * longest / m.dt) + 2;
+    m.rest_after = after < 1e18 ? static_cast<std::int64_t>(after) : std::int64_t{1000000000000000000};
   }
   m.sin_wdt = std::sin(m.omega * m.dt);
   m.cos_wdt = std::cos(m.omega * m.dt);
